@@ -1,0 +1,43 @@
+"""deixis: which object is a person pointing at, and when can't we tell?
+
+An implementation of Cosgun, Trevor and Christensen, "Did you Mean this Object?: Detecting Ambiguity in
+Pointing Gesture Targets" (2015), on today's sensors. The package's rooms follow the paper:
+
+- :mod:`deixis.geometry` — rays, hand frames and (theta, psi) angles (Sec. 4);
+- :mod:`deixis.model` — the angular error model and the paper's Tables 1-2 (Secs. 5, 7);
+- :mod:`deixis.resolve` — distances, none/unique/ambiguous, probabilities, questions (Sec. 5);
+- :mod:`deixis.skeleton`, :mod:`deixis.gesture` — skeleton input and gesture recognition (Sec. 3);
+- :mod:`deixis.perception` — depth to clouds, planes, objects, ground truth (Secs. 6.1, 8.1);
+- :mod:`deixis.data`, :mod:`deixis.analysis` — datasets, error analysis, evaluation (Secs. 6-8);
+- :mod:`deixis.sim` — synthetic people and scenes.
+
+``import deixis`` loads only numpy and the core; heavy dependencies load where they are used.
+"""
+
+from deixis.errors import DeixisError, InputError, NotFittedError
+from deixis.geometry import Plane, Ray, RaySpec, hand_frames
+from deixis.model import AngularErrorModel, PointingModel, load_model
+from deixis.resolve import Candidates, Resolution, ResolverConfig, resolve
+from deixis.skeleton import Joint, Pose
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AngularErrorModel",
+    "Candidates",
+    "DeixisError",
+    "InputError",
+    "Joint",
+    "NotFittedError",
+    "Plane",
+    "PointingModel",
+    "Pose",
+    "Ray",
+    "RaySpec",
+    "Resolution",
+    "ResolverConfig",
+    "__version__",
+    "hand_frames",
+    "load_model",
+    "resolve",
+]

@@ -1,0 +1,131 @@
+"""Pointing rays from joint pairs (paper Sec. 3.1). Conventions: :mod:`deixis.geometry`."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from deixis.errors import GeometryError, InputError
+
+__all__ = ["MIN_RAY_LENGTH", "NAMED_RAYS", "Ray", "RaySpec", "as_points", "unit"]
+
+#: Rays shorter than this (metres) are degenerate: the two joints coincide.
+MIN_RAY_LENGTH = 1e-3
+
+#: Named rays: name -> (from joint, to joint). Joint names are unsided aliases resolved per arm.
+NAMED_RAYS: dict[str, tuple[str, str]] = {
+    "elbow-hand": ("elbow", "hand"),
+    "head-hand": ("head", "hand"),
+    "shoulder-hand": ("shoulder", "hand"),
+    "eye-index": ("eye", "index_tip"),
+    "head-index": ("head", "index_tip"),
+    "hand-index": ("hand", "index_tip"),
+    "elbow-wrist": ("elbow", "wrist"),
+}
+
+
+def as_points(value: ArrayLike, name: str = "points") -> NDArray[np.float64]:
+    """Return ``value`` as a float64 array of shape ``(..., 3)``; raise :class:`InputError` otherwise."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"expected {name} as numbers of shape (..., 3), got {value!r:.80}") from err
+    if arr.ndim == 0 or arr.shape[-1] != 3:
+        raise InputError(f"expected {name} of shape (..., 3), got {arr.shape}")
+    return arr
+
+
+def unit(vectors: ArrayLike, name: str = "vector") -> NDArray[np.float64]:
+    """Normalise ``(..., 3)`` vectors; raise :class:`GeometryError` for zero-length or non-finite ones."""
+    arr = as_points(vectors, name)
+    norm = np.linalg.norm(arr, axis=-1, keepdims=True)
+    if not np.all(np.isfinite(norm)):
+        raise GeometryError(f"{name} has NaN or infinite components")
+    if np.any(norm < 1e-12):
+        raise GeometryError(f"{name} has zero length")
+    out: NDArray[np.float64] = arr / norm
+    return out
+
+
+@dataclass(frozen=True)
+class RaySpec:
+    """Which two joints define a ray: ``from_joint`` -> ``to_joint`` (the ray's origin is ``to_joint``).
+
+    Parse with :meth:`parse`: a named ray (``elbow-hand``, ``head-hand``, ``eye-index``...) or any
+    ``A-B`` pair of joint names (``shoulder-index_tip``, ``right_elbow-right_hand``).
+    """
+
+    from_joint: str
+    to_joint: str
+
+    @property
+    def name(self) -> str:
+        """The canonical text form, e.g. ``elbow-hand``."""
+        for key, pair in NAMED_RAYS.items():
+            if pair == (self.from_joint, self.to_joint):
+                return key
+        return f"{self.from_joint}-{self.to_joint}"
+
+    def __str__(self) -> str:
+        return self.name
+
+    @classmethod
+    def parse(cls, text: str | RaySpec) -> RaySpec:
+        """Parse ``elbow-hand``, ``head-hand`` or ``A-B`` into a :class:`RaySpec`."""
+        if isinstance(text, RaySpec):
+            return text
+        key = text.strip().lower()
+        if key in NAMED_RAYS:
+            return cls(*NAMED_RAYS[key])
+        parts = [p for p in re.split(r"\s*(?:->|-|:)\s*", key) if p]
+        if len(parts) != 2:
+            raise InputError(
+                f"cannot parse ray {text!r}: expected one of {', '.join(NAMED_RAYS)} or 'A-B' with two "
+                f"joint names (use '_' inside a joint name, e.g. 'shoulder-index_tip')"
+            )
+        return cls(parts[0].replace(" ", "_"), parts[1].replace(" ", "_"))
+
+
+@dataclass(frozen=True)
+class Ray:
+    """A pointing ray: ``origin`` (the hand) and unit ``direction``, both of shape ``(3,)`` in metres."""
+
+    origin: NDArray[np.float64]
+    direction: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        origin = as_points(self.origin, "ray origin")
+        if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+            raise GeometryError(f"ray origin must be 3 finite numbers, got {origin}")
+        direction = unit(self.direction, "ray direction")
+        if direction.shape != (3,):
+            raise GeometryError(f"ray direction must have shape (3,), got {direction.shape}")
+        object.__setattr__(self, "origin", origin)
+        object.__setattr__(self, "direction", direction)
+
+    @classmethod
+    def from_points(cls, start: ArrayLike, end: ArrayLike, name: str = "ray") -> Ray:
+        """The ray from ``start`` through ``end``, with its origin at ``end`` (the hand)."""
+        a = as_points(start, f"{name} start")
+        b = as_points(end, f"{name} end")
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+            raise GeometryError(f"{name}: a joint position is NaN or infinite")
+        length = float(np.linalg.norm(b - a))
+        if length < MIN_RAY_LENGTH:
+            raise GeometryError(
+                f"{name} has zero length ({length * 1000:.2f} mm < {MIN_RAY_LENGTH * 1000:.0f} mm): "
+                f"the two joints coincide"
+            )
+        return cls(b, (b - a) / length)
+
+    def point_at(self, t: float) -> NDArray[np.float64]:
+        """The point ``origin + t * direction``."""
+        out: NDArray[np.float64] = self.origin + t * self.direction
+        return out
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """Plain JSON-serialisable form."""
+        return {"origin": self.origin.tolist(), "direction": self.direction.tolist()}

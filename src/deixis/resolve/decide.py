@@ -1,0 +1,226 @@
+"""Deciding the intended target (paper Sec. 5): distances -> none / unique / ambiguous.
+
+Rules (``rule=``)
+    ``"ratio"`` (default, the paper's Sec. 5): candidates with ``D > d_thresh`` are dropped; none left
+    means *none*; one left means *unique*; with two or more, the ratio ``D1 / D2`` of the least and
+    second-least distances is compared with ``ratio``: above it the pointing is *ambiguous*.
+    ``"threshold"`` (the paper's Sec. 8 reading): ambiguous as soon as two candidates have
+    ``D <= d_thresh``.
+    ``"probability"``: *unique* when the best candidate's probability is at least ``p_unique``,
+    *none* when the "none of these" hypothesis is the most probable, else *ambiguous* among the
+    candidates whose probability is at least ``p_min``.
+
+Decision on the ratio threshold, which the paper leaves without a value: ``ratio = 0.5`` — the nearest
+candidate must be at most half as far (in ``D``) as the runner-up. For Gaussian errors that means the
+runner-up's likelihood is at most ``exp(-(D2^2 - D1^2)/2)``, i.e. below 22% of the best one's for
+``D1 = 1``: the robot asks when the runner-up is still plausible and not otherwise. ``docs/DECISIONS.md``
+shows the sweep behind it.
+
+Probabilities: each candidate's likelihood is ``exp(-D^2 / 2)`` (a Gaussian in the corrected angles;
+its normalising constant is shared by all candidates of one model), and an explicit "none of these"
+hypothesis has the likelihood of a candidate lying exactly at ``none_distance`` (default ``d_thresh``).
+Probabilities are the likelihoods normalised over the candidates plus "none".
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from deixis.errors import GeometryError, InputError
+from deixis.geometry.rays import Ray
+from deixis.model.base import PointingModel
+from deixis.resolve.candidates import Candidates
+from deixis.skeleton.pose import Pose
+
+__all__ = ["RULES", "CandidateScore", "Decision", "Resolution", "ResolverConfig", "decide", "resolve"]
+
+Decision = Literal["none", "unique", "ambiguous"]
+Rule = Literal["ratio", "threshold", "probability"]
+RULES: tuple[Rule, ...] = ("ratio", "threshold", "probability")
+
+
+@dataclass(frozen=True)
+class ResolverConfig:
+    """How distances become a decision; see the module docstring."""
+
+    d_thresh: float = 2.0
+    rule: Rule = "ratio"
+    ratio: float = 0.5
+    correction: bool = True
+    none_distance: float | None = None
+    p_unique: float = 0.9
+    p_min: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.d_thresh) and self.d_thresh > 0):
+            raise InputError(f"d_thresh must be a positive number, got {self.d_thresh}")
+        if self.rule not in RULES:
+            raise InputError(f"unknown rule {self.rule!r}; expected one of {', '.join(RULES)}")
+        if not 0 < self.ratio <= 1:
+            raise InputError(f"ratio must be in (0, 1], got {self.ratio}")
+        if not (0 < self.p_min <= self.p_unique <= 1):
+            raise InputError(f"need 0 < p_min <= p_unique <= 1, got {self.p_min}, {self.p_unique}")
+
+    @property
+    def none_d(self) -> float:
+        return self.d_thresh if self.none_distance is None else float(self.none_distance)
+
+
+@dataclass(frozen=True)
+class CandidateScore:
+    """One candidate's score: ``distance`` D, ``probability``, and the closest point of the object."""
+
+    id: str
+    distance: float
+    probability: float
+    label: str | None = None
+    position: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class Resolution:
+    """The answer for one pointing gesture. ``to_dict`` gives the ``--json`` form."""
+
+    decision: Decision
+    target: str | None
+    candidates: tuple[CandidateScore, ...]
+    probability_none: float
+    question: str | None = None
+    ray: Ray | None = None
+    arm: str | None = None
+    config: ResolverConfig = field(default_factory=ResolverConfig)
+
+    @property
+    def ambiguous_ids(self) -> tuple[str, ...]:
+        """The candidates the robot should ask about (empty unless ambiguous)."""
+        if self.decision != "ambiguous":
+            return ()
+        cfg = self.config
+        if cfg.rule == "probability":
+            return tuple(c.id for c in self.candidates if c.probability >= cfg.p_min)
+        return tuple(c.id for c in self.candidates if c.distance <= cfg.d_thresh)
+
+    def to_dict(self) -> dict[str, Any]:
+        def num(x: float) -> float | None:
+            return None if not np.isfinite(x) else round(float(x), 6)
+
+        return {
+            "decision": self.decision,
+            "target": self.target,
+            "candidates": [
+                {
+                    "id": c.id,
+                    "label": c.label,
+                    "distance": num(c.distance),
+                    "probability": round(c.probability, 6),
+                    "position": list(c.position) if c.position is not None else None,
+                }
+                for c in self.candidates
+            ],
+            "probability_none": round(self.probability_none, 6),
+            "question": self.question,
+            "ambiguous": list(self.ambiguous_ids),
+            "arm": self.arm,
+            "ray": self.ray.to_dict() if self.ray is not None else None,
+            "config": asdict(self.config),
+        }
+
+
+def probabilities(distances: NDArray[np.float64], none_distance: float) -> tuple[NDArray[np.float64], float]:
+    """Normalised likelihoods ``exp(-D^2/2)`` of the candidates and of "none" (see module docstring)."""
+    d = np.asarray(distances, dtype=np.float64)
+    logl = np.where(np.isfinite(d), -0.5 * d**2, -np.inf)
+    log_none = -0.5 * none_distance**2
+    top = max(float(np.max(logl)) if logl.size else -np.inf, log_none)
+    w = np.exp(logl - top)
+    w_none = float(np.exp(log_none - top))
+    total = float(w.sum()) + w_none
+    return w / total, w_none / total
+
+
+def decide(
+    distances: NDArray[np.float64], config: ResolverConfig = ResolverConfig()
+) -> tuple[Decision, int | None, NDArray[np.float64], float]:
+    """Apply the decision rule to per-candidate ``distances``.
+
+    Returns ``(decision, index of the chosen/best candidate or None, probabilities, p_none)``.
+    """
+    d = np.asarray(distances, dtype=np.float64)
+    probs, p_none = probabilities(d, config.none_d)
+    order = np.argsort(d, kind="stable")
+    best = int(order[0]) if d.size and np.isfinite(d[order[0]]) else None
+    if config.rule == "probability":
+        if best is None or p_none >= probs[best]:
+            return "none", None, probs, p_none
+        if probs[best] >= config.p_unique:
+            return "unique", best, probs, p_none
+        return "ambiguous", best, probs, p_none
+    under = d[order][d[order] <= config.d_thresh]
+    if under.size == 0:
+        return "none", None, probs, p_none
+    if under.size == 1:
+        return "unique", best, probs, p_none
+    if config.rule == "threshold":
+        return "ambiguous", best, probs, p_none
+    ratio = under[0] / under[1] if under[1] > 0 else 1.0
+    return ("ambiguous" if ratio > config.ratio else "unique"), best, probs, p_none
+
+
+def resolve(
+    model: PointingModel,
+    pose: Pose,
+    candidates: Candidates,
+    *,
+    arm: str | None = None,
+    config: ResolverConfig = ResolverConfig(),
+    ask: bool = True,
+) -> Resolution:
+    """Which of ``candidates`` does ``pose`` point at? (paper Sec. 5)
+
+    ``arm`` defaults to :meth:`Pose.pointing_arm`. Raises :class:`GeometryError` when every candidate
+    is behind the hand (the person points away from all of them; a caller that prefers "none" there
+    can catch it).
+    """
+    from deixis.resolve.question import clarification_question
+
+    arm = arm or pose.pointing_arm()
+    per_point = model.distances(pose, candidates.points, arm=arm, correction=config.correction)
+    dist, where = candidates.min_per_object(per_point)
+    if not np.any(np.isfinite(dist)):
+        raise GeometryError(
+            f"every candidate ({len(candidates)}) is behind the pointing hand: the {model.rays[0]} ray "
+            f"points away from all of them"
+        )
+    decision, best, probs, p_none = decide(dist, config)
+    order = np.argsort(dist, kind="stable")
+    scores = tuple(
+        CandidateScore(
+            id=candidates.ids[i],
+            distance=float(dist[i]),
+            probability=float(probs[i]),
+            label=candidates.labels[i],
+            position=tuple(float(v) for v in candidates.points[where[i]]) if where[i] >= 0 else None,  # type: ignore[arg-type]
+        )
+        for i in order
+    )
+    ray = pose.ray(model.rays[0], arm)
+    result = Resolution(
+        decision=decision,
+        target=candidates.ids[best] if decision == "unique" and best is not None else None,
+        candidates=scores,
+        probability_none=p_none,
+        ray=ray,
+        arm=arm,
+        config=config,
+    )
+    if ask and decision == "ambiguous":
+        idx = [candidates.ids.index(i) for i in result.ambiguous_ids]
+        question = clarification_question(
+            [candidates.labels[i] for i in idx], candidates.centroids[idx], pose, arm
+        )
+        result = Resolution(**{**result.__dict__, "question": question})
+    return result

@@ -1,0 +1,87 @@
+"""Clarification questions: "Did you mean the cup on the left or the bowl on the right?"
+
+Candidates are named as the *person* sees them: by label when they have one, and by a spatial relation
+in the person's own frame (their left/right, nearer/farther from them), computed from the pose: the
+person's right is the horizontal direction ``forward × up`` where forward is from the head (or hand) to
+the candidates' mean, made horizontal. Two candidates whose lateral offset exceeds their difference in
+distance are told apart as left/right, else as nearer/farther. Three or more are ordered left to right.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from deixis.errors import InputError
+from deixis.skeleton.joints import Joint
+from deixis.skeleton.pose import Pose
+
+__all__ = ["clarification_question", "describe_candidates"]
+
+
+def _viewpoint(pose: Pose, arm: str) -> np.ndarray:
+    for joint in (Joint.HEAD, Joint.NECK, Joint(f"{arm}_shoulder"), Joint(f"{arm}_hand")):
+        if joint in pose.joints:
+            return pose.joints[joint]
+    raise InputError("cannot phrase a question: the pose has no head, neck, shoulder or hand")
+
+
+def describe_candidates(labels: Sequence[str | None], positions: ArrayLike, pose: Pose, arm: str) -> list[str]:
+    """Phrases naming each candidate, e.g. ``["the cup on the left", "the bowl on the right"]``."""
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    n = pos.shape[0]
+    if n != len(labels):
+        raise InputError(f"expected {n} labels, got {len(labels)}")
+    up = pose.up
+    eye = _viewpoint(pose, arm)
+    forward = pos.mean(axis=0) - eye
+    forward = forward - np.dot(forward, up) * up
+    if np.linalg.norm(forward) < 1e-9:
+        forward = pose.ray("elbow-hand", arm).direction if Joint(f"{arm}_elbow") in pose.joints else np.cross(up, [1.0, 0, 0])
+        forward = forward - np.dot(forward, up) * up
+    forward = forward / np.linalg.norm(forward)
+    right = np.cross(forward, up)
+    lateral = (pos - eye) @ right
+    depth = np.linalg.norm((pos - eye) - ((pos - eye) @ up)[:, None] * up, axis=1)
+    nouns = [lab if lab else "one" for lab in labels]
+    if n == 1:
+        return [f"the {nouns[0]}"]
+    if n == 2:
+        lat_gap = abs(lateral[0] - lateral[1])
+        dep_gap = abs(depth[0] - depth[1])
+        if lat_gap >= dep_gap:
+            sides = ("on the left", "on the right") if lateral[0] < lateral[1] else ("on the right", "on the left")
+        else:
+            sides = ("nearer to you", "farther away") if depth[0] < depth[1] else ("farther away", "nearer to you")
+        return [f"the {nouns[i]} {sides[i]}" for i in range(2)]
+    order = np.argsort(lateral)
+    rank = np.empty(n, dtype=int)
+    rank[order] = np.arange(n)
+    words = []
+    for i in range(n):
+        if rank[i] == 0:
+            where = "on the left"
+        elif rank[i] == n - 1:
+            where = "on the right"
+        elif n == 3:
+            where = "in the middle"
+        else:
+            where = f"{_ordinal(int(rank[i]) + 1)} from the left"
+        words.append(f"the {nouns[i]} {where}")
+    return [words[i] for i in order]
+
+
+def _ordinal(k: int) -> str:
+    return {1: "first", 2: "second", 3: "third", 4: "fourth", 5: "fifth"}.get(k, f"{k}th")
+
+
+def clarification_question(
+    labels: Sequence[str | None], positions: ArrayLike, pose: Pose, arm: str
+) -> str:
+    """The question to ask when ambiguous: ``"Did you mean the cup on the left or the bowl on the right?"``."""
+    phrases = describe_candidates(labels, positions, pose, arm)
+    if len(phrases) == 1:
+        return f"Did you mean {phrases[0]}?"
+    return f"Did you mean {', '.join(phrases[:-1])} or {phrases[-1]}?"

@@ -1,0 +1,95 @@
+"""The joint vocabulary of deixis.
+
+One canonical, tracker-independent name per body point, in ``snake_case``, sided joints prefixed with
+the *person's* side (``right_hand`` is the person's own right hand, whatever the camera sees). Tracker
+maps in :mod:`deixis.skeleton.trackers` translate each tracker's names into these.
+
+Unsided aliases are accepted wherever a pose is looked up for one arm: ``hand`` means ``right_hand``
+when the right arm is pointing.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+from deixis.errors import InputError
+
+__all__ = ["ARMS", "Joint", "arm_joint", "parse_joint"]
+
+
+class Joint(StrEnum):
+    """Canonical joints. The value is the name used in files (CSV columns, JSON keys)."""
+
+    HEAD = "head"
+    NOSE = "nose"
+    LEFT_EYE = "left_eye"
+    RIGHT_EYE = "right_eye"
+    LEFT_EAR = "left_ear"
+    RIGHT_EAR = "right_ear"
+    NECK = "neck"
+    SPINE_CHEST = "spine_chest"
+    SPINE_NAVEL = "spine_navel"
+    PELVIS = "pelvis"
+    LEFT_CLAVICLE = "left_clavicle"
+    RIGHT_CLAVICLE = "right_clavicle"
+    LEFT_SHOULDER = "left_shoulder"
+    RIGHT_SHOULDER = "right_shoulder"
+    LEFT_ELBOW = "left_elbow"
+    RIGHT_ELBOW = "right_elbow"
+    LEFT_FOREARM = "left_forearm"
+    RIGHT_FOREARM = "right_forearm"
+    LEFT_WRIST = "left_wrist"
+    RIGHT_WRIST = "right_wrist"
+    LEFT_HAND = "left_hand"
+    RIGHT_HAND = "right_hand"
+    LEFT_INDEX_TIP = "left_index_tip"
+    RIGHT_INDEX_TIP = "right_index_tip"
+    LEFT_THUMB = "left_thumb"
+    RIGHT_THUMB = "right_thumb"
+    LEFT_PINKY = "left_pinky"
+    RIGHT_PINKY = "right_pinky"
+    LEFT_HIP = "left_hip"
+    RIGHT_HIP = "right_hip"
+    LEFT_KNEE = "left_knee"
+    RIGHT_KNEE = "right_knee"
+    LEFT_ANKLE = "left_ankle"
+    RIGHT_ANKLE = "right_ankle"
+    LEFT_FOOT = "left_foot"
+    RIGHT_FOOT = "right_foot"
+    LEFT_HEEL = "left_heel"
+    RIGHT_HEEL = "right_heel"
+
+
+ARMS = ("right", "left")
+
+
+def parse_joint(name: str) -> Joint:
+    """Return the canonical :class:`Joint` for ``name`` (case-insensitive, ``-`` or ``_``)."""
+    key = name.strip().lower().replace("-", "_").replace(" ", "_")
+    try:
+        return Joint(key)
+    except ValueError:
+        raise InputError(
+            f"unknown joint {name!r}; expected one of: {', '.join(j.value for j in Joint)}"
+        ) from None
+
+
+def arm_joint(name: str, arm: str) -> Joint:
+    """Resolve a joint name for one arm: ``hand`` with ``arm='left'`` is ``left_hand``.
+
+    Sided names (``right_elbow``) and unsided body joints (``head``) are returned unchanged.
+    """
+    if arm not in ARMS:
+        raise InputError(f"unknown arm {arm!r}; expected 'right' or 'left'")
+    key = name.strip().lower().replace("-", "_").replace(" ", "_")
+    try:
+        return Joint(key)
+    except ValueError:
+        pass
+    try:
+        return Joint(f"{arm}_{key}")
+    except ValueError:
+        raise InputError(
+            f"unknown joint {name!r}; expected a joint name such as 'hand', 'elbow', 'head', "
+            f"'index_tip' or a sided one such as 'right_hand'"
+        ) from None
