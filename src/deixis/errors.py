@@ -27,7 +27,7 @@ class InputError(DeixisError, ValueError):
 
 
 class GeometryError(InputError):
-    """The geometry is degenerate: a zero-length ray, a ray parallel to a plane, everything behind the hand."""
+    """Degenerate geometry: a zero-length ray, a ray parallel to a plane, every target behind the hand."""
 
 
 class DataFormatError(InputError):

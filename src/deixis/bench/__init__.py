@@ -30,7 +30,7 @@ BENCH_MODULES = ("deixis.bench.resolve", "deixis.bench.perception", "deixis.benc
 
 @dataclass(frozen=True)
 class BenchContext:
-    """Settings shared by all benchmarks: ``repeat`` timed runs (the median is reported), a seed, quick mode."""
+    """Shared settings: ``repeat`` timed runs (the median is reported), a seed, quick mode."""
 
     repeat: int = 20
     seed: int = 0

@@ -13,9 +13,7 @@ from deixis.geometry.rays import as_points
 __all__ = ["angles_from_points", "angles_in_hand", "points_to_hand"]
 
 
-def points_to_hand(
-    points: ArrayLike, origin: ArrayLike, hand2world: ArrayLike
-) -> NDArray[np.float64]:
+def points_to_hand(points: ArrayLike, origin: ArrayLike, hand2world: ArrayLike) -> NDArray[np.float64]:
     """Express world ``points`` of shape ``(..., n, 3)`` in hand frames.
 
     ``origin`` has shape ``(..., 3)`` and ``hand2world`` shape ``(..., 3, 3)`` (columns = hand axes);

@@ -54,10 +54,7 @@ def _stats(angles: NDArray[np.float64], full: bool) -> TargetStats:
         raise InputError(f"need at least 2 trials to estimate a spread, got {n}")
     cov = np.cov(angles, rowvar=False, ddof=1)
     std = np.sqrt(np.maximum(np.diag(cov), _MIN_SIGMA**2))
-    if not full:
-        cov = np.diag(std**2)
-    else:
-        cov = cov + np.eye(2) * _MIN_SIGMA**2 * 1e-3
+    cov = cov + np.eye(2) * _MIN_SIGMA**2 * 1e-3 if full else np.diag(std**2)
     return TargetStats(mean, std, cov, n)
 
 
@@ -230,9 +227,9 @@ class AngularErrorModel:
         residual = a - self.mean_ if correction else a
         return mahalanobis(residual, self.covariance_, metric=self.metric)
 
-    def target_angles(self, pose: Pose, points: ArrayLike, *, arm: str = "right") -> tuple[
-        NDArray[np.float64], NDArray[np.bool_]
-    ]:
+    def target_angles(
+        self, pose: Pose, points: ArrayLike, *, arm: str = "right"
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Angles ``(n, 2)`` of world ``points`` in this model's hand frame of ``pose``, and ``in_front``."""
         ray = pose.ray(self.ray, arm)
         rot = hand_frames(ray.direction, pose.up, frame=self.frame, sensor_z=pose.sensor_z)

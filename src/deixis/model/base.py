@@ -77,7 +77,7 @@ def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             json.dump(data, fh, indent=2)
             fh.write("\n")
-        os.replace(tmp, target)
+        Path(tmp).replace(target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -93,7 +93,7 @@ def read_model_file(path: str | os.PathLike[str]) -> PointingModel:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise DataFormatError(f"{p}: not a readable JSON model file ({err})") from err
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise DataFormatError(f"{p}: not a deixis model file (expected \"format\": \"{FORMAT}\")")
+        raise DataFormatError(f'{p}: not a deixis model file (expected "format": "{FORMAT}")')
     kind = data.get("kind")
     if kind not in _KINDS:
         _load_builtin_kinds()

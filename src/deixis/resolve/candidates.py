@@ -104,7 +104,7 @@ class Candidates:
         *,
         ignore: Sequence[str] = ("", "-1", "background"),
     ) -> Candidates:
-        """A cloud ``(n_points, 3)`` with a per-point object id; ids in ``ignore`` and NaN points are dropped."""
+        """A cloud ``(n_points, 3)`` with per-point object ids; ``ignore`` ids and NaN points are dropped."""
         pts = as_points(points, "cloud points").reshape(-1, 3)
         ids = np.asarray(point_ids).astype(str).reshape(-1)
         if ids.shape[0] != pts.shape[0]:

@@ -28,7 +28,9 @@ def _viewpoint(pose: Pose, arm: str) -> np.ndarray:
     raise InputError("cannot phrase a question: the pose has no head, neck, shoulder or hand")
 
 
-def describe_candidates(labels: Sequence[str | None], positions: ArrayLike, pose: Pose, arm: str) -> list[str]:
+def describe_candidates(
+    labels: Sequence[str | None], positions: ArrayLike, pose: Pose, arm: str
+) -> list[str]:
     """Phrases naming each candidate, e.g. ``["the cup on the left", "the bowl on the right"]``."""
     pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     n = pos.shape[0]
@@ -39,7 +41,11 @@ def describe_candidates(labels: Sequence[str | None], positions: ArrayLike, pose
     forward = pos.mean(axis=0) - eye
     forward = forward - np.dot(forward, up) * up
     if np.linalg.norm(forward) < 1e-9:
-        forward = pose.ray("elbow-hand", arm).direction if Joint(f"{arm}_elbow") in pose.joints else np.cross(up, [1.0, 0, 0])
+        forward = (
+            pose.ray("elbow-hand", arm).direction
+            if Joint(f"{arm}_elbow") in pose.joints
+            else np.cross(up, [1.0, 0, 0])
+        )
         forward = forward - np.dot(forward, up) * up
     forward = forward / np.linalg.norm(forward)
     right = np.cross(forward, up)
@@ -52,9 +58,17 @@ def describe_candidates(labels: Sequence[str | None], positions: ArrayLike, pose
         lat_gap = abs(lateral[0] - lateral[1])
         dep_gap = abs(depth[0] - depth[1])
         if lat_gap >= dep_gap:
-            sides = ("on the left", "on the right") if lateral[0] < lateral[1] else ("on the right", "on the left")
+            sides = (
+                ("on the left", "on the right")
+                if lateral[0] < lateral[1]
+                else ("on the right", "on the left")
+            )
         else:
-            sides = ("nearer to you", "farther away") if depth[0] < depth[1] else ("farther away", "nearer to you")
+            sides = (
+                ("nearer to you", "farther away")
+                if depth[0] < depth[1]
+                else ("farther away", "nearer to you")
+            )
         return [f"the {nouns[i]} {sides[i]}" for i in range(2)]
     order = np.argsort(lateral)
     rank = np.empty(n, dtype=int)
@@ -77,10 +91,8 @@ def _ordinal(k: int) -> str:
     return {1: "first", 2: "second", 3: "third", 4: "fourth", 5: "fifth"}.get(k, f"{k}th")
 
 
-def clarification_question(
-    labels: Sequence[str | None], positions: ArrayLike, pose: Pose, arm: str
-) -> str:
-    """The question to ask when ambiguous: ``"Did you mean the cup on the left or the bowl on the right?"``."""
+def clarification_question(labels: Sequence[str | None], positions: ArrayLike, pose: Pose, arm: str) -> str:
+    """The question to ask, e.g. ``"Did you mean the cup on the left or the bowl on the right?"``."""
     phrases = describe_candidates(labels, positions, pose, arm)
     if len(phrases) == 1:
         return f"Did you mean {phrases[0]}?"

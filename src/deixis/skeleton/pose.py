@@ -50,7 +50,9 @@ class Pose:
             try:
                 arr = np.asarray(value, dtype=np.float64)
             except (TypeError, ValueError):
-                raise InputError(f"joint {joint.value!r}: expected [x, y, z] numbers, got {value!r:.60}") from None
+                raise InputError(
+                    f"joint {joint.value!r}: expected [x, y, z] numbers, got {value!r:.60}"
+                ) from None
             if arr.shape != (3,):
                 raise InputError(f"joint {joint.value!r}: expected [x, y, z], got shape {arr.shape}")
             if not np.all(np.isfinite(arr)):
@@ -64,16 +66,14 @@ class Pose:
         object.__setattr__(self, "sensor_z", _frozen_copy(unit(self.sensor_z, "sensor z axis")))
 
     @classmethod
-    def from_dict(
-        cls, data: Mapping[str, Any], up: ArrayLike | None = None, source: str = "joints"
-    ) -> Pose:
+    def from_dict(cls, data: Mapping[str, Any], up: ArrayLike | None = None, source: str = "joints") -> Pose:
         """Build from ``{"right_hand": [x, y, z], ...}``; an ``"up"`` key is used when ``up`` is None.
 
         ``source`` names the input in error messages (e.g. the file's path).
         """
         if not isinstance(data, Mapping):
             raise InputError(f"{source}: expected an object mapping joint names to [x, y, z]")
-        joints: dict[Joint, ArrayLike] = {}
+        joints: dict[Joint, Any] = {}
         file_up = None
         for name, value in data.items():
             if name == "up":
@@ -100,7 +100,8 @@ class Pose:
         if joint in self.joints:
             return self.joints[joint]
         raise InputError(
-            f"joint {joint.value!r} is missing (have: {', '.join(sorted(j.value for j in self.joints)) or 'none'})"
+            f"joint {joint.value!r} is missing "
+            f"(have: {', '.join(sorted(j.value for j in self.joints)) or 'none'})"
         )
 
     def ray(self, spec: str | RaySpec, arm: str = "right") -> Ray:
