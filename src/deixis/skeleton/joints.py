@@ -34,6 +34,8 @@ class Joint(StrEnum):
     RIGHT_CLAVICLE = "right_clavicle"
     LEFT_SHOULDER = "left_shoulder"
     RIGHT_SHOULDER = "right_shoulder"
+    LEFT_UPPER_ARM = "left_upper_arm"
+    RIGHT_UPPER_ARM = "right_upper_arm"
     LEFT_ELBOW = "left_elbow"
     RIGHT_ELBOW = "right_elbow"
     LEFT_FOREARM = "left_forearm"
