@@ -123,10 +123,15 @@ def load_model(spec: str | os.PathLike[str], *, metric: str | None = None) -> Po
     ``metric`` overrides the metric of single-ray angular models (``mahalanobis`` or ``paper``).
     """
     from deixis.model.angular import AngularErrorModel
-    from deixis.model.presets import preset_names
+    from deixis.model.presets import preset_row
 
     text = str(spec)
-    if text.lower() in {n.lower() for n in preset_names()}:
+    try:
+        preset_row(text)
+        is_preset = True
+    except InputError:
+        is_preset = False
+    if is_preset:
         model: PointingModel = AngularErrorModel.from_preset(text)
     elif Path(text).suffix.lower() == ".json" or Path(text).exists():
         model = read_model_file(text)

@@ -6,7 +6,8 @@ Rules (``rule=``)
     second-least distances is compared with ``ratio``: above it the pointing is *ambiguous*.
     ``"threshold"`` (the paper's Sec. 8 reading): ambiguous as soon as two candidates have
     ``D <= d_thresh``.
-    ``"probability"``: *unique* when the best candidate's probability is at least ``p_unique``,
+    ``"probability"``: *unique* when the best candidate's probability is at least ``p_unique``
+    (default 0.8: with "none" at ``D = 2`` the best candidate can reach at most 88%),
     *none* when the "none of these" hypothesis is the most probable, else *ambiguous* among the
     candidates whose probability is at least ``p_min``.
 
@@ -52,7 +53,7 @@ class ResolverConfig:
     ratio: float = 0.5
     correction: bool = True
     none_distance: float | None = None
-    p_unique: float = 0.9
+    p_unique: float = 0.8
     p_min: float = 0.1
 
     def __post_init__(self) -> None:

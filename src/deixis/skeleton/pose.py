@@ -110,20 +110,25 @@ class Pose:
         return Ray.from_points(self.joint(rs.from_joint, arm), self.joint(rs.to_joint, arm), name=f"{rs} ray")
 
     def pointing_arm(self) -> str:
-        """The arm most likely pointing: the one whose hand is farther from its shoulder (or the only one)."""
-        reach: dict[str, float] = {}
+        """The arm most likely pointing: the one raised furthest from hanging straight down.
+
+        Scored by the angle between the shoulder->hand vector (elbow->hand without a shoulder) and
+        "down"; an arm with no hand joint is never chosen.
+        """
+        score: dict[str, float] = {}
         for arm in ARMS:
             hand = self.joints.get(Joint(f"{arm}_hand"))
-            shoulder = self.joints.get(Joint(f"{arm}_shoulder"))
+            base = self.joints.get(Joint(f"{arm}_shoulder"))
+            if base is None:
+                base = self.joints.get(Joint(f"{arm}_elbow"))
             if hand is None:
                 continue
-            if shoulder is None:
-                reach[arm] = 0.0
-            else:
-                reach[arm] = float(np.linalg.norm(hand - shoulder))
-        if not reach:
+            v = hand - base if base is not None else np.zeros(3)
+            n = float(np.linalg.norm(v))
+            score[arm] = float(np.arccos(np.clip(np.dot(v, -self.up) / n, -1, 1))) if n > 1e-9 else 0.0
+        if not score:
             raise InputError("no hand joint: need 'right_hand' or 'left_hand' to tell the pointing arm")
-        return max(reach, key=lambda arm: reach[arm])
+        return max(score, key=lambda arm: score[arm])
 
     def translated(self, offset: ArrayLike) -> Pose:
         """This pose moved by ``offset``."""
