@@ -1,0 +1,181 @@
+"""MediaPipe Pose Landmarker as a skeleton tracker: colour image -> 33 landmarks in pixels.
+
+The model is never downloaded: pass the path of a ``pose_landmarker_*.task`` bundle (Google publishes
+``pose_landmarker_{lite,full,heavy}.task``), or set ``DEIXIS_POSE_MODEL``; the default place searched last
+is ``~/.cache/deixis/pose_landmarker_full.task``. Landmark names follow MediaPipe's 33-point topology;
+:mod:`deixis.skeleton.trackers` maps them onto deixis joints. MediaPipe's "left" is the person's left.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from deixis.errors import DataFormatError, InputError, MissingDependencyError
+
+__all__ = ["LANDMARK_NAMES", "Landmarks2D", "MediaPipePose", "default_model_path", "quiet_native_stderr"]
+
+#: MediaPipe Pose's 33 landmarks, in index order.
+LANDMARK_NAMES = (
+    "nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
+    "right_eye_outer", "left_ear", "right_ear", "mouth_left", "mouth_right", "left_shoulder",
+    "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_pinky",
+    "right_pinky", "left_index", "right_index", "left_thumb", "right_thumb", "left_hip", "right_hip",
+    "left_knee", "right_knee", "left_ankle", "right_ankle", "left_heel", "right_heel",
+    "left_foot_index", "right_foot_index",
+)  # fmt: skip
+
+
+@contextlib.contextmanager
+def quiet_native_stderr() -> Iterator[None]:
+    """Silence what native code (LiteRT, glog) writes to file descriptor 2, for the duration.
+
+    MediaPipe's C++ side logs several dozen INFO/WARNING lines when a model loads; Python exceptions are
+    unaffected. Set ``DEIXIS_NATIVE_LOGS=1`` to see them.
+    """
+    if os.environ.get("DEIXIS_NATIVE_LOGS") == "1":
+        yield
+        return
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    try:
+        with Path(os.devnull).open("w") as devnull:
+            os.dup2(devnull.fileno(), fd)
+            yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def default_model_path() -> Path | None:
+    """``$DEIXIS_POSE_MODEL`` or ``~/.cache/deixis/pose_landmarker_full.task`` if it exists."""
+    env = os.environ.get("DEIXIS_POSE_MODEL")
+    if env:
+        return Path(env)
+    cached = Path.home() / ".cache" / "deixis" / "pose_landmarker_full.task"
+    return cached if cached.exists() else None
+
+
+@dataclass(frozen=True)
+class Landmarks2D:
+    """One person's landmarks: ``pixels`` (33, 2) as (u, v), ``confidence`` (33,) in [0, 1]."""
+
+    pixels: NDArray[np.float64]
+    confidence: NDArray[np.float64]
+    names: tuple[str, ...] = LANDMARK_NAMES
+
+
+class MediaPipePose:
+    """A MediaPipe Pose Landmarker (Tasks API) on the CPU.
+
+    Parameters
+    ----------
+    model_path : path, optional
+        The ``.task`` bundle; default :func:`default_model_path`.
+    num_poses : int
+        How many people to detect at most.
+    video : bool
+        Use the VIDEO running mode (tracking between frames; give increasing timestamps).
+    min_confidence : float
+        Detection, presence and tracking confidence thresholds.
+
+    Use as a context manager, or call :meth:`close`.
+    """
+
+    def __init__(
+        self,
+        model_path: str | os.PathLike[str] | None = None,
+        *,
+        num_poses: int = 1,
+        video: bool = False,
+        min_confidence: float = 0.5,
+    ) -> None:
+        path = Path(model_path) if model_path is not None else default_model_path()
+        if path is None:
+            raise InputError(
+                "no pose model: pass the path of a MediaPipe pose_landmarker .task file "
+                "(or set DEIXIS_POSE_MODEL); deixis never downloads models"
+            )
+        if not path.is_file():
+            raise DataFormatError(f"{path}: no such pose model file")
+        try:
+            from mediapipe.tasks.python import BaseOptions, vision
+        except ImportError as err:
+            raise MissingDependencyError(
+                "MediaPipe is needed for pose estimation: pip install 'deixis[pose]'"
+            ) from err
+        self._video = video
+        options = vision.PoseLandmarkerOptions(
+            base_options=BaseOptions(model_asset_path=str(path)),
+            running_mode=vision.RunningMode.VIDEO if video else vision.RunningMode.IMAGE,
+            num_poses=num_poses,
+            min_pose_detection_confidence=min_confidence,
+            min_pose_presence_confidence=min_confidence,
+            min_tracking_confidence=min_confidence,
+        )
+        self._warm = False
+        try:
+            with quiet_native_stderr():
+                self._landmarker: Any = vision.PoseLandmarker.create_from_options(options)
+        except (RuntimeError, ValueError) as err:
+            raise DataFormatError(f"{path}: not a usable MediaPipe pose model ({err})") from err
+
+    def detect(self, color_rgb: NDArray[np.uint8], timestamp_ms: int | None = None) -> list[Landmarks2D]:
+        """Landmarks of every person found in an RGB ``uint8`` image of shape ``(height, width, 3)``."""
+        import mediapipe as mp
+
+        img = np.asarray(color_rgb)
+        if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
+            raise InputError(f"expected an RGB uint8 image of shape (h, w, 3), got {img.dtype} {img.shape}")
+        h, w = img.shape[:2]
+        image = mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(img))
+        if self._video and timestamp_ms is None:
+            raise InputError("video mode needs a timestamp_ms per frame")
+        with quiet_native_stderr() if not self._warm else contextlib.nullcontext():
+            if self._video:
+                result = self._landmarker.detect_for_video(image, int(timestamp_ms or 0))
+            else:
+                result = self._landmarker.detect(image)
+        self._warm = True
+        people = []
+        for landmarks in result.pose_landmarks:
+            px = np.array([[lm.x * w, lm.y * h] for lm in landmarks], dtype=np.float64)
+            conf = np.array(
+                [min(float(lm.visibility or 0.0), float(lm.presence or 0.0)) for lm in landmarks],
+                dtype=np.float64,
+            )
+            people.append(Landmarks2D(px, np.clip(conf, 0.0, 1.0)))
+        return people
+
+    def close(self) -> None:
+        """Release the landmarker."""
+        if getattr(self, "_landmarker", None) is not None:
+            with quiet_native_stderr():
+                self._landmarker.close()
+            self._landmarker = None
+
+    def __enter__(self) -> MediaPipePose:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # close quietly if the caller forgot (MediaPipe's own __del__ is noisy)
+        with contextlib.suppress(Exception):
+            self.close()
