@@ -1,0 +1,449 @@
+"""Per-pixel kernels of the perception front end (numba, compiled on first use and cached on disk).
+
+Everything here works on *flat* views: an organized cloud of shape ``(height, width, 3)`` is passed as
+``(height * width, 3)`` (a free reshape of a C-contiguous array) with the width alongside. Invalid
+points are NaN. Plane parameters are passed as ``(nx, ny, nz, d)`` with ``n·p + d = 0``. These are
+implementation details of :mod:`deixis.perception.cloud`, :mod:`deixis.perception.planes` and
+:mod:`deixis.perception.segment`; their plain-numpy counterparts (and tests against them) live there.
+
+Label codes written by :func:`label_runs` (``labels`` array, one per pixel): ``>= 0`` the pixel's
+run, ``-1`` invalid depth, ``-2`` plane inlier, ``-3`` excluded (below the plane, too low or too high
+above it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+#: Fast-math flags that keep NaN and infinity semantics (the kernels test ``z == z`` for invalid points):
+#: contraction into fused multiply-adds, reassociation, no signed zeros, reciprocal approximations.
+_FAST = {"contract", "reassoc", "nsz", "arcp"}
+
+INVALID = -1
+PLANE = -2
+EXCLUDED = -3
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def depth_to_cloud(depth, scale, fx, fy, cx, cy, min_depth, max_depth, out):  # type: ignore[no-untyped-def]
+    """Fill ``out`` (h*w, 3) float32 from ``depth`` (h, w) times ``scale``; returns the valid count."""
+    h, w = depth.shape
+    inv_fx = 1.0 / fx
+    inv_fy = 1.0 / fy
+    nan = np.float32(np.nan)
+    n_valid = 0
+    for i in range(h):
+        y_factor = (i - cy) * inv_fy
+        row = i * w
+        for j in range(w):
+            z = depth[i, j] * scale
+            k = row + j
+            if z >= min_depth and z <= max_depth:
+                out[k, 0] = z * (j - cx) * inv_fx
+                out[k, 1] = z * y_factor
+                out[k, 2] = z
+                n_valid += 1
+            else:
+                out[k, 0] = nan
+                out[k, 1] = nan
+                out[k, 2] = nan
+    return n_valid
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
+    depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments
+):
+    """:func:`depth_to_cloud` and :func:`plane_moments` in one sweep (the tracked-plane fast path)."""
+    h, w = depth.shape
+    inv_fx = 1.0 / fx
+    inv_fy = 1.0 / fy
+    n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
+    r0, r1, r2 = ref[0], ref[1], ref[2]
+    nan = np.float32(np.nan)
+    n_valid = 0
+    c = 0.0
+    sx = sy = sz = 0.0
+    sxx = sxy = sxz = syy = syz = szz = 0.0
+    for i in range(h):
+        y_factor = (i - cy) * inv_fy
+        row = i * w
+        for j in range(w):
+            z = depth[i, j] * scale
+            k = row + j
+            if z >= min_depth and z <= max_depth:
+                x = z * (j - cx) * inv_fx
+                y = z * y_factor
+                out[k, 0] = x
+                out[k, 1] = y
+                out[k, 2] = z
+                n_valid += 1
+                dist = n0 * x + n1 * y + n2 * z + d
+                if abs(dist) <= threshold:
+                    x -= r0
+                    y -= r1
+                    zz = z - r2
+                    c += 1.0
+                    sx += x
+                    sy += y
+                    sz += zz
+                    sxx += x * x
+                    sxy += x * y
+                    sxz += x * zz
+                    syy += y * y
+                    syz += y * zz
+                    szz += zz * zz
+            else:
+                out[k, 0] = nan
+                out[k, 1] = nan
+                out[k, 2] = nan
+    moments[0] = c
+    moments[1] = sx
+    moments[2] = sy
+    moments[3] = sz
+    moments[4] = sxx
+    moments[5] = sxy
+    moments[6] = sxz
+    moments[7] = syy
+    moments[8] = syz
+    moments[9] = szz
+    moments[10] = n_valid
+    return int(c)
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def plane_moments(points, plane, threshold, ref, moments):  # type: ignore[no-untyped-def]
+    """Accumulate, over points within ``threshold`` of ``plane``, the count and first and second moments
+    about ``ref``: ``moments = [n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz, n_valid]`` (float64), the
+    last entry counting every valid (non-NaN) point. Returns the inlier count."""
+    n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
+    r0, r1, r2 = ref[0], ref[1], ref[2]
+    c = 0.0
+    n_valid = 0
+    sx = sy = sz = 0.0
+    sxx = sxy = sxz = syy = syz = szz = 0.0
+    for k in range(points.shape[0]):
+        x = points[k, 0]
+        y = points[k, 1]
+        z = points[k, 2]
+        if z == z:
+            n_valid += 1
+        dist = n0 * x + n1 * y + n2 * z + d
+        if abs(dist) <= threshold:  # False for NaN
+            x -= r0
+            y -= r1
+            z -= r2
+            c += 1.0
+            sx += x
+            sy += y
+            sz += z
+            sxx += x * x
+            sxy += x * y
+            sxz += x * z
+            syy += y * y
+            syz += y * z
+            szz += z * z
+    moments[0] = c
+    moments[1] = sx
+    moments[2] = sy
+    moments[3] = sz
+    moments[4] = sxx
+    moments[5] = sxy
+    moments[6] = sxz
+    moments[7] = syy
+    moments[8] = syz
+    moments[9] = szz
+    moments[10] = n_valid
+    return int(c)
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def count_inliers(points, plane, threshold):  # type: ignore[no-untyped-def]
+    """Number of points within ``threshold`` of ``plane``."""
+    n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
+    c = 0
+    for k in range(points.shape[0]):
+        dist = n0 * points[k, 0] + n1 * points[k, 1] + n2 * points[k, 2] + d
+        if abs(dist) <= threshold:
+            c += 1
+    return c
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def ransac_score(sample, triples, up, cos_min, threshold, planes, counts):  # type: ignore[no-untyped-def]
+    """Score plane hypotheses through ``sample[triples[k]]`` by their inlier count in ``sample``.
+
+    ``planes[k]`` gets the hypothesis, normal oriented towards the origin (the camera: ``d >= 0``);
+    degenerate triples, and (when ``up`` is non-zero) normals more than ``arccos(cos_min)`` away from
+    ``up``, get ``counts[k] = -1``.
+    """
+    m = sample.shape[0]
+    use_up = up[0] != 0.0 or up[1] != 0.0 or up[2] != 0.0
+    for k in range(triples.shape[0]):
+        a = triples[k, 0]
+        b = triples[k, 1]
+        c = triples[k, 2]
+        ux = sample[b, 0] - sample[a, 0]
+        uy = sample[b, 1] - sample[a, 1]
+        uz = sample[b, 2] - sample[a, 2]
+        vx = sample[c, 0] - sample[a, 0]
+        vy = sample[c, 1] - sample[a, 1]
+        vz = sample[c, 2] - sample[a, 2]
+        nx = uy * vz - uz * vy
+        ny = uz * vx - ux * vz
+        nz = ux * vy - uy * vx
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        counts[k] = -1
+        if not norm > 1e-12:
+            continue
+        nx /= norm
+        ny /= norm
+        nz /= norm
+        d = -(nx * sample[a, 0] + ny * sample[a, 1] + nz * sample[a, 2])
+        if d < 0.0:
+            nx, ny, nz, d = -nx, -ny, -nz, -d
+        if use_up and nx * up[0] + ny * up[1] + nz * up[2] < cos_min:
+            continue
+        planes[k, 0] = nx
+        planes[k, 1] = ny
+        planes[k, 2] = nz
+        planes[k, 3] = d
+        cnt = 0
+        for i in range(m):
+            dist = nx * sample[i, 0] + ny * sample[i, 1] + nz * sample[i, 2] + d
+            if abs(dist) <= threshold:
+                cnt += 1
+        counts[k] = cnt
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _find(parent, x):  # type: ignore[no-untyped-def]
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]
+        x = parent[x]
+    return x
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def label_runs(  # type: ignore[no-untyped-def]
+    points,
+    width,
+    plane,
+    frame,
+    inlier_threshold,
+    min_height,
+    max_height,
+    jump_abs,
+    jump_quad,
+    labels,
+    parent,
+    run_start,
+    run_len,
+    run_sum,
+    run_lo,
+    run_hi,
+):
+    """Connected components of the points standing on ``plane`` (the [29] approach), first pass.
+
+    A pixel is an object pixel when its height ``h = n·p + d`` above the plane is in
+    ``(max(inlier_threshold, min_height), max_height]``. Two 4-neighbouring object pixels are joined
+    when their 3D distance is below ``jump_abs + jump_quad * z^2`` (a depth-discontinuity cut that
+    grows like the sensor's depth noise).
+
+    Run-based: joined pixels of one row form a *run* (``run_start`` flat index, ``run_len``); runs are
+    numbered in scan order and their number written to ``labels`` (negative codes, module docstring,
+    for the other pixels). A run is merged with each run above that it touches through a joined
+    vertical pair, in a union-find forest over runs in ``parent`` (always ``parent[r] <= r``: unions
+    keep the smaller root); consecutive pixels touching the same run above skip the union. Per run it
+    accumulates the coordinate sums and the bounds of ``(u, v, h)``, where ``u``, ``v`` are the first
+    two rows of ``frame`` applied to ``p`` (the in-plane axes; see :func:`merge_runs`).
+    Run arrays need room for every run (at most one per pixel). Returns ``(n_runs, n_object_pixels)``.
+    """
+    n = points.shape[0]
+    height = n // width
+    n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
+    f00, f01, f02 = frame[0, 0], frame[0, 1], frame[0, 2]
+    f10, f11, f12 = frame[1, 0], frame[1, 1], frame[1, 2]
+    low = max(inlier_threshold, min_height)
+    inf = np.inf
+    n_runs = 0
+    n_pix = 0
+    for i in range(height):
+        row = i * width
+        cur = -1
+        last_up = -1
+        cnt = 0
+        s0 = s1 = s2 = 0.0
+        l0 = l1 = l2 = inf
+        h0 = h1 = h2 = -inf
+        for j in range(width + 1):
+            obj = False
+            joined = False
+            k = row + j
+            x = y = z = hgt = 0.0
+            if j < width:
+                x = points[k, 0]
+                y = points[k, 1]
+                z = points[k, 2]
+                if z != z:
+                    labels[k] = -1
+                else:
+                    hgt = n0 * x + n1 * y + n2 * z + d
+                    if abs(hgt) <= inlier_threshold:
+                        labels[k] = -2
+                    elif hgt <= low or hgt > max_height:
+                        labels[k] = -3
+                    else:
+                        obj = True
+            tol = jump_abs + jump_quad * z * z
+            tol2 = tol * tol
+            if obj and cur >= 0:
+                dx = x - points[k - 1, 0]
+                dy = y - points[k - 1, 1]
+                dz = z - points[k - 1, 2]
+                joined = dx * dx + dy * dy + dz * dz < tol2
+            if cur >= 0 and not joined:  # the current run ends: store its statistics
+                run_len[cur] = cnt
+                run_sum[cur, 0] = s0
+                run_sum[cur, 1] = s1
+                run_sum[cur, 2] = s2
+                run_lo[cur, 0] = l0
+                run_lo[cur, 1] = l1
+                run_lo[cur, 2] = l2
+                run_hi[cur, 0] = h0
+                run_hi[cur, 1] = h1
+                run_hi[cur, 2] = h2
+                cur = -1
+            if not obj:
+                continue
+            if cur < 0:
+                cur = n_runs
+                n_runs += 1
+                parent[cur] = cur
+                run_start[cur] = k
+                last_up = -1
+                cnt = 0
+                s0 = s1 = s2 = 0.0
+                l0 = l1 = l2 = inf
+                h0 = h1 = h2 = -inf
+            labels[k] = cur
+            n_pix += 1
+            cnt += 1
+            s0 += x
+            s1 += y
+            s2 += z
+            q0 = f00 * x + f01 * y + f02 * z
+            q1 = f10 * x + f11 * y + f12 * z
+            l0 = min(l0, q0)
+            h0 = max(h0, q0)
+            l1 = min(l1, q1)
+            h1 = max(h1, q1)
+            l2 = min(l2, hgt)
+            h2 = max(h2, hgt)
+            if i > 0:
+                u = labels[k - width]
+                if u >= 0 and u != last_up:
+                    dx = x - points[k - width, 0]
+                    dy = y - points[k - width, 1]
+                    dz = z - points[k - width, 2]
+                    if dx * dx + dy * dy + dz * dz < tol2:
+                        last_up = u
+                        ra = _find(parent, u)
+                        rb = _find(parent, cur)
+                        if ra < rb:
+                            parent[rb] = ra
+                        elif rb < ra:
+                            parent[ra] = rb
+    return n_runs, n_pix
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def merge_runs(  # type: ignore[no-untyped-def]
+    n_runs,
+    width,
+    parent,
+    run_comp,
+    run_start,
+    run_len,
+    run_sum,
+    run_lo,
+    run_hi,
+    frame,
+    origin,
+    counts,
+    sums,
+    lo,
+    hi,
+    bbox,
+):
+    """Second pass, over runs only: number the components ``0..n-1`` (``run_comp[r]``) and merge the
+    runs' statistics into per-component ``counts``, ``sums``, bounds ``lo``/``hi`` of ``(u, v, h)``
+    and pixel ``bbox = (u_min, v_min, u_max, v_max)`` (inclusive).
+
+    Runs are visited in increasing order; since ``parent[r] <= r``, ``parent[r]`` already points at
+    its final root then, so one indirection finds the root, and roots are numbered before their
+    members. The in-plane bounds of :func:`label_runs` are about the camera origin; they are shifted
+    here to be about ``origin`` (a point of the plane): ``u - frame[0] @ origin``. Component arrays
+    need a row per component (``n_runs`` rows are always enough). Returns the component count.
+    """
+    n_comp = 0
+    for r in range(n_runs):
+        p = parent[r]
+        if p == r:
+            run_comp[r] = n_comp
+            n_comp += 1
+        else:
+            root = parent[p]
+            parent[r] = root
+            run_comp[r] = run_comp[root]
+    for c in range(n_comp):
+        counts[c] = 0
+        lo[c, 0] = lo[c, 1] = lo[c, 2] = np.inf
+        hi[c, 0] = hi[c, 1] = hi[c, 2] = -np.inf
+        sums[c, 0] = sums[c, 1] = sums[c, 2] = 0.0
+        bbox[c, 0] = bbox[c, 1] = 1 << 30
+        bbox[c, 2] = bbox[c, 3] = -1
+    shift0 = frame[0, 0] * origin[0] + frame[0, 1] * origin[1] + frame[0, 2] * origin[2]
+    shift1 = frame[1, 0] * origin[0] + frame[1, 1] * origin[1] + frame[1, 2] * origin[2]
+    for r in range(n_runs):
+        c = run_comp[r]
+        counts[c] += run_len[r]
+        for a in range(3):
+            sums[c, a] += run_sum[r, a]
+        lo[c, 0] = min(lo[c, 0], run_lo[r, 0] - shift0)
+        hi[c, 0] = max(hi[c, 0], run_hi[r, 0] - shift0)
+        lo[c, 1] = min(lo[c, 1], run_lo[r, 1] - shift1)
+        hi[c, 1] = max(hi[c, 1], run_hi[r, 1] - shift1)
+        lo[c, 2] = min(lo[c, 2], run_lo[r, 2])
+        hi[c, 2] = max(hi[c, 2], run_hi[r, 2])
+        k = run_start[r]
+        i = k // width
+        j = k - i * width
+        bbox[c, 0] = min(bbox[c, 0], j)
+        bbox[c, 1] = min(bbox[c, 1], i)
+        bbox[c, 2] = max(bbox[c, 2], j + run_len[r] - 1)
+        bbox[c, 3] = max(bbox[c, 3], i)
+    return n_comp
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def gather_runs(points, n_runs, run_comp, run_start, run_len, remap, offsets, out_points, out_index):  # type: ignore[no-untyped-def]
+    """Copy the points of kept components grouped by object: component ``c`` goes to object
+    ``remap[c]`` (``-1``: dropped), filling ``out_points[offsets[o]:offsets[o + 1]]`` in pixel order
+    and ``out_index`` with the flat pixel indices."""
+    fill = offsets[:-1].copy()
+    for r in range(n_runs):
+        o = remap[run_comp[r]]
+        if o < 0:
+            continue
+        f = fill[o]
+        k0 = run_start[r]
+        for t in range(run_len[r]):
+            out_points[f + t, 0] = points[k0 + t, 0]
+            out_points[f + t, 1] = points[k0 + t, 1]
+            out_points[f + t, 2] = points[k0 + t, 2]
+            out_index[f + t] = k0 + t
+        fill[o] = f + run_len[r]

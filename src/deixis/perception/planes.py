@@ -1,0 +1,324 @@
+"""Dominant planes (floor, table, wall): RANSAC with a least-squares refit, and a frame-to-frame tracker.
+
+Algorithm (:func:`fit_plane_ransac`): hypotheses through three points are scored on a random subsample
+of the valid points (a few thousand are plenty to rank planes covering a good part of the image), the
+best one's inliers in the *whole* cloud are refitted by least squares (the smallest principal axis of
+their scatter), twice, each time re-selecting the inliers. The refit runs on running moments
+accumulated in one pass (:func:`deixis.perception.kernels.plane_moments`), so it costs one sweep over
+the cloud. :class:`PlaneTracker` skips the hypotheses when the last frame's plane still explains the
+scene: it refits from the last plane's inliers and only re-runs RANSAC when that support collapses.
+
+Orientation: returned normals point towards the camera (the origin of the camera frame has a positive
+signed distance, ``offset > 0``). For a floor or table seen from above this normal is "up", so the
+signed distance of a point is its height above the surface.
+
+``up_hint``: restrict hypotheses to normals within ``max_tilt`` of a direction (in the cloud's frame),
+to find the supporting surface rather than a wall. In the camera optical frame of a roughly level
+camera, up is ``(0, -1, 0)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from deixis.errors import GeometryError, InputError
+from deixis.geometry.planes import Plane
+
+__all__ = [
+    "CAMERA_UP",
+    "PlaneFit",
+    "PlaneTracker",
+    "RansacConfig",
+    "fit_plane_lstsq",
+    "fit_plane_ransac",
+    "plane_from_moments",
+    "refit_plane",
+]
+
+#: Up in the camera optical frame of a level camera (y points down).
+CAMERA_UP = (0.0, -1.0, 0.0)
+
+
+@dataclass(frozen=True)
+class RansacConfig:
+    """RANSAC settings. Distances in metres, ``max_tilt`` in radians.
+
+    ``threshold``: inlier distance to the plane. ``n_hypotheses`` and ``n_sample``: hypotheses and the
+    size of the subsample that scores them. ``min_inliers``: least inlier fraction of the valid points
+    (and ``min_points`` absolute) for a plane to count as found. ``up_hint``/``max_tilt``: see the module
+    docstring; ``None`` accepts any orientation. ``refits``: least-squares refits on the full cloud.
+    """
+
+    threshold: float = 0.015
+    n_hypotheses: int = 128
+    n_sample: int = 2048
+    min_inliers: float = 0.05
+    min_points: int = 500
+    up_hint: tuple[float, float, float] | None = CAMERA_UP
+    max_tilt: float = float(np.deg2rad(45.0))
+    refits: int = 2
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.threshold) and self.threshold > 0):
+            raise InputError(f"plane threshold must be a positive distance in metres, got {self.threshold}")
+        if self.n_hypotheses < 1 or self.n_sample < 3:
+            raise InputError(
+                f"need n_hypotheses >= 1 and n_sample >= 3, got {self.n_hypotheses}, {self.n_sample}"
+            )
+        if not 0 <= self.min_inliers < 1:
+            raise InputError(f"min_inliers is a fraction in [0, 1), got {self.min_inliers}")
+        if self.min_points < 3:
+            raise InputError(f"min_points must be at least 3, got {self.min_points}")
+        if not 0 < self.max_tilt <= np.pi / 2:
+            raise InputError(f"max_tilt must be in (0, pi/2] radians, got {self.max_tilt}")
+        if self.refits < 0:
+            raise InputError(f"refits must be >= 0, got {self.refits}")
+        if self.up_hint is not None:
+            up = np.asarray(self.up_hint, dtype=np.float64)
+            if up.shape != (3,) or not np.all(np.isfinite(up)) or np.linalg.norm(up) < 1e-12:
+                raise InputError(f"up_hint must be a non-zero 3-vector, got {self.up_hint!r}")
+            object.__setattr__(self, "up_hint", tuple(float(v) for v in up / np.linalg.norm(up)))
+
+
+@dataclass(frozen=True)
+class PlaneFit:
+    """A fitted plane: ``plane`` (normal towards the camera), ``n_inliers`` within the threshold,
+    ``n_valid`` valid points seen, ``rms`` of inlier distances (metres) and whether it was ``tracked``."""
+
+    plane: Plane
+    n_inliers: int
+    n_valid: int
+    rms: float
+    tracked: bool = False
+
+    @property
+    def inlier_fraction(self) -> float:
+        return self.n_inliers / self.n_valid if self.n_valid else 0.0
+
+
+def _flat(points: ArrayLike) -> NDArray[np.float32] | NDArray[np.float64]:
+    arr = np.asarray(points)
+    if arr.ndim < 2 or arr.shape[-1] != 3:
+        raise InputError(f"expected points of shape (n_points, 3) or (height, width, 3), got {arr.shape}")
+    if arr.dtype not in (np.float32, np.float64):
+        arr = arr.astype(np.float64)
+    out: NDArray[np.float32] | NDArray[np.float64] = np.ascontiguousarray(arr).reshape(-1, 3)
+    return out
+
+
+def _oriented(normal: NDArray[np.float64], offset: float) -> Plane:
+    if offset < 0:
+        normal, offset = -normal, -offset
+    return Plane(normal, offset)
+
+
+def plane_from_moments(moments: NDArray[np.float64], ref: NDArray[np.float64]) -> tuple[Plane, float]:
+    """Least-squares plane (and rms distance) from ``[n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz]``
+    accumulated about ``ref``."""
+    n = moments[0]
+    if n < 3:
+        raise GeometryError(f"need at least 3 points to fit a plane, got {int(n)}")
+    mean = moments[1:4] / n
+    sxx, sxy, sxz, syy, syz, szz = moments[4:10] / n
+    cov = np.array([[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]]) - np.outer(mean, mean)
+    evals, evecs = np.linalg.eigh(cov)
+    normal = evecs[:, 0]
+    if not np.all(np.isfinite(normal)) or evals[1] <= 1e-14:
+        raise GeometryError("the points are collinear or coincide: no plane through them")
+    centroid = ref + mean
+    plane = _oriented(normal, -float(normal @ centroid))
+    return plane, float(np.sqrt(max(evals[0], 0.0)))
+
+
+def fit_plane_lstsq(points: ArrayLike) -> Plane:
+    """Least-squares plane through points ``(n_points, 3)`` (NaN rows ignored), normal towards the origin."""
+    pts = np.asarray(_flat(points), dtype=np.float64)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if pts.shape[0] < 3:
+        raise GeometryError(f"need at least 3 valid points to fit a plane, got {pts.shape[0]}")
+    centroid = pts.mean(axis=0)
+    _, s, vt = np.linalg.svd(pts - centroid, full_matrices=False)
+    if s.shape[0] < 2 or s[1] <= 1e-9 * max(s[0], 1e-300):
+        raise GeometryError("the points are collinear or coincide: no plane through them")
+    normal = vt[-1]
+    return _oriented(normal, -float(normal @ centroid))
+
+
+def refit_plane(
+    points: ArrayLike, plane: Plane, threshold: float, *, iterations: int = 1
+) -> tuple[Plane, int, float, int]:
+    """Refit ``plane`` by least squares to the points within ``threshold`` of it, ``iterations`` times.
+
+    Returns ``(plane, n_inliers, rms, n_valid)``: the inlier count is that of the last refit's input
+    set, ``n_valid`` the number of non-NaN points.
+    """
+    from deixis.perception import kernels
+
+    flat = _flat(points)
+    moments = np.zeros(11)
+    current = plane
+    count = 0
+    rms = float("nan")
+    for _ in range(max(1, iterations)):
+        ref = -current.offset * current.normal  # the plane's point nearest the origin
+        p4 = np.concatenate([current.normal, [current.offset]])
+        count = kernels.plane_moments(flat, p4, float(threshold), ref, moments)
+        if count < 3:
+            raise GeometryError(f"only {count} points lie within {threshold * 1000:.0f} mm of the plane")
+        current, rms = plane_from_moments(moments, ref)
+    return current, int(count), rms, int(moments[10])
+
+
+def _sample_valid(flat: NDArray[np.floating], m: int, rng: np.random.Generator) -> NDArray[np.float64]:
+    n = flat.shape[0]
+    idx = rng.integers(0, n, size=min(4 * m, max(n, 1)))
+    sample = flat[idx]
+    sample = sample[np.isfinite(sample[:, 2])]
+    if sample.shape[0] < m:  # sparse cloud: draw from the valid points directly
+        valid = np.flatnonzero(np.isfinite(flat[:, 2]))
+        if valid.size == 0:
+            return np.zeros((0, 3))
+        sample = flat[rng.choice(valid, size=min(m, valid.size), replace=False)]
+    return np.ascontiguousarray(sample[:m], dtype=np.float64)
+
+
+def fit_plane_ransac(
+    points: ArrayLike,
+    config: RansacConfig = RansacConfig(),
+    *,
+    rng: np.random.Generator | int | None = None,
+) -> PlaneFit:
+    """The dominant plane of a cloud ``(n_points, 3)`` or ``(height, width, 3)`` (NaN = invalid).
+
+    Raises :class:`GeometryError` when the cloud is empty or no plane has enough support (see
+    :class:`RansacConfig`).
+    """
+    from deixis.perception import kernels
+
+    gen = np.random.default_rng(rng)
+    flat = _flat(points)
+    sample = _sample_valid(flat, config.n_sample, gen)
+    if sample.shape[0] < 3:
+        raise GeometryError(f"no plane: the cloud has {sample.shape[0]} valid points")
+    triples = gen.integers(0, sample.shape[0], size=(config.n_hypotheses, 3))
+    planes = np.zeros((config.n_hypotheses, 4))
+    counts = np.zeros(config.n_hypotheses, dtype=np.int64)
+    up = np.zeros(3) if config.up_hint is None else np.asarray(config.up_hint)
+    kernels.ransac_score(
+        sample, triples, up, float(np.cos(config.max_tilt)), config.threshold, planes, counts
+    )
+    best = int(np.argmax(counts))
+    what = (
+        ""
+        if config.up_hint is None
+        else f" within {np.rad2deg(config.max_tilt):.0f} deg of up {config.up_hint}"
+    )
+    if counts[best] < 3:
+        raise GeometryError(f"no plane found{what}: no hypothesis had any support")
+    plane = Plane(planes[best, :3], planes[best, 3])
+    plane, n_in, rms, n_valid = refit_plane(flat, plane, config.threshold, iterations=max(1, config.refits))
+    if config.up_hint is not None and float(plane.normal @ up) < np.cos(config.max_tilt):
+        raise GeometryError(f"no plane found{what}: the best plane's refit tilted out of range")
+    need = max(config.min_points, int(np.ceil(config.min_inliers * n_valid)))
+    if n_in < need:
+        raise GeometryError(
+            f"no plane found{what}: the best has {n_in} inliers within {config.threshold * 1000:.0f} mm, "
+            f"need {need} ({config.min_inliers:.0%} of {n_valid} valid points)"
+        )
+    return PlaneFit(plane, n_in, n_valid, rms, tracked=False)
+
+
+class PlaneTracker:
+    """Track the dominant plane from frame to frame, re-running RANSAC only when it is lost.
+
+    :meth:`update` refits the last plane from its inliers in the new cloud (one least-squares pass). It
+    keeps the tracked plane when its support stays above ``keep`` times the support it had when it was
+    last estimated by RANSAC and it moved less than ``max_shift`` metres / ``max_turn`` radians;
+    otherwise (and on the first frame, or after :meth:`reset`) it runs :func:`fit_plane_ransac`.
+    """
+
+    def __init__(
+        self,
+        config: RansacConfig = RansacConfig(),
+        *,
+        keep: float = 0.7,
+        max_shift: float = 0.05,
+        max_turn: float = float(np.deg2rad(5.0)),
+        rng: np.random.Generator | int | None = None,
+    ) -> None:
+        if not 0 < keep <= 1:
+            raise InputError(f"keep must be in (0, 1], got {keep}")
+        self.config = config
+        self.keep = keep
+        self.max_shift = max_shift
+        self.max_turn = max_turn
+        self._rng = np.random.default_rng(rng)
+        self._last: PlaneFit | None = None
+        self._reference_support = 0.0
+        self.n_reestimates = 0
+
+    @property
+    def plane(self) -> Plane | None:
+        """The current plane, or None before the first frame."""
+        return None if self._last is None else self._last.plane
+
+    def reset(self) -> None:
+        """Forget the plane: the next :meth:`update` runs RANSAC."""
+        self._last = None
+
+    def update(self, points: ArrayLike) -> PlaneFit:
+        """The plane of this frame's cloud ``(height, width, 3)`` or ``(n_points, 3)``."""
+        flat = _flat(points)
+        if self._last is not None:
+            try:
+                plane, n_in, rms, n_valid = refit_plane(flat, self._last.plane, self.config.threshold)
+            except GeometryError:
+                pass
+            else:
+                fit = self._judge(plane, n_in, rms, n_valid)
+                if fit is not None:
+                    return fit
+        return self._reestimate(flat)
+
+    def update_from_moments(
+        self, points: ArrayLike, moments: NDArray[np.float64], ref: NDArray[np.float64]
+    ) -> PlaneFit:
+        """Like :meth:`update`, given the inlier ``moments`` of the current plane (accumulated about
+        ``ref``, see :func:`deixis.perception.kernels.plane_moments`) already computed for ``points``
+        (the fused depth-to-cloud fast path); falls back to RANSAC on ``points``."""
+        flat = _flat(points)
+        if self._last is not None and moments[0] >= 3:
+            try:
+                plane, rms = plane_from_moments(moments, ref)
+            except GeometryError:
+                pass
+            else:
+                fit = self._judge(plane, int(moments[0]), rms, int(moments[10]))
+                if fit is not None:
+                    return fit
+        return self._reestimate(flat)
+
+    def _judge(self, plane: Plane, n_in: int, rms: float, n_valid: int) -> PlaneFit | None:
+        last = self._last
+        assert last is not None
+        support = n_in / n_valid if n_valid else 0.0
+        turn = float(np.arccos(np.clip(plane.normal @ last.plane.normal, -1.0, 1.0)))
+        shift = abs(plane.offset - last.plane.offset)
+        if (
+            support >= self.keep * self._reference_support
+            and turn <= self.max_turn
+            and shift <= self.max_shift
+        ):
+            self._last = PlaneFit(plane, n_in, n_valid, rms, tracked=True)
+            return self._last
+        return None
+
+    def _reestimate(self, flat: NDArray[np.floating]) -> PlaneFit:
+        fit = fit_plane_ransac(flat, self.config, rng=self._rng)
+        self.n_reestimates += 1
+        self._last = fit
+        self._reference_support = fit.inlier_fraction
+        return fit
