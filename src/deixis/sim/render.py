@@ -582,7 +582,10 @@ def tabletop_scene(
     if wall_x is not None:
         structures += (
             Box(
-                np.array([wall_x + 0.05, 0.0, 1.25]), np.array([0.1, 6.0, 2.5]), (215, 210, 200), label="wall"
+                np.array([wall_x + 0.05, 0.0, 1.25]),
+                np.array([0.1, 6.0, 2.5]),
+                color=(215, 210, 200),
+                label="wall",
             ),
         )
     objects: tuple[Cylinder | Box, ...] = ()
