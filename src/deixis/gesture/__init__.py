@@ -1,1 +1,24 @@
-"""Pointing gesture recognition (paper Sec. 3.2) over skeleton streams."""
+"""Pointing gesture recognition (paper Sec. 3.2) over skeleton streams, and resolving whole recordings.
+
+:class:`GestureRecognizer` finds pointing holds in a recorded :class:`~deixis.skeleton.SkeletonStream`
+(always on, or the paper's request window), :class:`OnlineRecognizer` does the same frame by frame,
+and :func:`resolve_recording` resolves every detected gesture against candidate targets.
+"""
+
+from deixis.gesture.recognizer import (
+    FUSIONS,
+    GestureConfig,
+    GestureRecognizer,
+    OnlineRecognizer,
+    PointingGesture,
+    run_online,
+)
+
+__all__ = [
+    "FUSIONS",
+    "GestureConfig",
+    "GestureRecognizer",
+    "OnlineRecognizer",
+    "PointingGesture",
+    "run_online",
+]

@@ -1,0 +1,632 @@
+"""Pointing gesture recognition (paper Sec. 3.2) over skeleton streams, per person and per arm.
+
+The paper's recogniser: after a request, search a window of ``T`` seconds (``window``, 30 s) for a
+moment where (1) the forearm makes more than ``phi_g`` (45°) with the vertical axis and (2) the elbow
+and hand stay near-constant for ``Delta t_g`` (``hold_time``, 0.5 s). Here it also runs "always on"
+over a whole recording (:meth:`GestureRecognizer.detect`) and live, frame by frame
+(:class:`OnlineRecognizer`); all three share one state machine, so they give the same gestures.
+
+What "near-constant" means
+    A window of at least ``hold_time`` seconds (and ``min_frames`` frames) in which at least
+    ``min_good`` (80%) of the frames have both the elbow and the hand within ``hold_radius`` of the
+    window's median positions, and at least ``min_good`` of the frames pass the per-frame conditions.
+    The gesture's *onset* is the first frame of that window, which must itself be good; it *fires*
+    at the window's end.
+    The hold then continues while frames stay within ``extend_radius`` of those medians and pass the
+    conditions; failing frames for less than ``max_gap`` seconds are ignored (jitter, a dropped
+    joint), a longer failure ends the hold at its last good frame (its *end*).
+
+Robustness
+    Time is read from the stream, never counted in frames, so dropped frames and varying frame rates
+    only thin the window. Duplicated frames are merged by the readers (same stamp) or are simply a
+    perfectly still sample (same data, new stamp). Joints missing or below ``min_confidence`` make a
+    frame a gap; a gap longer than ``max_gap`` restarts the search, and a hold survives a gap of up
+    to ``max(max_gap, merge_gap)`` when the arm is still in place after it (a person leaving the
+    view for longer ends the gesture). A hold that breaks and resumes pointing the same way (within
+    ``merge_angle``, after at most ``merge_gap`` seconds) is one gesture.
+
+Extra evidence (on by default; ``None`` switches a condition off; :meth:`GestureConfig.paper` gives
+the paper's two conditions alone)
+    The paper's test was made for a standing user: a seated person resting the hands on the thighs
+    holds the forearms 50-65° from vertical and perfectly still, and crossed arms hold them
+    horizontal, so the paper's test fires on both. Three per-frame conditions (features defined in
+    :mod:`deixis.gesture.conditions`) reject these rest postures:
+
+    ``min_elbow_angle`` (100°)
+        The arm is extended at the elbow. Rejects crossed arms and hands on the hips (about 90-105°).
+    ``min_hand_offset`` (0.45 arm lengths)
+        The hand is away from the body's vertical axis. Rejects arms at rest by the body or crossed
+        in front of it (about 0.3-0.4).
+    ``max_hand_drop`` (0.55 arm lengths)
+        The hand is not far below the shoulder. Rejects hands in the lap and hanging arms (0.6-1).
+        It also rejects pointing steeply down at the floor close to one's feet.
+
+Fusing the hold
+    Each gesture carries one :class:`~deixis.skeleton.pose.Pose` fused from its hold frames (from
+    the onset, at most ``fuse_time`` seconds: the paper used the 30 frames = 1 s after the onset).
+    The default ``fusion="median"`` takes the joint-wise median: robust to outlier frames, and the
+    ray it gives is the ray between the median elbow (or head) and the median hand. ``"mean"`` is the
+    joint-wise mean, ``"first"`` and ``"last"`` a single frame (for comparison). ``docs/GESTURES.md``
+    measures the choice.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections import deque
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from deixis.errors import InputError
+from deixis.geometry.rays import Ray, RaySpec
+from deixis.gesture.conditions import arm_features, body_axis_point
+from deixis.skeleton.joints import ARMS, Joint
+from deixis.skeleton.pose import Pose
+from deixis.skeleton.stream import SkeletonStream, Track
+
+__all__ = ["FUSIONS", "GestureConfig", "GestureRecognizer", "OnlineRecognizer", "PointingGesture"]
+
+Array = NDArray[np.float64]
+Fusion = Literal["median", "mean", "first", "last"]
+FUSIONS: tuple[Fusion, ...] = ("median", "mean", "first", "last")
+
+
+def _deg(x: float) -> float:
+    return float(np.deg2rad(x))
+
+
+@dataclass(frozen=True)
+class GestureConfig:
+    """Parameters of the recogniser (SI units: seconds, metres, radians). See the module docstring.
+
+    The paper's values are the defaults of ``window`` (T = 30 s), ``phi_g`` (45°) and ``hold_time``
+    (Delta t_g = 0.5 s).
+    """
+
+    window: float = 30.0
+    phi_g: float = _deg(45.0)
+    hold_time: float = 0.5
+    hold_radius: float = 0.05
+    extend_radius: float = 0.08
+    min_good: float = 0.8
+    min_frames: int = 3
+    max_gap: float = 0.4
+    merge_gap: float = 0.5
+    merge_angle: float = _deg(15.0)
+    min_confidence: float = 0.3
+    min_elbow_angle: float | None = _deg(100.0)
+    min_hand_offset: float | None = 0.45
+    max_hand_drop: float | None = 0.55
+    fuse_time: float | None = 1.0
+    fusion: Fusion = "median"
+    arms: tuple[str, ...] = ARMS
+
+    def __post_init__(self) -> None:
+        def positive(name: str) -> None:
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
+                raise InputError(f"gesture {name} must be a positive number, got {v!r}")
+
+        for name in ("window", "hold_time", "hold_radius", "extend_radius", "max_gap"):
+            positive(name)
+        if not 0 <= self.merge_gap < np.inf:
+            raise InputError(f"gesture merge_gap must be >= 0 seconds, got {self.merge_gap!r}")
+        if not 0 < self.phi_g < np.pi / 2:
+            raise InputError(f"phi_g must lie in (0, 90) degrees, got {np.rad2deg(self.phi_g):.1f}")
+        if not 0 < self.min_good <= 1:
+            raise InputError(f"min_good must lie in (0, 1], got {self.min_good!r}")
+        if not 0 <= self.min_confidence <= 1:
+            raise InputError(f"min_confidence must lie in [0, 1], got {self.min_confidence!r}")
+        if self.min_frames < 2:
+            raise InputError(f"min_frames must be at least 2, got {self.min_frames!r}")
+        if self.extend_radius < self.hold_radius:
+            raise InputError("extend_radius must be at least hold_radius")
+        if self.min_elbow_angle is not None and not 0 <= self.min_elbow_angle <= np.pi:
+            raise InputError("min_elbow_angle must lie in [0, 180] degrees")
+        if self.fuse_time is not None and not self.fuse_time > 0:
+            raise InputError(f"fuse_time must be positive or None, got {self.fuse_time!r}")
+        if self.fusion not in FUSIONS:
+            raise InputError(f"unknown fusion {self.fusion!r}; expected one of {', '.join(FUSIONS)}")
+        arms = tuple(self.arms)
+        if not arms or any(a not in ARMS for a in arms):
+            raise InputError(f"arms must be a non-empty subset of {ARMS}, got {self.arms!r}")
+        object.__setattr__(self, "arms", arms)
+
+    @classmethod
+    def paper(cls, **changes: Any) -> GestureConfig:
+        """The paper's recogniser alone: the two conditions of Sec. 3.2, no extra evidence."""
+        base = {"min_elbow_angle": None, "min_hand_offset": None, "max_hand_drop": None}
+        return cls(**{**base, **changes})
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values, angles in degrees (``*_deg``)."""
+        out: dict[str, Any] = {}
+        for key, value in self.__dict__.items():
+            if key in ("phi_g", "merge_angle", "min_elbow_angle"):
+                out[f"{key}_deg"] = None if value is None else round(float(np.rad2deg(value)), 6)
+            elif key == "arms":
+                out[key] = list(value)
+            else:
+                out[key] = value
+        return out
+
+
+@dataclass(frozen=True)
+class PointingGesture:
+    """One detected pointing gesture.
+
+    Attributes
+    ----------
+    person, arm : str
+        Who pointed, and with which arm (``right`` / ``left``).
+    onset, fired, end : float
+        Seconds: first frame of the still window, the moment the recogniser decided (``onset`` plus
+        at least ``hold_time``), last frame of the hold.
+    pose : Pose
+        The hold fused into one pose (see the module docstring); what the error model resolves.
+    hold_times : ndarray of shape (n_frames,)
+        Times of the frames fused into ``pose``.
+    forearm_angle : float
+        The fused pose's forearm angle from the vertical axis (radians).
+    """
+
+    person: str
+    arm: str
+    onset: float
+    fired: float
+    end: float
+    pose: Pose
+    hold_times: NDArray[np.float64] = field(repr=False)
+    forearm_angle: float = float("nan")
+
+    @property
+    def duration(self) -> float:
+        """``end - onset`` (seconds)."""
+        return self.end - self.onset
+
+    @property
+    def n_frames(self) -> int:
+        """Frames fused into :attr:`pose`."""
+        return int(self.hold_times.shape[0])
+
+    def ray(self, spec: str | RaySpec = "elbow-hand") -> Ray:
+        """The fused pose's pointing ray ``spec`` for this gesture's arm."""
+        return self.pose.ray(spec, self.arm)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary (times in seconds, angles in degrees)."""
+        try:
+            ray: dict[str, list[float]] | None = self.ray().to_dict()
+        except InputError:
+            ray = None
+        return {
+            "person": self.person,
+            "arm": self.arm,
+            "onset": round(self.onset, 6),
+            "fired": round(self.fired, 6),
+            "end": round(self.end, 6),
+            "duration": round(self.duration, 6),
+            "frames": self.n_frames,
+            "forearm_angle_deg": round(float(np.rad2deg(self.forearm_angle)), 3),
+            "ray": ray,
+        }
+
+
+# -- the state machine -------------------------------------------------------------------------------
+
+
+@dataclass
+class _Hold:
+    onset: float
+    fired: float
+    end: float
+    ref_elbow: Array
+    ref_hand: Array
+    times: list[float]
+    payloads: list[Any]
+
+    @property
+    def direction(self) -> Array:
+        d = self.ref_hand - self.ref_elbow
+        out: Array = d / max(float(np.linalg.norm(d)), 1e-12)
+        return out
+
+
+class _ArmMachine:
+    """Searches one arm of one person for holds; fed one sample at a time, in time order."""
+
+    def __init__(self, config: GestureConfig) -> None:
+        self.cfg = config
+        self.buf: deque[tuple[float, Array, Array, bool, Any]] = deque()
+        self.last_t: float | None = None
+        self.hold: _Hold | None = None
+        self.last_good = -np.inf
+        self.pending: _Hold | None = None
+
+    def _fuse_full(self, hold: _Hold) -> bool:
+        return self.cfg.fuse_time is not None and hold.times[-1] - hold.onset >= self.cfg.fuse_time
+
+    def _close(self) -> None:
+        """End the current hold; it waits in ``pending`` in case the same pointing resumes."""
+        if self.hold is not None:
+            self.pending = self.hold
+            self.hold = None
+
+    def _emit_if_final(self, out: list[_Hold], now: float) -> None:
+        """Emit the pending hold once no future hold can start within ``merge_gap`` of its end.
+
+        A hold firing at ``t' >= now`` has its onset at or after ``t' - hold_time - max_gap`` (older
+        samples leave the window, and a longer gap clears it).
+        """
+        p = self.pending
+        cfg = self.cfg
+        if p is not None and self.hold is None and now - cfg.hold_time - cfg.max_gap > p.end + cfg.merge_gap:
+            out.append(p)
+            self.pending = None
+
+    def flush(self) -> list[_Hold]:
+        out: list[_Hold] = []
+        if self.hold is not None:
+            self.pending = self.hold
+            self.hold = None
+        if self.pending is not None:
+            out.append(self.pending)
+            self.pending = None
+        self.buf.clear()
+        self.last_t = None
+        return out
+
+    def _skip(self, t: float) -> None:
+        """Time ``t`` comes after a stretch without samples: drop the window after ``max_gap``; end a
+        hold after ``max(max_gap, merge_gap)`` (shorter data gaps inside a hold are bridged when the
+        next sample is still in place)."""
+        if self.last_t is None:
+            return
+        dt = t - self.last_t
+        if dt > self.cfg.max_gap:
+            self.buf.clear()
+        if self.hold is not None and dt > max(self.cfg.max_gap, self.cfg.merge_gap):
+            self._close()
+
+    def gap(self, t: float) -> list[_Hold]:
+        """No usable sample at ``t`` (joints missing or unreliable)."""
+        out: list[_Hold] = []
+        self._skip(t)
+        if self.hold is None and self.last_t is not None and t - self.last_t > self.cfg.max_gap:
+            self.last_t = None
+        self._emit_if_final(out, t)
+        return out
+
+    def push(self, t: float, elbow: Array, hand: Array, ok: bool, payload: Any) -> list[_Hold]:
+        cfg = self.cfg
+        out: list[_Hold] = []
+        self._skip(t)
+        self.last_t = t
+        self.buf.append((t, elbow, hand, ok, payload))
+        while len(self.buf) >= 2 and self.buf[1][0] <= t - cfg.hold_time:
+            self.buf.popleft()
+
+        if self.hold is not None:
+            h = self.hold
+            good = (
+                ok
+                and float(np.linalg.norm(elbow - h.ref_elbow)) <= cfg.extend_radius
+                and float(np.linalg.norm(hand - h.ref_hand)) <= cfg.extend_radius
+            )
+            if good:
+                h.end = t
+                self.last_good = t
+                if not self._fuse_full(h):
+                    h.times.append(t)
+                    h.payloads.append(payload)
+            elif t - self.last_good > cfg.max_gap:
+                self._close()
+            if self.hold is not None:
+                return out
+
+        self._emit_if_final(out, t)
+        if len(self.buf) < cfg.min_frames or t - self.buf[0][0] < cfg.hold_time - 1e-9:
+            return out
+        times = np.fromiter((s[0] for s in self.buf), dtype=np.float64, count=len(self.buf))
+        elbows = np.stack([s[1] for s in self.buf])
+        hands = np.stack([s[2] for s in self.buf])
+        oks = np.fromiter((s[3] for s in self.buf), dtype=bool, count=len(self.buf))
+        if oks.mean() < cfg.min_good:
+            return out
+        med_e = np.median(elbows, axis=0)
+        med_h = np.median(hands, axis=0)
+        near = (np.linalg.norm(elbows - med_e, axis=1) <= cfg.hold_radius) & (
+            np.linalg.norm(hands - med_h, axis=1) <= cfg.hold_radius
+        )
+        if near.mean() < cfg.min_good:
+            return out
+        good = near & oks
+        if not good[0]:
+            return out  # the onset must itself be a good frame, hold_time before now
+        idx = np.flatnonzero(good)
+        hold = _Hold(
+            onset=float(times[0]),
+            fired=t,
+            end=float(times[idx[-1]]),
+            ref_elbow=med_e,
+            ref_hand=med_h,
+            times=[],
+            payloads=[],
+        )
+        for i in idx.tolist():
+            if cfg.fuse_time is None or times[i] - hold.onset <= cfg.fuse_time:
+                hold.times.append(float(times[i]))
+                hold.payloads.append(self.buf[i][4])
+        self.last_good = hold.end
+        p = self.pending
+        if (
+            p is not None
+            and hold.onset - p.end <= cfg.merge_gap
+            and float(np.dot(p.direction, hold.direction)) >= np.cos(cfg.merge_angle)
+        ):
+            # Same pointing, briefly interrupted: continue the earlier gesture.
+            p.end = hold.end
+            for tt, pl in zip(hold.times, hold.payloads, strict=True):
+                if not self._fuse_full(p):
+                    p.times.append(tt)
+                    p.payloads.append(pl)
+            self.pending = None
+            self.hold = p
+            return out
+        if p is not None:
+            out.append(p)
+            self.pending = None
+        self.hold = hold
+        return out
+
+
+# -- features per sample -------------------------------------------------------------------------------
+
+
+def _static_ok(features: dict[str, Array], cfg: GestureConfig) -> NDArray[np.bool_]:
+    """Per-frame conditions (forearm angle and the extra evidence); NaN features pass, see conditions."""
+    ok = features["forearm_angle"] > cfg.phi_g
+    checks = (
+        ("elbow_angle", cfg.min_elbow_angle, np.greater_equal),
+        ("hand_offset", cfg.min_hand_offset, np.greater_equal),
+        ("hand_drop", cfg.max_hand_drop, np.less_equal),
+    )
+    for name, threshold, op in checks:
+        if threshold is None:
+            continue
+        f = features[name]
+        ok &= np.isnan(f) | op(f, threshold)
+    out: NDArray[np.bool_] = ok
+    return out
+
+
+def _joint_arrays(track: Track, min_confidence: float) -> dict[Joint, Array]:
+    return {j: track.joint(j, min_confidence) for j in track.joints}
+
+
+def _arm_inputs(
+    joints: dict[Joint, Array], arm: str, n: int, up: Array, cfg: GestureConfig
+) -> tuple[Array, Array, NDArray[np.bool_]] | None:
+    elbow = joints.get(Joint(f"{arm}_elbow"))
+    hand = joints.get(Joint(f"{arm}_hand"))
+    wrist = joints.get(Joint(f"{arm}_wrist"))
+    if hand is None:
+        hand = wrist
+    elif wrist is not None:
+        hand = np.where(np.isnan(hand[:, :1]), wrist, hand)
+    if elbow is None or hand is None:
+        return None
+    nan = np.full((n, 3), np.nan)
+    shoulder = joints.get(Joint(f"{arm}_shoulder"), nan)
+    feats = arm_features(elbow, hand, shoulder, body_axis_point(joints, n), up)
+    return elbow, hand, _static_ok(feats, cfg)
+
+
+def _fuse(positions: Array, fusion: Fusion) -> Array:
+    """Fuse ``(n_frames, n_joints, 3)`` into ``(n_joints, 3)``.
+
+    Joints present in fewer than half the frames come out NaN (median and mean only).
+    """
+    present = ~np.isnan(positions[..., 0])
+    if fusion == "first":
+        out = positions[0]
+    elif fusion == "last":
+        out = positions[-1]
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            out = np.nanmedian(positions, axis=0) if fusion == "median" else np.nanmean(positions, axis=0)
+        out = np.where((present.mean(axis=0) >= 0.5)[:, None], out, np.nan)
+    result: Array = out
+    return result
+
+
+def _gesture(
+    person: str,
+    arm: str,
+    hold: _Hold,
+    joints: Sequence[Joint],
+    positions: Array,
+    cfg: GestureConfig,
+    up: Array,
+    sensor_z: Array,
+) -> PointingGesture:
+    fused = _fuse(positions, cfg.fusion)
+    pose = Pose(
+        {j: fused[k] for k, j in enumerate(joints) if not np.isnan(fused[k, 0])}, up=up, sensor_z=sensor_z
+    )
+    e, h = pose.joints.get(Joint(f"{arm}_elbow")), pose.joints.get(Joint(f"{arm}_hand"))
+    if h is None:
+        h = pose.joints.get(Joint(f"{arm}_wrist"))
+    angle = float("nan")
+    if e is not None and h is not None and np.linalg.norm(h - e) > 1e-9:
+        f = (h - e) / np.linalg.norm(h - e)
+        angle = float(np.arccos(min(1.0, abs(float(f @ up)))))
+    return PointingGesture(
+        person=person,
+        arm=arm,
+        onset=hold.onset,
+        fired=hold.fired,
+        end=hold.end,
+        pose=pose,
+        hold_times=np.asarray(hold.times, dtype=np.float64),
+        forearm_angle=angle,
+    )
+
+
+class GestureRecognizer:
+    """The paper's recogniser over recorded streams (module docstring).
+
+    Parameters
+    ----------
+    config : GestureConfig, optional
+        Thresholds; the defaults add the extra evidence to the paper's two conditions.
+    """
+
+    def __init__(self, config: GestureConfig | None = None, **changes: Any) -> None:
+        base = config if config is not None else GestureConfig()
+        self.config = replace(base, **changes) if changes else base
+
+    def detect_track(
+        self, track: Track, *, up: Array, sensor_z: Array | None = None
+    ) -> list[PointingGesture]:
+        """Every gesture of one person's track, both arms, in onset order."""
+        cfg = self.config
+        u = np.asarray(up, dtype=np.float64)
+        u = u / np.linalg.norm(u)
+        sz = np.array([0.0, 0.0, 1.0]) if sensor_z is None else np.asarray(sensor_z, dtype=np.float64)
+        n = len(track)
+        joints = _joint_arrays(track, cfg.min_confidence)
+        positions = (
+            np.stack([joints[j] for j in track.joints], axis=1) if track.joints else np.zeros((n, 0, 3))
+        )
+        gestures: list[PointingGesture] = []
+        for arm in cfg.arms:
+            inputs = _arm_inputs(joints, arm, n, u, cfg)
+            if inputs is None:
+                continue
+            elbow, hand, ok = inputs
+            valid = ~np.isnan(elbow[:, 0]) & ~np.isnan(hand[:, 0])
+            machine = _ArmMachine(cfg)
+            holds: list[_Hold] = []
+            t = track.time
+            for i in range(n):
+                if valid[i]:
+                    holds += machine.push(float(t[i]), elbow[i], hand[i], bool(ok[i]), i)
+                else:
+                    holds += machine.gap(float(t[i]))
+            holds += machine.flush()
+            for hold in holds:
+                idx = np.asarray(hold.payloads, dtype=np.int64)
+                gestures.append(_gesture(track.person, arm, hold, track.joints, positions[idx], cfg, u, sz))
+        gestures.sort(key=lambda g: (g.onset, g.arm))
+        return gestures
+
+    def detect(self, stream: SkeletonStream) -> list[PointingGesture]:
+        """Always on: every gesture of every person over the whole stream, in onset order."""
+        out: list[PointingGesture] = []
+        for track in stream.tracks:
+            out += self.detect_track(track, up=stream.up, sensor_z=stream.sensor_z)
+        out.sort(key=lambda g: (g.onset, g.person, g.arm))
+        return out
+
+    def request(self, stream: SkeletonStream, start: float | None = None) -> PointingGesture | None:
+        """The paper's request: the first gesture (by firing time) in ``[start, start + window)``.
+
+        ``start`` defaults to the stream's first frame. Returns None when nobody points in the window.
+        """
+        t0 = stream.start if start is None else float(start)
+        part = stream.between(t0, t0 + self.config.window)
+        found = self.detect(part)
+        return min(found, key=lambda g: g.fired) if found else None
+
+
+class OnlineRecognizer:
+    """Live recognition: feed frames as they arrive, get gestures back when their hold has ended.
+
+    ``update(time, person, pose)`` returns the gestures that became final at this frame (a gesture is
+    final ``merge_gap`` seconds after its hold ends, when it can no longer be merged with a resumed
+    hold). :meth:`active` tells who is holding a gesture right now; :meth:`flush` ends everything.
+    Gives the same gestures as :meth:`GestureRecognizer.detect` on the recorded stream.
+    """
+
+    def __init__(
+        self,
+        config: GestureConfig | None = None,
+        *,
+        up: Sequence[float] | Array = (0.0, 0.0, 1.0),
+        sensor_z: Sequence[float] | Array = (0.0, 0.0, 1.0),
+    ) -> None:
+        self.config = config if config is not None else GestureConfig()
+        u = np.asarray(up, dtype=np.float64)
+        self.up: Array = u / np.linalg.norm(u)
+        self.sensor_z: Array = np.asarray(sensor_z, dtype=np.float64)
+        self._machines: dict[tuple[str, str], _ArmMachine] = {}
+        self._last: dict[str, float] = {}
+
+    def update(self, time: float, person: str, pose: Pose) -> list[PointingGesture]:
+        """Process one person's pose at ``time`` (seconds, increasing per person)."""
+        t = float(time)
+        person = str(person)
+        if person in self._last and t <= self._last[person]:
+            raise InputError(
+                f"person {person!r}: time must increase ({t!r} s after {self._last[person]!r} s)"
+            )
+        self._last[person] = t
+        cfg = self.config
+        joints = {j: p[None, :] for j, p in pose.joints.items()}
+        out: list[PointingGesture] = []
+        for arm in cfg.arms:
+            machine = self._machines.setdefault((person, arm), _ArmMachine(cfg))
+            inputs = _arm_inputs(joints, arm, 1, self.up, cfg)
+            if inputs is None:
+                holds = machine.gap(t)
+            else:
+                elbow, hand, ok = inputs
+                holds = machine.push(t, elbow[0], hand[0], bool(ok[0]), pose)
+            out += [self._finish(person, arm, h) for h in holds]
+        return out
+
+    def update_frame(self, time: float, people: dict[str, Pose]) -> list[PointingGesture]:
+        """:meth:`update` for everyone in one frame; people tracked before but absent now are gaps."""
+        out: list[PointingGesture] = []
+        for person, pose in people.items():
+            out += self.update(time, person, pose)
+        for (person, arm), machine in self._machines.items():
+            if person not in people:
+                out += [self._finish(person, arm, h) for h in machine.gap(float(time))]
+        return out
+
+    def active(self) -> list[tuple[str, str, float]]:
+        """``(person, arm, onset)`` of every hold in progress."""
+        return [(p, a, m.hold.onset) for (p, a), m in self._machines.items() if m.hold is not None]
+
+    def flush(self) -> list[PointingGesture]:
+        """End every hold (the stream is over) and return the gestures not yet returned."""
+        out: list[PointingGesture] = []
+        for (person, arm), machine in self._machines.items():
+            out += [self._finish(person, arm, h) for h in machine.flush()]
+        return out
+
+    def _finish(self, person: str, arm: str, hold: _Hold) -> PointingGesture:
+        poses: list[Pose] = hold.payloads
+        joints = sorted({j for p in poses for j in p.joints}, key=lambda j: j.value)
+        pos = np.full((len(poses), len(joints), 3), np.nan)
+        for i, p in enumerate(poses):
+            for k, j in enumerate(joints):
+                if j in p.joints:
+                    pos[i, k] = p.joints[j]
+        return _gesture(person, arm, hold, joints, pos, self.config, self.up, self.sensor_z)
+
+
+def run_online(
+    recognizer: OnlineRecognizer, frames: Iterable[tuple[float, str, Pose]]
+) -> Iterator[PointingGesture]:
+    """Feed ``(time, person, pose)`` samples to ``recognizer`` and yield gestures as they become final."""
+    for t, person, pose in frames:
+        yield from recognizer.update(t, person, pose)
+    yield from recognizer.flush()
