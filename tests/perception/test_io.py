@@ -100,3 +100,28 @@ def test_bad_files(tmp_path: Path, name: str, content: bytes, match: str) -> Non
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(DataFormatError, match="not found"):
         read_cloud(tmp_path / "missing.ply")
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".pcd"])
+@pytest.mark.parametrize("encoding", ["binary", "ascii"])
+def test_extra_fields(tmp_path: Path, suffix: str, encoding: str) -> None:
+    ids = np.arange(50) % 3
+    weight = np.linspace(0, 1, 50).astype(np.float32)
+    path = tmp_path / f"f{suffix}"
+    write_cloud(path, POINTS, COLORS, encoding=encoding, fields={"object": ids, "weight": weight})  # type: ignore[arg-type]
+    back = read_cloud(path)
+    np.testing.assert_array_equal(back.fields["object"], ids)
+    assert back.fields["object"].dtype.kind == "i"
+    np.testing.assert_array_equal(back.fields["weight"].astype(np.float32), weight)
+    assert back.colors is not None
+
+
+def test_bad_extra_fields(tmp_path: Path) -> None:
+    from deixis.errors import InputError
+
+    with pytest.raises(InputError, match="invalid extra field"):
+        write_cloud(tmp_path / "a.ply", POINTS, fields={"x": np.zeros(50)})
+    with pytest.raises(InputError, match="must have 50"):
+        write_cloud(tmp_path / "a.ply", POINTS, fields={"w": np.zeros(3)})
+    with pytest.raises(InputError, match="numeric"):
+        write_cloud(tmp_path / "a.ply", POINTS, fields={"w": np.array(["a"] * 50)})

@@ -1,9 +1,10 @@
 """Point cloud files: PLY (ASCII, binary little- and big-endian) and PCD (ASCII, binary).
 
 Both formats are read into a :class:`CloudFile`: points ``(n_points, 3)``, optional RGB colours
-``(n_points, 3)`` uint8, and, for organized clouds, the grid ``shape`` ``(height, width)`` so that
+``(n_points, 3)`` uint8, every other scalar property in ``fields`` (e.g. a per-point ``object`` id,
+``intensity``), and, for organized clouds, the grid ``shape`` ``(height, width)`` so that
 :meth:`CloudFile.organized` gives back ``(height, width, 3)``. NaN points are kept (organized clouds
-need them). Only the ``x y z`` and colour properties are read; other properties are skipped.
+need them). The writers take extra per-point ``fields`` too (numbers; written as float or int).
 
 PCD organisation is its ``WIDTH``/``HEIGHT`` header. PLY has no such notion; deixis writes a
 ``comment organized <width> <height>`` line and reads it back (other readers ignore comments).
@@ -15,9 +16,10 @@ from __future__ import annotations
 import os
 import re
 import tempfile
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO, Literal
+from typing import Any, BinaryIO, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,6 +38,7 @@ class CloudFile:
     points: NDArray[np.float64]
     colors: NDArray[np.uint8] | None = None
     shape: tuple[int, int] | None = None
+    fields: dict[str, NDArray[Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         pts = np.asarray(self.points, dtype=np.float64)
@@ -49,6 +52,11 @@ class CloudFile:
             object.__setattr__(self, "colors", col.astype(np.uint8))
         if self.shape is not None and self.shape[0] * self.shape[1] != pts.shape[0]:
             raise InputError(f"organized shape {self.shape} does not hold {pts.shape[0]} points")
+        for name, values in self.fields.items():
+            if np.shape(values) != (pts.shape[0],):
+                raise InputError(
+                    f"field {name!r} must have one value per point, got shape {np.shape(values)}"
+                )
 
     def organized(self) -> NDArray[np.float64]:
         """The points as ``(height, width, 3)``; raises :class:`InputError` for unorganized clouds."""
@@ -76,6 +84,32 @@ def _flatten(
             raise InputError(f"expected one RGB colour per point, shape {pts.shape}, got {c.shape}")
         col = np.clip(c, 0, 255).astype(np.uint8)
     return pts, col, shape
+
+
+def _check_fields(fields: Mapping[str, ArrayLike] | None, n: int) -> dict[str, NDArray[Any]]:
+    out: dict[str, NDArray[Any]] = {}
+    for name, values in (fields or {}).items():
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name) or name in (
+            "x",
+            "y",
+            "z",
+            "rgb",
+            "red",
+            "green",
+            "blue",
+        ):
+            raise InputError(f"invalid extra field name {name!r}")
+        arr = np.asarray(values).reshape(-1)
+        if arr.shape != (n,):
+            raise InputError(f"field {name!r} must have {n} values, got {arr.shape[0]}")
+        if arr.dtype.kind in "biu":
+            arr = arr.astype(np.int32)
+        elif arr.dtype.kind == "f":
+            arr = arr.astype(np.float32)
+        else:
+            raise InputError(f"field {name!r} must be numeric, got dtype {arr.dtype}")
+        out[name] = arr
+    return out
 
 
 def _atomic_write(path: str | os.PathLike[str], chunks: list[bytes]) -> None:
@@ -198,13 +232,21 @@ def read_ply(path: str | os.PathLike[str]) -> CloudFile:
         cols = {n: arr[n].astype(np.float64) for n in names}
     points = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
     colors = None
+    used = {"x", "y", "z"}
     for r, g, b in (("red", "green", "blue"), ("r", "g", "b")):
         if r in cols and g in cols and b in cols:
             colors = np.stack([cols[r], cols[g], cols[b]], axis=1).clip(0, 255).astype(np.uint8)
+            used |= {r, g, b}
             break
+    kinds = dict(props)
+    extra = {
+        n: (v.astype(np.int64) if np.dtype(kinds[n]).kind in "iu" else v)
+        for n, v in cols.items()
+        if n not in used
+    }
     if shape is not None and shape[0] * shape[1] != count:
         shape = None
-    return CloudFile(points, colors, shape)
+    return CloudFile(points, colors, shape, extra)
 
 
 def write_ply(
@@ -213,12 +255,14 @@ def write_ply(
     colors: ArrayLike | None = None,
     *,
     encoding: Encoding = "binary",
+    fields: Mapping[str, ArrayLike] | None = None,
 ) -> None:
-    """Write points ``(n_points, 3)`` or ``(height, width, 3)`` (float32) and optional RGB colours.
-
-    ``encoding="binary"`` writes ``binary_little_endian``.
+    """Write points ``(n_points, 3)`` or ``(height, width, 3)`` (float32), optional RGB colours and
+    extra per-point numeric ``fields`` (int32 or float32). ``encoding="binary"`` writes
+    ``binary_little_endian``.
     """
     pts, col, shape = _flatten(points, colors)
+    extra = _check_fields(fields, pts.shape[0])
     fmt = "binary_little_endian" if encoding == "binary" else "ascii"
     if encoding not in ("binary", "ascii"):
         raise InputError(f"unknown encoding {encoding!r}; expected 'binary' or 'ascii'")
@@ -226,26 +270,36 @@ def write_ply(
     if shape is not None:
         header.append(f"comment organized {shape[1]} {shape[0]}")
     header += [f"element vertex {pts.shape[0]}", "property float x", "property float y", "property float z"]
-    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    dtypes: list[tuple[str, str]] = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
     if col is not None:
         header += ["property uchar red", "property uchar green", "property uchar blue"]
-        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+        dtypes += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    for name, values in extra.items():
+        header.append(f"property {'int' if values.dtype.kind == 'i' else 'float'} {name}")
+        dtypes.append((name, "<i4" if values.dtype.kind == "i" else "<f4"))
     header.append("end_header")
     head = ("\n".join(header) + "\n").encode("ascii")
     if encoding == "binary":
-        arr = np.empty(pts.shape[0], dtype=fields)
+        arr = np.empty(pts.shape[0], dtype=dtypes)
         arr["x"], arr["y"], arr["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
         if col is not None:
             arr["red"], arr["green"], arr["blue"] = col[:, 0], col[:, 1], col[:, 2]
+        for name, values in extra.items():
+            arr[name] = values
         _atomic_write(path, [head, arr.tobytes()])
         return
-    _atomic_write(path, [head, _ascii_rows(pts.astype(np.float32), col)])
+    _atomic_write(path, [head, _ascii_rows(pts.astype(np.float32), col, extra)])
 
 
-def _ascii_rows(pts: NDArray[np.float32], col: NDArray[np.uint8] | None) -> bytes:
+def _ascii_rows(
+    pts: NDArray[np.float32], col: NDArray[np.uint8] | None, extra: dict[str, NDArray[Any]]
+) -> bytes:
     text = [" ".join(f"{v:.9g}" for v in p) for p in pts.tolist()]
     if col is not None:
         text = [f"{t} {c[0]} {c[1]} {c[2]}" for t, c in zip(text, col.tolist(), strict=True)]
+    for values in extra.values():
+        fmt = "{}" if values.dtype.kind == "i" else "{:.9g}"
+        text = [f"{t} {fmt.format(v)}" for t, v in zip(text, values.tolist(), strict=True)]
     return ("\n".join(text) + ("\n" if text else "")).encode("ascii")
 
 
@@ -283,23 +337,23 @@ def read_pcd(path: str | os.PathLike[str]) -> CloudFile:
                 break
         body = fh.read()
     try:
-        fields = header["FIELDS"]
+        names = header["FIELDS"]
         sizes = [int(s) for s in header.get("SIZE", [])]
         types = header.get("TYPE", [])
-        counts = [int(c) for c in header.get("COUNT", ["1"] * len(fields))]
+        counts = [int(c) for c in header.get("COUNT", ["1"] * len(names))]
         width = int(header["WIDTH"][0])
         height = int(header.get("HEIGHT", ["1"])[0])
         n = int(header.get("POINTS", [str(width * height)])[0])
     except (KeyError, IndexError, ValueError) as err:
         raise DataFormatError(f"{path}: malformed PCD header ({err})") from err
-    if not (len(sizes) == len(types) == len(counts) == len(fields)):
+    if not (len(sizes) == len(types) == len(counts) == len(names)):
         raise DataFormatError(f"{path}: FIELDS, SIZE, TYPE and COUNT must have the same length")
     for axis in ("x", "y", "z"):
-        if axis not in fields:
+        if axis not in names:
             raise DataFormatError(f"{path}: PCD has no {axis!r} field")
     data_kind = header["DATA"][0] if header["DATA"] else ""
     columns: list[tuple[str, str, int]] = [
-        (f, _pcd_dtype(s, t, path), c) for f, s, t, c in zip(fields, sizes, types, counts, strict=True)
+        (f, _pcd_dtype(s, t, path), c) for f, s, t, c in zip(names, sizes, types, counts, strict=True)
     ]
     if data_kind == "binary":
         dtype = np.dtype([(f if f != "_" else f"_pad{i}", t, (c,)) for i, (f, t, c) in enumerate(columns)])
@@ -324,7 +378,7 @@ def read_pcd(path: str | os.PathLike[str]) -> CloudFile:
         starts = np.concatenate([[0], np.cumsum(counts)])
 
         def col(name: str) -> NDArray[np.generic]:
-            i = fields.index(name)
+            i = names.index(name)
             values = table[:, starts[i]] if n else np.zeros(0)
             if columns[i][1].lstrip("<")[0] in "ui" and name in ("rgb", "rgba"):
                 return values.astype(np.uint32)
@@ -339,7 +393,7 @@ def read_pcd(path: str | os.PathLike[str]) -> CloudFile:
     points = np.stack([np.asarray(col(a), dtype=np.float64) for a in ("x", "y", "z")], axis=1)
     colors = None
     for key in ("rgb", "rgba"):
-        if key in fields:
+        if key in names:
             raw_col = col(key)
             if raw_col.dtype.kind == "f":
                 packed = np.asarray(raw_col, dtype=np.float32).view(np.uint32)
@@ -349,8 +403,14 @@ def read_pcd(path: str | os.PathLike[str]) -> CloudFile:
                 np.uint8
             )
             break
+    extra: dict[str, NDArray[Any]] = {}
+    for name, kind, count in columns:
+        if name in ("x", "y", "z", "rgb", "rgba", "_") or count != 1:
+            continue
+        values = np.asarray(col(name))
+        extra[name] = values.astype(np.int64) if kind.lstrip("<")[0] in "ui" else values.astype(np.float64)
     shape = (height, width) if height > 1 and height * width == n else None
-    return CloudFile(points, colors, shape)
+    return CloudFile(points, colors, shape, extra)
 
 
 def write_pcd(
@@ -359,22 +419,26 @@ def write_pcd(
     colors: ArrayLike | None = None,
     *,
     encoding: Encoding = "binary",
+    fields: Mapping[str, ArrayLike] | None = None,
 ) -> None:
     """Write points ``(n_points, 3)`` or organized ``(height, width, 3)`` as PCD v0.7 (float32).
 
-    Colours are packed into PCL's ``rgb`` float field.
+    Colours are packed into PCL's ``rgb`` float field; extra numeric ``fields`` are written as ``I 4``
+    (integers) or ``F 4``.
     """
     pts, col, shape = _flatten(points, colors)
+    extra = _check_fields(fields, pts.shape[0])
     if encoding not in ("binary", "ascii"):
         raise InputError(f"unknown encoding {encoding!r}; expected 'binary' or 'ascii'")
     height, width = shape if shape is not None else (1, pts.shape[0])
-    names = ["x", "y", "z"] + (["rgb"] if col is not None else [])
+    names = ["x", "y", "z"] + (["rgb"] if col is not None else []) + list(extra)
+    types = ["F"] * (len(names) - len(extra)) + ["I" if v.dtype.kind == "i" else "F" for v in extra.values()]
     header = [
         "# .PCD v0.7 - Point Cloud Data file format (written by deixis)",
         "VERSION 0.7",
         "FIELDS " + " ".join(names),
         "SIZE " + " ".join(["4"] * len(names)),
-        "TYPE " + " ".join(["F"] * len(names)),
+        "TYPE " + " ".join(types),
         "COUNT " + " ".join(["1"] * len(names)),
         f"WIDTH {width}",
         f"HEIGHT {height}",
@@ -391,10 +455,14 @@ def write_pcd(
             | col[:, 2].astype(np.uint32)
         )
     if encoding == "binary":
-        arr = np.empty(pts.shape[0], dtype=[(n, "<f4") for n in names])
+        arr = np.empty(
+            pts.shape[0], dtype=[(n, "<i4" if t == "I" else "<f4") for n, t in zip(names, types, strict=True)]
+        )
         arr["x"], arr["y"], arr["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
         if packed is not None:
             arr["rgb"] = packed.view(np.float32)
+        for name, values in extra.items():
+            arr[name] = values
         _atomic_write(path, [head, arr.tobytes()])
         return
     rows = [" ".join(f"{v:.9g}" for v in p) for p in pts.astype(np.float32).tolist()]
@@ -402,6 +470,9 @@ def write_pcd(
         # PCL writes a float-typed rgb field in ASCII as the float whose bits hold the colour.
         floats = packed.view(np.float32)
         rows = [f"{r} {f!r}" for r, f in zip(rows, floats.tolist(), strict=True)]
+    for values in extra.values():
+        fmt = "{}" if values.dtype.kind == "i" else "{:.9g}"
+        rows = [f"{r} {fmt.format(v)}" for r, v in zip(rows, values.tolist(), strict=True)]
     _atomic_write(path, [head, ("\n".join(rows) + ("\n" if rows else "")).encode("ascii")])
 
 
@@ -428,9 +499,10 @@ def write_cloud(
     colors: ArrayLike | None = None,
     *,
     encoding: Encoding = "binary",
+    fields: Mapping[str, ArrayLike] | None = None,
 ) -> None:
     """Write a ``.ply`` or ``.pcd`` file, chosen by the suffix."""
     if _kind(path) == "ply":
-        write_ply(path, points, colors, encoding=encoding)
+        write_ply(path, points, colors, encoding=encoding, fields=fields)
     else:
-        write_pcd(path, points, colors, encoding=encoding)
+        write_pcd(path, points, colors, encoding=encoding, fields=fields)

@@ -16,9 +16,12 @@ are kept as :class:`RejectedSegment` summaries with the reason, not their points
 File format (``scene.npz``, :meth:`Scene.save`/:meth:`Scene.load`): numpy's npz, no pickles:
 ``format = "deixis.scene"``, ``version = 1``, the grouped ``points`` (float32, metres), ``offsets``,
 ``pixels`` (flat pixel indices, or an empty array for unorganized clouds), optional ``colors``,
-per-object ``ids``/``labels``/``centroids``/``extents``/``heights``/``bboxes``, the ``plane``
-``(nx, ny, nz, d)`` (NaN without one), ``image_shape``, ``intrinsics`` ``(fx, fy, cx, cy, w, h)`` and
-the rejected segments.
+per-object ``object_ids``/``object_labels``/``centroids``/``extents``/``heights``/``bboxes``, the
+``plane`` ``(nx, ny, nz, d)`` (NaN without one), ``image_shape``, ``intrinsics``
+``(fx, fy, cx, cy, w, h)`` and the rejected segments. It also holds a per-point object id ``ids`` and
+``name_ids``/``names`` for the labels: the labelled-cloud layout ``deixis resolve --objects`` reads,
+so a segmented scene can be passed to it as is. :meth:`Scene.write_cloud` writes PLY/PCD with a
+per-point ``object`` field.
 """
 
 from __future__ import annotations
@@ -339,6 +342,13 @@ class Scene:
         }
 
     # -- files -------------------------------------------------------------------------------------
+    def write_cloud(self, path: str | os.PathLike[str], *, encoding: str = "binary") -> None:
+        """Write the object points as ``.ply``/``.pcd`` with a per-point ``object`` index field."""
+        from deixis.perception.io import write_cloud
+
+        index = np.repeat(np.arange(len(self.objects), dtype=np.int32), np.diff(self.offsets))
+        write_cloud(path, self.points, self.colors, encoding=encoding, fields={"object": index})  # type: ignore[arg-type]
+
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write ``scene.npz`` (atomically; see the module docstring)."""
         target = Path(path)
@@ -357,8 +367,11 @@ class Scene:
             "offsets": self.offsets,
             "pixels": self.pixels if self.pixels is not None else np.zeros(0, dtype=np.int64),
             "colors": self.colors if self.colors is not None else np.zeros((0, 3), dtype=np.uint8),
-            "ids": np.array(self.ids, dtype=str),
-            "labels": np.array([o.label or "" for o in self.objects], dtype=str),
+            "ids": np.repeat(np.array(self.ids, dtype=str), np.diff(self.offsets)),
+            "object_ids": np.array(self.ids, dtype=str),
+            "object_labels": np.array([o.label or "" for o in self.objects], dtype=str),
+            "name_ids": np.array([o.id for o in self.objects if o.label], dtype=str),
+            "names": np.array([o.label for o in self.objects if o.label], dtype=str),
             "centroids": self.centroids,
             "extents": np.stack([o.extent for o in self.objects]) if self.objects else np.zeros((0, 3)),
             "heights": np.array([o.height for o in self.objects], dtype=np.float64),
@@ -442,8 +455,8 @@ class Scene:
                 colors=colors,
                 image_shape=image_shape,
                 intrinsics=intrinsics,
-                ids=[str(i) for i in arrays["ids"]],
-                labels=[str(lab) or None for lab in arrays["labels"]],
+                ids=[str(i) for i in arrays["object_ids"]],
+                labels=[str(lab) or None for lab in arrays["object_labels"]],
                 rejected=rejected,
                 frame=str(arrays["frame"]),
                 meta=meta,
