@@ -5,6 +5,7 @@
 and :func:`resolve_recording` resolves every detected gesture against candidate targets.
 """
 
+from deixis.gesture.pipeline import GestureResolution, detect_recording, resolve_gesture, resolve_recording
 from deixis.gesture.recognizer import (
     FUSIONS,
     GestureConfig,
@@ -18,7 +19,11 @@ __all__ = [
     "FUSIONS",
     "GestureConfig",
     "GestureRecognizer",
+    "GestureResolution",
     "OnlineRecognizer",
     "PointingGesture",
+    "detect_recording",
+    "resolve_gesture",
+    "resolve_recording",
     "run_online",
 ]

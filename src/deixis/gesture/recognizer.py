@@ -10,8 +10,8 @@ What "near-constant" means
     A window of at least ``hold_time`` seconds (and ``min_frames`` frames) in which at least
     ``min_good`` (80%) of the frames have both the elbow and the hand within ``hold_radius`` of the
     window's median positions, and at least ``min_good`` of the frames pass the per-frame conditions.
-    The gesture's *onset* is the first frame of that window, which must itself be good; it *fires*
-    at the window's end.
+    The window's first and last frames must be good themselves. The gesture's *onset* is the
+    window's first frame; it *fires* at the window's last.
     The hold then continues while frames stay within ``extend_radius`` of those medians and pass the
     conditions; failing frames for less than ``max_gap`` seconds are ignored (jitter, a dropped
     joint), a longer failure ends the hold at its last good frame (its *end*).
@@ -345,8 +345,8 @@ class _ArmMachine:
         if near.mean() < cfg.min_good:
             return out
         good = near & oks
-        if not good[0]:
-            return out  # the onset must itself be a good frame, hold_time before now
+        if not (good[0] and good[-1]):
+            return out  # the window must start (the onset) and end (now) on good frames
         idx = np.flatnonzero(good)
         hold = _Hold(
             onset=float(times[0]),

@@ -1,0 +1,167 @@
+"""``deixis gestures REC``: list the pointing gestures in a skeleton recording, without resolving them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+__all__ = ["register"]
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("gestures")
+    def gestures_cmd(
+        recording: Annotated[
+            Path,
+            typer.Argument(
+                help="Skeleton recording: deixis CSV/JSONL, ROS 1 .bag, ROS 2 bag (folder, .db3, .mcap), "
+                "Azure Kinect JSON, ATHCC trajectory.",
+                exists=True,
+            ),
+        ],
+        fmt: Annotated[
+            str | None,
+            typer.Option("--format", help="csv, jsonl, rosbag, azure or athcc (default: from the file)."),
+        ] = None,
+        up: Annotated[
+            str | None,
+            typer.Option(help="Up vector of the recording's frame, e.g. 0,0,1 (default: the file's)."),
+        ] = None,
+        tracker: Annotated[
+            str | None,
+            typer.Option(
+                help="Joint names of this tracker (openni, kinect_v1, kinect_v2, azure_kinect, mediapipe)."
+            ),
+        ] = None,
+        mirrored: Annotated[
+            bool | None,
+            typer.Option(
+                "--mirrored/--no-mirrored",
+                help="Swap left and right (NITE's naming; default: the tracker's, openni mirrored).",
+            ),
+        ] = None,
+        topic: Annotated[
+            str | None, typer.Option(help="TF topic in a bag (default: /tf and /tf_static).")
+        ] = None,
+        at: Annotated[
+            float | None,
+            typer.Option(help="Request mode: the first gesture within --window seconds after this time."),
+        ] = None,
+        window: Annotated[float, typer.Option(help="T: the request window (s).")] = 30.0,
+        phi_g_deg: Annotated[
+            float, typer.Option("--phi-g-deg", help="phi_g: least forearm angle from the vertical (deg).")
+        ] = 45.0,
+        hold_time: Annotated[
+            float, typer.Option("--hold-time", help="Delta t_g: how long elbow and hand stay still (s).")
+        ] = 0.5,
+        hold_radius: Annotated[
+            float,
+            typer.Option("--hold-radius", help="How still: elbow and hand within this of their median (m)."),
+        ] = 0.05,
+        min_elbow_angle_deg: Annotated[
+            float, typer.Option("--min-elbow-angle-deg", help="Extra: least elbow extension (deg).")
+        ] = 100.0,
+        min_hand_offset: Annotated[
+            float,
+            typer.Option(
+                "--min-hand-offset", help="Extra: least hand distance from the body axis (arm lengths)."
+            ),
+        ] = 0.45,
+        max_hand_drop: Annotated[
+            float,
+            typer.Option(
+                "--max-hand-drop", help="Extra: most the hand may be below the shoulder (arm lengths)."
+            ),
+        ] = 0.55,
+        no_elbow: Annotated[bool, typer.Option("--no-elbow", help="Switch the elbow condition off.")] = False,
+        no_offset: Annotated[
+            bool, typer.Option("--no-offset", help="Switch the hand-offset condition off.")
+        ] = False,
+        no_drop: Annotated[
+            bool, typer.Option("--no-drop", help="Switch the hand-drop condition off.")
+        ] = False,
+        paper: Annotated[
+            bool, typer.Option("--paper", help="The paper's two conditions only (all extra conditions off).")
+        ] = False,
+        min_confidence: Annotated[
+            float, typer.Option("--min-confidence", help="Joints below this confidence count as missing.")
+        ] = 0.3,
+        fusion: Annotated[
+            str, typer.Option(help="Fuse the hold by: median (default), mean, first, last.")
+        ] = "median",
+        json_out: Annotated[bool, typer.Option("--json", help="Print one JSON line per gesture.")] = False,
+    ) -> None:
+        """List the pointing gestures (paper Sec. 3.2) in a recording: person, arm, onset, end, ray."""
+        import numpy as np
+
+        from deixis.cli.common import echo_json, parse_vector
+        from deixis.gesture.pipeline import detect_recording
+        from deixis.gesture.recognizer import GestureConfig
+
+        config = GestureConfig(
+            window=window,
+            phi_g=float(np.deg2rad(phi_g_deg)),
+            hold_time=hold_time,
+            hold_radius=hold_radius,
+            extend_radius=max(hold_radius, GestureConfig().extend_radius),
+            min_elbow_angle=None if (paper or no_elbow) else float(np.deg2rad(min_elbow_angle_deg)),
+            min_hand_offset=None if (paper or no_offset) else min_hand_offset,
+            max_hand_drop=None if (paper or no_drop) else max_hand_drop,
+            min_confidence=min_confidence,
+            fusion=fusion,  # type: ignore[arg-type]
+        )
+        options: dict[str, object] = {
+            "up": parse_vector(up, "--up") if up is not None else None,
+            "tracker": tracker,
+            "mirrored": mirrored,
+            "topic": topic,
+        }
+        stream, gestures = detect_recording(recording, fmt, config=config, start=at, **options)
+        if json_out:
+            for g in gestures:
+                echo_json(g.to_dict())
+            return
+        from rich.console import Console
+        from rich.table import Table
+
+        console = Console()
+        summary = stream.describe()
+        console.print(
+            f"[bold]{recording.name}[/bold]: {len(summary['people'])} people, {summary['frames']} frames, "
+            f"{summary['duration']:.2f} s, frame {summary['frame']}, up {np.round(stream.up, 3).tolist()}"
+        )
+        if not gestures:
+            console.print("no pointing gesture detected")
+            return
+        table = Table(show_header=True, header_style="bold")
+        for col in (
+            "#",
+            "person",
+            "arm",
+            "onset s",
+            "fired s",
+            "end s",
+            "hold s",
+            "frames",
+            "forearm deg",
+            "direction",
+        ):
+            table.add_column(col, justify="left" if col in ("person", "arm", "direction") else "right")
+        for k, g in enumerate(gestures, start=1):
+            d = g.to_dict()
+            direction = "" if d["ray"] is None else ", ".join(f"{v:+.2f}" for v in d["ray"]["direction"])
+            table.add_row(
+                str(k),
+                g.person,
+                g.arm,
+                f"{g.onset:.2f}",
+                f"{g.fired:.2f}",
+                f"{g.end:.2f}",
+                f"{g.duration:.2f}",
+                str(g.n_frames),
+                f"{d['forearm_angle_deg']:.1f}",
+                direction,
+            )
+        console.print(table)
