@@ -1,0 +1,85 @@
+"""``deixis segment`` on a rendered frame; bad inputs give one-line errors naming the file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from deixis.cli.app import app, main
+from deixis.perception.cloud import write_color, write_depth
+from deixis.perception.intrinsics import KINECT_V1, save_intrinsics
+from deixis.perception.objects import Scene
+from deixis.sim.render import render, robot_camera, tabletop_scene
+
+
+@pytest.fixture(scope="module")
+def frame_files(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
+    d = tmp_path_factory.mktemp("frame")
+    frame = render(tabletop_scene(0.05), robot_camera(), supersample=1, rng=0)
+    write_depth(d / "depth.png", frame.depth)
+    write_color(d / "color.png", frame.color)
+    save_intrinsics(d / "k.json", KINECT_V1)
+    return d / "depth.png", d / "color.png", d / "k.json"
+
+
+def _run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    out = capsys.readouterr()
+    return int(exc.value.code or 0), out.out, out.err
+
+
+def test_segment_json_and_files(tmp_path: Path, frame_files: tuple[Path, Path, Path]) -> None:
+    depth, color, k = frame_files
+    out = tmp_path / "scene.npz"
+    args = ["segment", "-d", str(depth), "-k", str(k), "-c", str(color), "-o", str(out)]
+    result = CliRunner().invoke(app, [*args, "--overlay", str(tmp_path / "o.png"), "--json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["n_objects"] == 2 and data["plane"] is not None
+    assert (tmp_path / "o.png").stat().st_size > 0
+    scene = Scene.load(out)
+    assert len(scene) == 2 and scene.colors is not None
+
+
+def test_segment_table_output(tmp_path: Path, frame_files: tuple[Path, Path, Path]) -> None:
+    depth, _, k = frame_files
+    args = ["segment", "-d", str(depth), "-k", str(k), "-o", str(tmp_path / "s.npz"), "--min-points", "50"]
+    result = CliRunner().invoke(
+        app, [*args, "--plane-threshold", "0.02", "--overlay", str(tmp_path / "o.png")]
+    )
+    assert result.exit_code == 0, result.output
+    assert "obj0" in result.stdout and "obj1" in result.stdout and "plane:" in result.stdout
+
+
+def test_bad_inputs(
+    tmp_path: Path, frame_files: tuple[Path, Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    depth, color, k = frame_files
+    out = str(tmp_path / "s.npz")
+    code, _, err = _run(["segment", "-d", str(tmp_path / "none.png"), "-k", str(k), "-o", out], capsys)
+    assert code == 1 and "none.png" in err and "not found" in err and len(err.strip().splitlines()) == 1
+    code, _, err = _run(["segment", "-d", str(color), "-k", str(k), "-o", out], capsys)
+    assert code == 1 and "16-bit single-channel" in err and str(color) in err
+    bad_k = tmp_path / "k.json"
+    bad_k.write_text("{oops")
+    code, _, err = _run(["segment", "-d", str(depth), "-k", str(bad_k), "-o", out], capsys)
+    assert code == 1 and "malformed JSON" in err and str(bad_k) in err
+    zeros = tmp_path / "zeros.png"
+    write_depth(zeros, np.zeros((480, 640), np.uint16))
+    code, _, err = _run(["segment", "-d", str(zeros), "-k", str(k), "-o", out], capsys)
+    assert code == 1 and "no valid depth readings" in err and str(zeros) in err
+    junk = tmp_path / "junk.png"
+    write_depth(junk, np.random.default_rng(0).integers(500, 4000, size=(480, 640)).astype(np.uint16))
+    code, _, err = _run(["segment", "-d", str(junk), "-k", str(k), "-o", out], capsys)
+    assert code == 1 and "no plane found" in err and str(junk) in err
+    small = tmp_path / "small.png"
+    write_depth(small, np.ones((10, 10), np.uint16))
+    code, _, err = _run(["segment", "-d", str(small), "-k", str(k), "-o", out], capsys)
+    assert code == 1 and "expected 640x480" in err
+    code, _, err = _run(["segment", "-d", str(depth), "-k", str(k), "-o", out, "--preset", "lidar"], capsys)
+    assert code == 1 and "unknown segmentation preset" in err
