@@ -1,0 +1,296 @@
+"""Skeletons published as TF frames, read from ROS 1 ``.bag`` and ROS 2 bags (sqlite3 ``.db3``, MCAP).
+
+How skeleton trackers put people on ROS: ``openni_tracker`` broadcasts one TF frame per joint and
+user, child frame ``<joint>_<user>`` (``head_1``, ``left_hand_1``...) with parent
+``openni_depth_frame``, on ``/tf`` (``tf/tfMessage`` in old ROS 1 bags, ``tf2_msgs/TFMessage`` since).
+Each joint is sent in its own message with its own ``ros::Time::now()`` stamp, so the reader groups a
+user's transforms into frames: a new frame starts when a joint repeats or the stamps spread more than
+``frame_tolerance`` (default 10 ms, a third of a 30 Hz frame). A frame's time is its first stamp.
+
+Joint names are looked up in a tracker map (default ``openni``; NITE's left/right are mirrored, see
+:mod:`deixis.skeleton.trackers` and the ``mirrored`` flag). Child frames that are not
+``<name>_<number>``, or whose name is no joint (robot links, cameras), are skipped; a bag without any
+skeleton frame is an error listing the frames it has. All skeleton transforms must share one parent
+frame, which becomes the stream's frame; positions are the transforms' translations in it. ``up``
+defaults to ``(0, 0, 1)``: openni_tracker's frame is x forward, y left, z up.
+
+Reading uses ``rosbags.highlevel.AnyReader``: ROS 1 bags and recent ROS 2 bags carry their message
+definitions; for ROS 2 bags without them the ROS 2 Humble type store (which has
+``tf2_msgs/msg/TFMessage``) is the default. Writing (:func:`write_tf_bag`, used by the tests and for
+exporting) needs the type registered by hand for ROS 1, whose Noetic store lacks ``tf2_msgs``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from deixis.errors import DataFormatError, InputError, MissingDependencyError
+from deixis.skeleton.joints import Joint
+from deixis.skeleton.readers._common import tracks_from_rows
+from deixis.skeleton.stream import SkeletonStream
+from deixis.skeleton.trackers import TrackerMap, get_tracker, parse_tf_frame, swap_side
+
+__all__ = ["TF_TYPES", "read_rosbag", "write_tf_bag"]
+
+#: Message types carrying TF (ROS 2 spelling as rosbags normalises them).
+TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
+
+_TFMESSAGE_MSG = "geometry_msgs/TransformStamped[] transforms\n"
+
+
+def _rosbags() -> Any:
+    try:
+        import rosbags.highlevel
+        import rosbags.typesys
+    except ImportError as err:  # pragma: no cover - rosbags is a core dependency
+        raise MissingDependencyError("reading ROS bags needs rosbags: pip install rosbags") from err
+    import rosbags
+
+    return rosbags
+
+
+def read_rosbag(
+    path: str | os.PathLike[str],
+    *,
+    topic: str | None = None,
+    tracker: str | TrackerMap = "openni",
+    mirrored: bool | None = None,
+    up: ArrayLike | None = None,
+    frame_tolerance: float = 0.010,
+) -> SkeletonStream:
+    """Read skeleton TF frames from a ROS 1 or ROS 2 bag (module docstring).
+
+    Parameters
+    ----------
+    path : path
+        A ROS 1 ``.bag``, a ROS 2 bag folder, or a single ``.db3`` / ``.mcap`` file.
+    topic : str, optional
+        Only this topic (default: every TF topic, e.g. ``/tf`` and ``/tf_static``).
+    tracker : str or TrackerMap
+        Joint names of the publishing tracker (default ``openni``: openni_tracker's names).
+    mirrored : bool, optional
+        Swap left and right (default: the tracker's; ``openni`` is mirrored).
+    up : array-like of shape (3,), optional
+        Up in the parent frame (default ``(0, 0, 1)``).
+    frame_tolerance : float
+        Seconds: transforms of one user closer than this belong to one frame.
+    """
+    _rosbags()
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    p = Path(path)
+    if not p.exists():
+        raise DataFormatError(f"{p}: no such file or directory")
+    tmap = get_tracker(tracker)
+    samples: list[tuple[float, str, Joint, tuple[float, float, float]]] = []
+    parents: dict[str, int] = {}
+    seen_children: dict[str, None] = {}
+    try:
+        with AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+            conns = [
+                c for c in reader.connections if c.msgtype in TF_TYPES and (topic is None or c.topic == topic)
+            ]
+            if not conns:
+                found = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
+                want = f"topic {topic!r}" if topic else "a TF topic"
+                raise DataFormatError(
+                    f"{p}: no {want} with tf2_msgs/TFMessage; the bag has: {', '.join(found) or 'no topics'}"
+                )
+            for conn, bag_ns, raw in reader.messages(connections=conns):
+                msg: Any = reader.deserialize(raw, conn.msgtype)
+                for tfs in msg.transforms:
+                    child = str(tfs.child_frame_id)
+                    seen_children.setdefault(child, None)
+                    parsed = parse_tf_frame(child)
+                    if parsed is None:
+                        continue
+                    name, user = parsed
+                    joint = tmap.get(name, mirrored=mirrored)
+                    if joint is None:
+                        continue
+                    stamp = tfs.header.stamp
+                    t_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+                    if t_ns == 0:
+                        t_ns = int(bag_ns)
+                    tr = tfs.transform.translation
+                    parent = str(tfs.header.frame_id).lstrip("/")
+                    parents[parent] = parents.get(parent, 0) + 1
+                    samples.append((t_ns * 1e-9, user, joint, (float(tr.x), float(tr.y), float(tr.z))))
+    except DataFormatError:
+        raise
+    except Exception as err:  # rosbags raises many types for damaged bags (ReaderError, struct, sqlite3...)
+        raise DataFormatError(f"{p}: cannot read the bag ({type(err).__name__}: {err})") from err
+    if not samples:
+        some = list(seen_children)[:12]
+        raise DataFormatError(
+            f"{p}: no skeleton TF frames (child frames named <joint>_<user> such as head_1 for tracker "
+            f"{tmap.name}); the bag's child frames are: {', '.join(some) or 'none'}"
+        )
+    if len(parents) > 1:
+        raise DataFormatError(
+            f"{p}: skeleton frames have several parents ({', '.join(sorted(parents))}); deixis reads "
+            f"skeletons relative to one sensor frame"
+        )
+    return _group(samples, p, next(iter(parents)), up, frame_tolerance)
+
+
+def _group(
+    samples: list[tuple[float, str, Joint, tuple[float, float, float]]],
+    path: Path,
+    parent: str,
+    up: ArrayLike | None,
+    tolerance: float,
+) -> SkeletonStream:
+    """Group per-joint transforms into per-user frames (see the module docstring)."""
+    samples.sort(key=lambda s: (s[1], s[0]))
+    joints: dict[Joint, int] = {}
+    for s in samples:
+        joints.setdefault(s[2], len(joints))
+    rows_t: list[float] = []
+    rows_person: list[str] = []
+    rows_pos: list[dict[Joint, tuple[float, float, float]]] = []
+    current_user: str | None = None
+    start = -np.inf
+    for t, user, joint, xyz in samples:
+        new = user != current_user or joint in rows_pos[-1] or t - start > tolerance
+        if new:
+            rows_t.append(t)
+            rows_person.append(user)
+            rows_pos.append({})
+            current_user, start = user, t
+        rows_pos[-1][joint] = xyz
+    order = list(joints)
+    pos = np.full((len(rows_t), len(order), 3), np.nan)
+    for r, frame in enumerate(rows_pos):
+        for joint, xyz in frame.items():
+            pos[r, joints[joint]] = xyz
+    tracks, _ = tracks_from_rows(
+        np.asarray(rows_t), rows_person, order, pos, np.ones(pos.shape[:2]), source=str(path), what="frame"
+    )
+    try:
+        return SkeletonStream(
+            tuple(tracks),
+            frame=parent,
+            up=np.asarray(up if up is not None else (0.0, 0.0, 1.0), dtype=np.float64),
+            source=str(path),
+        )
+    except InputError as err:
+        raise DataFormatError(f"{path}: {err}") from err
+
+
+def write_tf_bag(
+    stream: SkeletonStream,
+    path: str | os.PathLike[str],
+    *,
+    version: Literal[1, 2] = 2,
+    storage: Literal["sqlite3", "mcap"] = "sqlite3",
+    topic: str = "/tf",
+    names: Literal["openni", "deixis"] = "openni",
+    mirrored: bool = True,
+    per_joint: bool = True,
+    joint_spacing: float = 1e-4,
+) -> None:
+    """Write ``stream`` as TF frames ``<joint>_<person>`` (parent: the stream's frame) into a new bag.
+
+    ``names="openni"`` writes openni_tracker's 15 joints (other joints are left out), with NITE's
+    mirrored sides when ``mirrored``; ``"deixis"`` writes every joint under its deixis name.
+    ``per_joint`` sends one message per joint, ``joint_spacing`` seconds apart, as openni_tracker
+    does. Person ids must be whole numbers (TF frame suffixes). ROS 2 bags are written as version 8
+    (``storage`` sqlite3 or mcap) in the folder ``path``; ROS 1 bags to the file ``path``.
+    """
+    _rosbags()
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    p = Path(path)
+    if p.exists():
+        raise InputError(f"{p} exists already; rosbags writes new bags only")
+    openni = get_tracker("openni")
+    allowed = {j for _, j in openni.order}
+    for person in stream.people:
+        if not person.isdigit():
+            raise InputError(f"person id {person!r} is not a whole number; TF frames are named <joint>_<id>")
+    if version == 1:
+        store = get_typestore(Stores.ROS1_NOETIC)
+        store.register(get_types_from_msg(_TFMESSAGE_MSG, "tf2_msgs/msg/TFMessage"))
+    elif version == 2:
+        store = get_typestore(Stores.ROS2_HUMBLE)
+    else:
+        raise InputError(f"ROS bag version must be 1 or 2, got {version!r}")
+    msgtype = "tf2_msgs/msg/TFMessage"
+    types = store.types
+    header_t, time_t = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
+    tf_t, trans_t = types["geometry_msgs/msg/TransformStamped"], types["geometry_msgs/msg/Transform"]
+    vec_t, quat_t, msg_t = (
+        types["geometry_msgs/msg/Vector3"],
+        types["geometry_msgs/msg/Quaternion"],
+        types[msgtype],
+    )
+
+    def stamped(t: float, child: str, xyz: np.ndarray) -> Any:
+        ns = round(t * 1e9)
+        stamp = time_t(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        header = (
+            header_t(seq=0, stamp=stamp, frame_id=stream.frame)
+            if version == 1
+            else header_t(stamp=stamp, frame_id=stream.frame)
+        )
+        return tf_t(
+            header=header,
+            child_frame_id=child,
+            transform=trans_t(
+                translation=vec_t(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2])),
+                rotation=quat_t(x=0.0, y=0.0, z=0.0, w=1.0),
+            ),
+        )
+
+    messages: list[tuple[float, list[Any]]] = []
+    for track in stream.tracks:
+        for i in range(len(track)):
+            t0 = float(track.time[i])
+            batch: list[Any] = []
+            k = 0
+            for c, joint in enumerate(track.joints):
+                xyz = track.positions[i, c]
+                if np.isnan(xyz[0]):
+                    continue
+                if names == "openni":
+                    if joint not in allowed:
+                        continue
+                    name = (swap_side(joint) if mirrored else joint).value
+                else:
+                    name = joint.value
+                t_joint = t0 + (k * joint_spacing if per_joint else 0.0)
+                k += 1
+                tf = stamped(t_joint, f"{name}_{track.person}", xyz)
+                if per_joint:
+                    messages.append((t_joint, [tf]))
+                else:
+                    batch.append(tf)
+            if batch:
+                messages.append((t0, batch))
+    messages.sort(key=lambda m: m[0])
+    serialize = store.serialize_ros1 if version == 1 else store.serialize_cdr
+    if version == 1:
+        from rosbags.rosbag1 import Writer as Writer1
+
+        with Writer1(p) as writer1:
+            conn1 = writer1.add_connection(topic, msgtype, typestore=store)
+            for t, tfs in messages:
+                writer1.write(conn1, round(t * 1e9), serialize(msg_t(transforms=tfs), msgtype))
+        return
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+
+    plugin = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}.get(storage)
+    if plugin is None:
+        raise InputError(f"ROS 2 storage must be sqlite3 or mcap, got {storage!r}")
+    with Writer2(p, version=8, storage_plugin=plugin) as writer2:
+        conn2 = writer2.add_connection(topic, msgtype, typestore=store)
+        for t, tfs in messages:
+            writer2.write(conn2, round(t * 1e9), serialize(msg_t(transforms=tfs), msgtype))
