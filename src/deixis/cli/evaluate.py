@@ -122,19 +122,11 @@ def register(app: typer.Typer) -> None:
             title=f"{result.protocol}: {result.n_trials} trials, {result.n_subjects} subjects, "
             f"{result.n_targets} candidate targets (headline rule; see --json for all rules)"
         )
-        for col in (
-            "method",
-            "ray(s)",
-            "rule",
-            "top-1 %",
-            "unique %",
-            "ambig. %",
-            "none %",
-            "right|unique %",
-            "Brier",
-            "ECE",
-        ):
-            table.add_column(col, justify="left" if col in ("method", "ray(s)", "rule") else "right")
+        table.add_column("method", no_wrap=True)
+        table.add_column("ray(s)", max_width=28, overflow="fold")
+        table.add_column("rule", no_wrap=True)
+        for col in ("top-1%", "uniq%", "amb%", "none%", "ok|uniq%", "Brier", "ECE"):
+            table.add_column(col, justify="right", no_wrap=True, min_width=len(col))
         for m in result.methods:
             x = m.headline
             table.add_row(
@@ -149,4 +141,5 @@ def register(app: typer.Typer) -> None:
                 f"{x.brier:.3f}",
                 f"{x.ece:.3f}",
             )
-        Console().print(table)
+        console = Console()
+        Console(width=max(console.width, 130)).print(table)

@@ -171,7 +171,7 @@ class TrialsDataset:
         if np.any(unknown):
             row = int(np.flatnonzero(unknown)[0])
             raise InputError(
-                f"row {row}: unknown target id {target[row]!r} (targets: {', '.join(sorted(tgts)[:10])}"
+                f"row {row}: unknown target id {str(target[row])!r} (targets: {', '.join(sorted(tgts)[:10])}"
                 f"{'...' if len(tgts) > 10 else ''})"
             )
         joints: dict[Joint, NDArray[np.float64]] = {}
@@ -197,7 +197,7 @@ class TrialsDataset:
             bad_arm = ~np.isin(arm, ARMS)
             if np.any(bad_arm):
                 row = int(np.flatnonzero(bad_arm)[0])
-                raise InputError(f"row {row}: arm must be 'right' or 'left', got {arm[row]!r}")
+                raise InputError(f"row {row}: arm must be 'right' or 'left', got {str(arm[row])!r}")
         # Trials must be contiguous, time increasing within each.
         tkey = np.char.add(np.char.add(subject, "\x1f"), trial)
         change = np.concatenate([[True], tkey[1:] != tkey[:-1]])
@@ -215,11 +215,11 @@ class TrialsDataset:
         back = same & (np.diff(t) <= 0)
         if np.any(back):
             row = int(np.flatnonzero(back)[0]) + 1
-            raise InputError(f"row {row}: t does not increase within trial {trial[row]!r}")
+            raise InputError(f"row {row}: t does not increase within trial {str(trial[row])!r}")
         mixed = same & (target[1:] != target[:-1])
         if np.any(mixed):
             row = int(np.flatnonzero(mixed)[0]) + 1
-            raise InputError(f"row {row}: trial {trial[row]!r} changes target within the trial")
+            raise InputError(f"row {row}: trial {str(trial[row])!r} changes target within the trial")
         if self.meta.subjects is not None:
             have = set(subject.tolist())
             missing = [s for s in self.meta.subjects if s not in have]
@@ -637,7 +637,7 @@ def read_trials(
     if np.any(unknown):
         row = int(np.flatnonzero(unknown)[0])
         raise DataFormatError(
-            f"{path}: row {row + 2}, column 'target': unknown target id {target[row]!r} "
+            f"{path}: row {row + 2}, column 'target': unknown target id {str(target[row])!r} "
             f"(not in {tpath.name}: {', '.join(list(targets)[:8])}{'...' if len(targets) > 8 else ''})"
         )
 
