@@ -83,3 +83,26 @@ def test_bad_inputs(
     assert code == 1 and "expected 640x480" in err
     code, _, err = _run(["segment", "-d", str(depth), "-k", str(k), "-o", out, "--preset", "lidar"], capsys)
     assert code == 1 and "unknown segmentation preset" in err
+
+
+def test_segment_sequence_directory(tmp_path: Path, frame_files: tuple[Path, Path, Path]) -> None:
+    depth, color, k = frame_files
+    seq = tmp_path / "depth"
+    seq.mkdir()
+    cols = tmp_path / "color"
+    cols.mkdir()
+    for i in range(3):
+        (seq / f"{i:05d}.png").write_bytes(depth.read_bytes())
+        (cols / f"{i:05d}.png").write_bytes(color.read_bytes())
+    out = tmp_path / "scenes"
+    args = ["segment", "-d", str(seq), "-k", str(k), "-c", str(cols), "-o", str(out)]
+    result = CliRunner().invoke(app, [*args, "--overlay", str(tmp_path / "ov"), "--overlay-scale", "0.5"])
+    assert result.exit_code == 0, result.output
+    assert "3 frames; 2 object(s): 3 frame(s)" in result.stdout
+    assert "tracked" in result.stdout and "RANSAC" in result.stdout
+    assert sorted(p.name for p in out.iterdir()) == ["00000.npz", "00001.npz", "00002.npz"]
+    import cv2
+
+    assert cv2.imread(str(tmp_path / "ov" / "00001.png")).shape == (240, 320, 3)
+    lines = CliRunner().invoke(app, [*args, "--json"]).stdout.strip().splitlines()
+    assert [json.loads(line)["n_objects"] for line in lines] == [2, 2, 2]

@@ -188,23 +188,14 @@ def read_color(path: str | os.PathLike[str], *, shape: tuple[int, int] | None = 
 
 
 def _imwrite(path: str | os.PathLike[str], image: Any) -> None:
-    import tempfile
-
     import cv2
 
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    ok, buf = cv2.imencode(".png", image)
+    from deixis.perception.io import atomic_write_bytes
+
+    ok, buf = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 9])
     if not ok:
-        raise InputError(f"{target}: could not encode the image as PNG")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(buf.tobytes())
-        Path(tmp).replace(target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        raise InputError(f"{path}: could not encode the image as PNG")
+    atomic_write_bytes(path, [buf.tobytes()])
 
 
 def write_depth(path: str | os.PathLike[str], depth: ArrayLike) -> None:

@@ -112,7 +112,11 @@ def _check_fields(fields: Mapping[str, ArrayLike] | None, n: int) -> dict[str, N
     return out
 
 
-def _atomic_write(path: str | os.PathLike[str], chunks: list[bytes]) -> None:
+def atomic_write_bytes(path: str | os.PathLike[str], chunks: list[bytes]) -> None:
+    """Write ``chunks`` to ``path`` through a temporary file in the same directory and a rename.
+
+    The file gets the usual ``0o666 & ~umask`` permissions (``mkstemp`` alone would leave 0600).
+    """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
@@ -120,6 +124,9 @@ def _atomic_write(path: str | os.PathLike[str], chunks: list[bytes]) -> None:
         with os.fdopen(fd, "wb") as fh:
             for chunk in chunks:
                 fh.write(chunk)
+        mask = os.umask(0)
+        os.umask(mask)
+        Path(tmp).chmod(0o666 & ~mask)
         Path(tmp).replace(target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -286,9 +293,9 @@ def write_ply(
             arr["red"], arr["green"], arr["blue"] = col[:, 0], col[:, 1], col[:, 2]
         for name, values in extra.items():
             arr[name] = values
-        _atomic_write(path, [head, arr.tobytes()])
+        atomic_write_bytes(path, [head, arr.tobytes()])
         return
-    _atomic_write(path, [head, _ascii_rows(pts.astype(np.float32), col, extra)])
+    atomic_write_bytes(path, [head, _ascii_rows(pts.astype(np.float32), col, extra)])
 
 
 def _ascii_rows(
@@ -463,7 +470,7 @@ def write_pcd(
             arr["rgb"] = packed.view(np.float32)
         for name, values in extra.items():
             arr[name] = values
-        _atomic_write(path, [head, arr.tobytes()])
+        atomic_write_bytes(path, [head, arr.tobytes()])
         return
     rows = [" ".join(f"{v:.9g}" for v in p) for p in pts.astype(np.float32).tolist()]
     if packed is not None:
@@ -473,7 +480,7 @@ def write_pcd(
     for values in extra.values():
         fmt = "{}" if values.dtype.kind == "i" else "{:.9g}"
         rows = [f"{r} {fmt.format(v)}" for r, v in zip(rows, values.tolist(), strict=True)]
-    _atomic_write(path, [head, ("\n".join(rows) + ("\n" if rows else "")).encode("ascii")])
+    atomic_write_bytes(path, [head, ("\n".join(rows) + ("\n" if rows else "")).encode("ascii")])
 
 
 # -- dispatch ---------------------------------------------------------------------------------------

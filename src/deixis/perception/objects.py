@@ -27,7 +27,6 @@ per-point ``object`` field.
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -387,14 +386,13 @@ class Scene:
             "meta_keys": np.array(list(self.meta), dtype=str),
             "meta_values": np.array([str(v) for v in self.meta.values()], dtype=str),
         }  # fmt: skip
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-            Path(tmp).replace(target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        import io
+
+        from deixis.perception.io import atomic_write_bytes
+
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+        atomic_write_bytes(target, [buf.getvalue()])
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Scene:

@@ -37,10 +37,12 @@ def draw_overlay(
     threshold: float = 0.015,
     alpha: float = 0.5,
     show_rejected: bool = True,
+    scale: float = 1.0,
 ) -> NDArray[np.uint8]:
     """An RGB ``uint8`` overlay of ``scene`` on ``image`` ``(height, width, 3)``.
 
-    With the organized ``cloud`` the plane's inliers (within ``threshold``) are tinted blue.
+    With the organized ``cloud`` the plane's inliers (within ``threshold``) are tinted blue. ``scale``
+    resizes the result; boxes and text are drawn after resizing, so they stay sharp and legible.
     """
     import cv2
 
@@ -66,26 +68,33 @@ def draw_overlay(
         colour = np.array(PALETTE[i % len(PALETTE)], dtype=np.float64)
         flat[pix] = (1 - alpha) * flat[pix] + alpha * colour
     result: Any = np.ascontiguousarray(np.clip(out, 0, 255).astype(np.uint8))
+    if not (np.isfinite(scale) and 0 < scale <= 4):
+        raise InputError(f"overlay scale must be in (0, 4], got {scale}")
+    if scale != 1.0:
+        size = (round(img.shape[1] * scale), round(img.shape[0] * scale))
+        result = cv2.resize(result, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+
+    def px(b: tuple[int, int, int, int]) -> tuple[int, int, int, int]:
+        return (round(b[0] * scale), round(b[1] * scale), round(b[2] * scale), round(b[3] * scale))
+
     font = cv2.FONT_HERSHEY_SIMPLEX
     if show_rejected:
         for r in scene.rejected:
             if r.bbox is None:
                 continue
-            x0, y0, x1, y1 = r.bbox
+            x0, y0, x1, y1 = px(r.bbox)
             cv2.rectangle(result, (x0, y0), (x1, y1), (160, 160, 160), 1)
-            cv2.putText(
-                result, f"rejected: {r.reason}", (x0 + 3, y0 + 14), font, 0.4, (200, 200, 200), 1, cv2.LINE_AA
-            )
+            note = f"rejected ({r.n_points} pts): {r.reason}"
+            cv2.putText(result, note, (x0 + 3, y0 + 12), font, 0.38, (235, 235, 235), 1, cv2.LINE_AA)
     for i, obj in enumerate(scene.objects):
         if obj.bbox is None:
             continue
         rgb = PALETTE[i % len(PALETTE)]
-        x0, y0, x1, y1 = obj.bbox
-        cv2.rectangle(result, (x0, y0), (x1, y1), rgb, 2)
-        text = f"{obj.id} {obj.label or ''}".strip()
-        size = f"{obj.extent[0] * 100:.0f}x{obj.extent[1] * 100:.0f}x{obj.height * 100:.0f}cm"
-        y_text = y0 - 6 if y0 > 30 else y1 + 14
-        cv2.putText(result, text, (x0, y_text), font, 0.45, rgb, 1, cv2.LINE_AA)
-        cv2.putText(result, size, (x0, y_text + (12 if y0 <= 30 else -13)), font, 0.35, rgb, 1, cv2.LINE_AA)
+        x0, y0, x1, y1 = px(obj.bbox)
+        cv2.rectangle(result, (x0, y0), (x1, y1), rgb, 2 if scale >= 0.75 else 1)
+        name = f"{obj.id} {obj.label or ''}".strip()
+        dims = f"{obj.extent[0] * 100:.0f}x{obj.extent[1] * 100:.0f}x{obj.height * 100:.0f}cm"
+        y_text = y0 - 4 if y0 > 26 else y1 + 12
+        cv2.putText(result, f"{name} {dims}", (x0, y_text), font, 0.36, rgb, 1, cv2.LINE_AA)
     out_img: NDArray[np.uint8] = result
     return out_img

@@ -638,43 +638,79 @@ def segment_files(
     *,
     color_path: str | os.PathLike[str] | None = None,
     overlay_path: str | os.PathLike[str] | None = None,
+    overlay_scale: float = 1.0,
     config: SegmentConfig = SegmentConfig(),
     rng: np.random.Generator | int | None = 0,
-) -> SegmentResult:
-    """``deixis segment``: read a depth PNG (and colour), segment, write ``scene.npz`` (and an overlay).
+) -> list[SegmentResult]:
+    """``deixis segment``: read depth PNGs (and colour), segment, write ``scene.npz`` (and overlays).
 
-    Errors about the input name the file they come from.
+    ``depth_path`` is one PNG, or a directory of them: a sequence from one camera, segmented in name
+    order with the plane tracked from frame to frame; then ``output`` (and ``overlay_path``) are
+    directories that receive ``<frame>.npz`` (``<frame>.png``), and ``color_path``, if given, is a
+    directory holding colour PNGs of the same names. Errors about the input name the file.
     """
-    from deixis.perception.cloud import read_color, read_depth
     from deixis.perception.intrinsics import load_intrinsics
 
+    if not (np.isfinite(overlay_scale) and 0 < overlay_scale <= 4):
+        raise InputError(f"overlay scale must be in (0, 4], got {overlay_scale}")
     intrinsics = load_intrinsics(intrinsics_path)
-    depth = read_depth(depth_path, shape=intrinsics.shape)
-    color = read_color(color_path, shape=intrinsics.shape) if color_path is not None else None
-    segmenter = SceneSegmenter(intrinsics, config, track=False, rng=rng)
+    segmenter = SceneSegmenter(intrinsics, config, track=True, rng=rng)
+    src = Path(depth_path)
+    if not src.is_dir():
+        return [_segment_one(segmenter, src, Path(output), color_path, overlay_path, overlay_scale, config)]
+    frames = sorted(src.glob("*.png"))
+    if not frames:
+        raise DataFormatError(f"{src}: no .png depth images in this directory")
+    out_dir = Path(output)
+    results = []
+    for f in frames:
+        col = Path(color_path) / f.name if color_path is not None else None
+        ov = Path(overlay_path) / f.name if overlay_path is not None else None
+        results.append(_segment_one(segmenter, f, out_dir / f"{f.stem}.npz", col, ov, overlay_scale, config))
+    return results
+
+
+def _segment_one(
+    segmenter: SceneSegmenter,
+    depth_path: Path,
+    output: Path,
+    color_path: str | os.PathLike[str] | None,
+    overlay_path: str | os.PathLike[str] | None,
+    overlay_scale: float,
+    config: SegmentConfig,
+) -> SegmentResult:
+    from deixis.perception.cloud import read_color, read_depth
+
+    shape = segmenter.intrinsics.shape
+    depth = read_depth(depth_path, shape=shape)
+    color = read_color(color_path, shape=shape) if color_path is not None else None
     try:
         scene = segmenter.segment(depth, color)
-    except DataFormatError:
-        raise
     except GeometryError as err:
         raise GeometryError(f"{depth_path}: {err}") from err
+    except DataFormatError:
+        raise
     except InputError as err:
         raise DataFormatError(f"{depth_path}: {err}") from err
-    meta = dict(scene.meta)
-    meta["depth"] = str(depth_path)
-    scene = replace(scene, meta=meta)
+    scene = replace(scene, meta={**scene.meta, "depth": str(depth_path)})
     scene.save(output)
     overlay = None
     if overlay_path is not None:
+        import cv2
+
         from deixis.perception.cloud import write_color
         from deixis.perception.overlay import draw_overlay
 
         base = color if color is not None else _depth_to_grey(depth)
-        write_color(
-            overlay_path, draw_overlay(base, scene, cloud=segmenter.cloud, threshold=config.plane.threshold)
-        )
+        image: Any = draw_overlay(base, scene, cloud=segmenter.cloud, threshold=config.plane.threshold)
+        if overlay_scale != 1.0:
+            size = (round(image.shape[1] * overlay_scale), round(image.shape[0] * overlay_scale))
+            image = cv2.resize(
+                image, size, interpolation=cv2.INTER_AREA if overlay_scale < 1 else cv2.INTER_LINEAR
+            )
+        write_color(overlay_path, image)
         overlay = Path(overlay_path)
-    return SegmentResult(scene, Path(output), overlay)
+    return SegmentResult(scene, output, overlay)
 
 
 def _depth_to_grey(depth: NDArray[np.uint16]) -> NDArray[np.uint8]:
