@@ -88,6 +88,7 @@ def test_leave_one_subject_out(dataset):
         assert set(m["rules"]) == {"ratio", "threshold", "probability"}
         assert m["rate_unique"] + m["rate_ambiguous"] + m["rate_none"] == pytest.approx(1.0, abs=1e-5)
         assert set(m["per_subject_top1"]) == {"s0", "s1", "s2"}
+        assert set(m["per_target"]) == set(dataset.target_ids)
     assert seen[-1] == 3 * len(ev.methods)
 
 

@@ -150,6 +150,7 @@ class MethodResult:
     by_rule: dict[str, Metrics]
     per_subject_top1: dict[str, float] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    per_target: dict[str, dict[str, float]] = field(default_factory=dict)
 
     @property
     def ray(self) -> str:
@@ -173,6 +174,7 @@ class MethodResult:
             **self.headline.to_dict(),
             "rules": {r: m.to_dict() for r, m in self.by_rule.items()},
             "per_subject_top1": {k: round(v, 6) for k, v in self.per_subject_top1.items()},
+            "per_target": {k: {n: round(v, 6) for n, v in d.items()} for k, d in self.per_target.items()},
             "notes": list(self.notes),
         }
 
@@ -454,6 +456,7 @@ def _result(
     subjects: NDArray[np.str_],
     config: EvalConfig,
     notes: tuple[str, ...] = (),
+    target_ids: Sequence[str] = (),
 ) -> MethodResult:
     by_rule: dict[str, Metrics] = {
         rule: metrics_from_distances(distances, truth, config.resolver(rule, dof)) for rule in RULES
@@ -464,7 +467,19 @@ def _result(
     rule = "ratio" if name in BASELINES else "probability"
     if name == "adaptive":
         rule = config.adapt_rule
-    return MethodResult(name, rays, rule, dof, by_rule, per_subject, notes)
+    decision = decide_batch(distances, config.resolver(rule, dof))[0]
+    per_target = {}
+    for k, tid in enumerate(target_ids):
+        rows = truth == k
+        if np.any(rows):
+            per_target[tid] = {
+                "n_trials": float(rows.sum()),
+                "accuracy_top1": float(hit[rows].mean()),
+                "rate_unique": float((decision[rows] == 1).mean()),
+                "rate_wrong_unique": float(((decision == 1) & ~hit)[rows].mean()),
+                "rate_ambiguous": float((decision[rows] == 2).mean()),
+            }
+    return MethodResult(name, rays, rule, dof, by_rule, per_subject, notes, per_target)
 
 
 def evaluate(
@@ -510,7 +525,6 @@ def evaluate(
         if name not in METHODS:
             raise InputError(f"unknown method {name!r}; expected one of {', '.join(METHODS)}")
     jobs: list[tuple[str, str | None]] = []
-    notes: dict[str, tuple[str, ...]] = {}
     for name in names:
         if name in SINGLE_RAY:
             jobs.extend((name, r) for r in rays)
@@ -555,7 +569,8 @@ def evaluate(
             truth,
             ds.subject,
             config,
-            notes.get(job[0], ()),
+            (),
+            ds.target_ids,
         )
         for job in jobs
     )
@@ -581,10 +596,13 @@ def _evaluate_fixed(
     else:  # any PointingModel: one pose at a time
         d = np.stack([model.distances(ds.pose(i), points, arm=arm) for i in range(ds.n_rows)])
     kind = str(model.to_dict().get("kind", "model"))
-    results = [_result(f"model ({kind})", tuple(model.rays), dof, d, truth, ds.subject, config)]
+    ids = ds.target_ids
+    results = [_result(f"model ({kind})", tuple(model.rays), dof, d, truth, ds.subject, config, (), ids)]
     if isinstance(model, AngularErrorModel):
         d_unc = _angular_distances(model, ds, points, correction=False)
-        results.append(_result("uncorrected", tuple(model.rays), 2, d_unc, truth, ds.subject, config))
+        results.append(
+            _result("uncorrected", tuple(model.rays), 2, d_unc, truth, ds.subject, config, (), ids)
+        )
     for r in rays:
         results.append(
             _result(
@@ -596,6 +614,7 @@ def _evaluate_fixed(
                 ds.subject,
                 config,
                 ("scaled by the RMS perpendicular distance of this dataset's own trials",),
+                ids,
             )
         )
     return Evaluation("fixed model", ds.n_trials, len(points), len(ds.subjects), config, tuple(results))

@@ -54,6 +54,23 @@ def register(app: typer.Typer) -> None:
         adapt_rule: Annotated[
             str, typer.Option("--adapt-rule", help="Rule whose non-unique decisions make the robot ask.")
         ] = "ratio",
+        fused_ray: Annotated[
+            list[str] | None,
+            typer.Option("--fused-ray", help="Rays of the fused models (repeatable; default: 4 rays)."),
+        ] = None,
+        fused_degree: Annotated[
+            int, typer.Option("--fused-degree", help="Direction degree of fused-directional.")
+        ] = 1,
+        adaptive_ray: Annotated[
+            list[str] | None,
+            typer.Option("--adaptive-ray", help="Rays of the adaptive model (repeatable; default: 2 rays)."),
+        ] = None,
+        adaptive_degree: Annotated[
+            int, typer.Option("--adaptive-degree", help="Direction degree of the adaptive model.")
+        ] = 1,
+        directional_degree: Annotated[
+            int, typer.Option("--directional-degree", help="Direction degree of the directional model.")
+        ] = 1,
         markdown: Annotated[
             Path | None, typer.Option(help="Also write the results table as Markdown here.", dir_okay=False)
         ] = None,
@@ -75,7 +92,18 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--adapt-labels must be asked, all or none, got {adapt_labels!r}")
         if adapt_rule not in ("ratio", "threshold", "probability"):
             raise InputError(f"--adapt-rule must be ratio, threshold or probability, got {adapt_rule!r}")
+        from deixis.geometry.rays import RaySpec
+        from deixis.model.adaptive import DEFAULT_ADAPTIVE_RAYS
+        from deixis.model.fused import DEFAULT_FUSED_RAYS
+
         config = EvalConfig(
+            fused_rays=tuple(RaySpec.parse(r).name for r in fused_ray) if fused_ray else DEFAULT_FUSED_RAYS,
+            adaptive_rays=(
+                tuple(RaySpec.parse(r).name for r in adaptive_ray) if adaptive_ray else DEFAULT_ADAPTIVE_RAYS
+            ),
+            fused_degree=fused_degree,
+            adaptive_degree=adaptive_degree,
+            directional_degree=directional_degree,
             d_thresh=d_thresh,
             ratio=ratio,
             p_unique=p_unique,
