@@ -10,6 +10,7 @@ writes PLY and PCD clouds. Clouds are in the camera optical frame (x right, y do
 The per-pixel kernels are numba functions (:mod:`~deixis.perception.kernels`), loaded on first use.
 """
 
+from deixis.perception.groundtruth import GroundTruthTarget, detect_corners, targets_from_corners
 from deixis.perception.intrinsics import KINECT_V1, Intrinsics, load_intrinsics
 from deixis.perception.objects import RejectedSegment, Scene, SceneObject
 from deixis.perception.planes import PlaneFit, PlaneTracker, RansacConfig, fit_plane_lstsq, fit_plane_ransac
@@ -24,6 +25,7 @@ from deixis.perception.segment import (
 
 __all__ = [
     "KINECT_V1",
+    "GroundTruthTarget",
     "Intrinsics",
     "PlaneFit",
     "PlaneTracker",
@@ -33,6 +35,7 @@ __all__ = [
     "SceneObject",
     "SceneSegmenter",
     "SegmentConfig",
+    "detect_corners",
     "euclidean_clusters",
     "fit_plane_lstsq",
     "fit_plane_ransac",
@@ -40,4 +43,5 @@ __all__ = [
     "segment_cloud",
     "segment_depth",
     "segment_points",
+    "targets_from_corners",
 ]
