@@ -108,9 +108,23 @@ def detect_all(data: Path, pids: list[int], config: Any) -> list[dict[str, Any]]
     return out
 
 
-def summarize(records: list[dict[str, Any]], end_tolerance: float) -> dict[str, Any]:
+def final_stillness(record: dict[str, Any], radius: float) -> float:
+    """Seconds before the endpoint during which elbow and hand stay within ``radius`` of where they end."""
+    from deixis.skeleton.joints import Joint
+
+    track = record["stream"].tracks[0]
+    e, h = track.joint(Joint.RIGHT_ELBOW), track.joint(Joint.RIGHT_HAND)
+    d = np.maximum(np.linalg.norm(e - e[-1], axis=1), np.linalg.norm(h - h[-1], axis=1))
+    k = len(d) - 1
+    while k > 0 and d[k - 1] <= radius:
+        k -= 1
+    return float(track.time[-1] - track.time[k])
+
+
+def summarize(records: list[dict[str, Any]], end_tolerance: float, radius: float = 0.05) -> dict[str, Any]:
     """Detection shares and timing relative to the endpoint."""
     n = len(records)
+    still = [final_stillness(r, radius) for r in records]
     exactly_one = one_true = missed = 0
     false_total = 0
     reps_with_false = 0
@@ -145,6 +159,8 @@ def summarize(records: list[dict[str, Any]], end_tolerance: float) -> dict[str, 
         "fired_minus_endpoint_s": _pct(fired),
         "end_minus_endpoint_s": _pct(end),
         "hold_duration_s": _pct(duration),
+        f"final_stillness_within_{radius}_m_s": _pct(still),
+        "share_final_stillness_below_hold_time": None,
     }
 
 
@@ -249,8 +265,12 @@ def main(argv: list[str] | None = None) -> int:
         "pids": pids,
         "config": config.to_dict(),
         "end_tolerance_s": args.end_tolerance,
-        "detection": summarize(records, args.end_tolerance),
+        "detection": summarize(records, args.end_tolerance, config.hold_radius),
     }
+    still = [final_stillness(r, config.hold_radius) for r in records]
+    report["detection"]["share_final_stillness_below_hold_time"] = round(
+        float(np.mean(np.asarray(still) < config.hold_time)), 4
+    )
     if args.fusion:
         fit_records = detect_all(args.data, _pids(args.fit_pids), config)
         report["fusion"] = {
