@@ -135,23 +135,16 @@ def register(app: typer.Typer) -> None:
         if not gestures:
             console.print("no pointing gesture detected")
             return
-        table = Table(show_header=True, header_style="bold")
-        for col in (
-            "#",
-            "person",
-            "arm",
-            "onset s",
-            "fired s",
-            "end s",
-            "hold s",
-            "frames",
-            "forearm deg",
-            "direction",
-        ):
-            table.add_column(col, justify="left" if col in ("person", "arm", "direction") else "right")
+        table = Table(
+            show_header=True, header_style="bold", caption="times in s; forearm angle from vertical"
+        )
+        columns = ("#", "person", "arm", "onset", "fired", "end", "hold", "frames", "forearm°", "direction")
+        for col in columns:
+            left = col in ("person", "arm", "direction")
+            table.add_column(col, justify="left" if left else "right", no_wrap=True)
         for k, g in enumerate(gestures, start=1):
             d = g.to_dict()
-            direction = "" if d["ray"] is None else ", ".join(f"{v:+.2f}" for v in d["ray"]["direction"])
+            direction = "" if d["ray"] is None else " ".join(f"{v:+.2f}" for v in d["ray"]["direction"])
             table.add_row(
                 str(k),
                 g.person,
