@@ -127,6 +127,7 @@ def register(app: typer.Typer) -> None:
         from rich.table import Table
 
         console = Console()
+        console = Console(width=max(console.width, 100))  # the table needs 100 columns
         summary = stream.describe()
         console.print(
             f"[bold]{recording.name}[/bold]: {len(summary['people'])} people, {summary['frames']} frames, "
