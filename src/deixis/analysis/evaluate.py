@@ -500,8 +500,8 @@ def evaluate(
     rays : sequence of str
         Rays for the single-ray methods (each is evaluated for every ray).
     methods : sequence of str, optional
-        Subset of :data:`METHODS` (default: all; multi-ray methods are skipped when the dataset lacks
-        two of their rays).
+        Subset of :data:`METHODS` (default: all; the fused methods are skipped when the dataset has
+        fewer than two of their rays, the adaptive one when it has none).
     model : PointingModel, optional
         Evaluate this fitted model on the whole dataset instead of cross-validating (``cv`` ignored);
         the ``perpendicular`` baseline runs beside it.
@@ -530,7 +530,7 @@ def evaluate(
             jobs.extend((name, r) for r in rays)
         else:
             avail = _method_rays(name, None, ds, config)
-            if len(avail) < 2:
+            if len(avail) < (1 if name == "adaptive" else 2):
                 continue
             jobs.append((name, None))
     if not jobs:
