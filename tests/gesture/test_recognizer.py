@@ -242,3 +242,18 @@ def test_config_validation_and_degrees_at_the_edge() -> None:
     assert d["phi_g_deg"] == pytest.approx(45.0) and d["hold_time"] == 0.5 and d["window"] == 30.0
     assert GestureConfig.paper().min_elbow_angle is None
     assert replace(GestureConfig(), hold_radius=0.06).hold_radius == 0.06
+
+
+def test_online_frame_by_frame_with_people_coming_and_going() -> None:
+    a, _ = scripted_stream(pointing_script(TARGET), rate=30, person_id="a")
+    b, _ = scripted_stream(pointing_script((2.0, -1.0, 1.0), arm="left"), rate=30, start=3.0, person_id="b")
+    stream = SkeletonStream((a.tracks[0], b.tracks[0]))
+    rec = OnlineRecognizer()
+    online = []
+    for frame in stream.frames():
+        online += rec.update_frame(frame.time, dict(frame.people))
+    online += rec.flush()
+    batch = GestureRecognizer().detect(stream)
+    key = sorted((g.person, g.arm, g.onset, g.end) for g in online)
+    assert key == sorted((g.person, g.arm, g.onset, g.end) for g in batch)
+    assert {(g.person, g.arm) for g in batch} == {("a", "right"), ("b", "left")}
