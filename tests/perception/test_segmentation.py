@@ -201,16 +201,20 @@ def test_runs_without_cuts_match_scipy_label(seed: int, density: float) -> None:
     parent = np.empty(n, np.int32)
     starts, lens = np.empty(n, np.int64), np.empty(n, np.int64)
     sums, lo, hi = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    low = np.empty(n, np.int64)
     n_runs, n_pix = kernels.label_runs(
-        flat, w, plane, frame, 0.01, 0.0, 3.0, 1e9, 0.0, labels, parent, starts, lens, sums, lo, hi
+        flat, w, plane, frame, 0.01, 0.0, 3.0, 1e9, 0.0, labels, parent, starts, lens, low, sums, lo, hi
     )
     assert n_pix == mask.sum()
     comp = np.empty(n, np.int32)
-    counts = np.empty(n, np.int64)
+    counts, counts_low = np.empty(n, np.int64), np.empty(n, np.int64)
     csum, clo, chi = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     bbox = np.empty((n, 4), np.int64)
-    k = kernels.merge_runs(n_runs, w, parent, comp, starts, lens, sums, lo, hi, frame, np.zeros(3),
-                           counts, csum, clo, chi, bbox)  # fmt: skip
+    k = kernels.merge_runs(
+        n_runs, w, parent, comp, starts, lens, low, sums, lo, hi, frame, np.zeros(3),
+        counts, counts_low, csum, clo, chi, bbox,
+    )  # fmt: skip
+    np.testing.assert_array_equal(counts[:k], counts_low[:k])
     ref, n_ref = ndimage.label(mask)
     assert k == n_ref
     assert sorted(counts[:k].tolist()) == sorted(np.bincount(ref.ravel())[1:].tolist())

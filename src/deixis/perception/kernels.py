@@ -242,9 +242,11 @@ def label_runs(  # type: ignore[no-untyped-def]
     parent,
     run_start,
     run_len,
+    run_low,
     run_sum,
     run_lo,
     run_hi,
+    stats_height=np.inf,
 ):
     """Connected components of the points standing on ``plane`` (the [29] approach), first pass.
 
@@ -259,8 +261,11 @@ def label_runs(  # type: ignore[no-untyped-def]
     vertical pair, in a union-find forest over runs in ``parent`` (always ``parent[r] <= r``: unions
     keep the smaller root); consecutive pixels touching the same run above skip the union. Per run it
     accumulates the coordinate sums and the bounds of ``(u, v, h)``, where ``u``, ``v`` are the first
-    two rows of ``frame`` applied to ``p`` (the in-plane axes; see :func:`merge_runs`).
-    Run arrays need room for every run (at most one per pixel). Returns ``(n_runs, n_object_pixels)``.
+    two rows of ``frame`` applied to ``p`` (the in-plane axes; see :func:`merge_runs`). Pixels higher
+    than ``stats_height`` still join components and raise their top, but skip the sums and in-plane
+    bounds (``run_low`` counts the pixels that do): their component is too tall to be an object
+    anyway, and a person, a sofa and a wall are most of a living-room frame. Run arrays need room
+    for every run (at most one per pixel). Returns ``(n_runs, n_object_pixels)``.
     """
     n = points.shape[0]
     height = n // width
@@ -276,6 +281,7 @@ def label_runs(  # type: ignore[no-untyped-def]
         cur = -1
         last_up = -1
         cnt = 0
+        nlow = 0
         s0 = s1 = s2 = 0.0
         l0 = l1 = l2 = inf
         h0 = h1 = h2 = -inf
@@ -307,6 +313,7 @@ def label_runs(  # type: ignore[no-untyped-def]
                 joined = dx * dx + dy * dy + dz * dz < tol2
             if cur >= 0 and not joined:  # the current run ends: store its statistics
                 run_len[cur] = cnt
+                run_low[cur] = nlow
                 run_sum[cur, 0] = s0
                 run_sum[cur, 1] = s1
                 run_sum[cur, 2] = s2
@@ -326,23 +333,26 @@ def label_runs(  # type: ignore[no-untyped-def]
                 run_start[cur] = k
                 last_up = -1
                 cnt = 0
+                nlow = 0
                 s0 = s1 = s2 = 0.0
                 l0 = l1 = l2 = inf
                 h0 = h1 = h2 = -inf
             labels[k] = cur
             n_pix += 1
             cnt += 1
-            s0 += x
-            s1 += y
-            s2 += z
-            q0 = f00 * x + f01 * y + f02 * z
-            q1 = f10 * x + f11 * y + f12 * z
-            l0 = min(l0, q0)
-            h0 = max(h0, q0)
-            l1 = min(l1, q1)
-            h1 = max(h1, q1)
-            l2 = min(l2, hgt)
             h2 = max(h2, hgt)
+            if hgt <= stats_height:
+                nlow += 1
+                s0 += x
+                s1 += y
+                s2 += z
+                q0 = f00 * x + f01 * y + f02 * z
+                q1 = f10 * x + f11 * y + f12 * z
+                l0 = min(l0, q0)
+                h0 = max(h0, q0)
+                l1 = min(l1, q1)
+                h1 = max(h1, q1)
+                l2 = min(l2, hgt)
             if i > 0:
                 u = labels[k - width]
                 if u >= 0 and u != last_up:
@@ -368,19 +378,22 @@ def merge_runs(  # type: ignore[no-untyped-def]
     run_comp,
     run_start,
     run_len,
+    run_low,
     run_sum,
     run_lo,
     run_hi,
     frame,
     origin,
     counts,
+    counts_low,
     sums,
     lo,
     hi,
     bbox,
 ):
     """Second pass, over runs only: number the components ``0..n-1`` (``run_comp[r]``) and merge the
-    runs' statistics into per-component ``counts``, ``sums``, bounds ``lo``/``hi`` of ``(u, v, h)``
+    runs' statistics into per-component ``counts`` (and ``counts_low``, the pixels that entered the
+    sums and in-plane bounds; see :func:`label_runs`), ``sums``, bounds ``lo``/``hi`` of ``(u, v, h)``
     and pixel ``bbox = (u_min, v_min, u_max, v_max)`` (inclusive).
 
     Runs are visited in increasing order; since ``parent[r] <= r``, ``parent[r]`` already points at
@@ -401,6 +414,7 @@ def merge_runs(  # type: ignore[no-untyped-def]
             run_comp[r] = run_comp[root]
     for c in range(n_comp):
         counts[c] = 0
+        counts_low[c] = 0
         lo[c, 0] = lo[c, 1] = lo[c, 2] = np.inf
         hi[c, 0] = hi[c, 1] = hi[c, 2] = -np.inf
         sums[c, 0] = sums[c, 1] = sums[c, 2] = 0.0
@@ -411,6 +425,7 @@ def merge_runs(  # type: ignore[no-untyped-def]
     for r in range(n_runs):
         c = run_comp[r]
         counts[c] += run_len[r]
+        counts_low[c] += run_low[r]
         for a in range(3):
             sums[c, a] += run_sum[r, a]
         lo[c, 0] = min(lo[c, 0], run_lo[r, 0] - shift0)

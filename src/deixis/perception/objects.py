@@ -99,11 +99,14 @@ class RejectedSegment:
     reason: str
 
     def to_dict(self) -> dict[str, Any]:
+        def num(v: float) -> float | None:
+            return round(v, 4) if np.isfinite(v) else None
+
         return {
             "n_points": self.n_points,
-            "centroid": [round(v, 4) for v in self.centroid],
-            "extent": [round(v, 4) for v in self.extent],
-            "height": round(self.height, 4) if np.isfinite(self.height) else None,
+            "centroid": [num(v) for v in self.centroid],
+            "extent": [num(v) for v in self.extent],
+            "height": num(self.height),
             "bbox": list(self.bbox) if self.bbox is not None else None,
             "reason": self.reason,
         }

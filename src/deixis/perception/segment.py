@@ -149,10 +149,12 @@ class _Buffers:
         self.run_comp = np.empty(n, dtype=np.int32)
         self.run_start = np.empty(n, dtype=np.int64)
         self.run_len = np.empty(n, dtype=np.int64)
+        self.run_low = np.empty(n, dtype=np.int64)
         self.run_sum = np.empty((n, 3))
         self.run_lo = np.empty((n, 3))
         self.run_hi = np.empty((n, 3))
         self.counts = np.empty(n, dtype=np.int64)
+        self.counts_low = np.empty(n, dtype=np.int64)
         self.lo = np.empty((n, 3))
         self.hi = np.empty((n, 3))
         self.sums = np.empty((n, 3))
@@ -186,22 +188,30 @@ def _size_flags(
 def _merge_groups(
     lo: NDArray[np.float64], hi: NDArray[np.float64], members: NDArray[np.int64]
 ) -> list[NDArray[np.int64]]:
-    """Groups of ``members`` whose in-plane boxes overlap (transitively)."""
-    if members.size <= 1:
-        return [members[i : i + 1] for i in range(members.size)]
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    low_, high = lo[members], hi[members]
-    ou = np.minimum(high[:, None, 0], high[None, :, 0]) - np.maximum(low_[:, None, 0], low_[None, :, 0])
-    ov = np.minimum(high[:, None, 1], high[None, :, 1]) - np.maximum(low_[:, None, 1], low_[None, :, 1])
-    a, b = np.nonzero((ou > 0) & (ov > 0))
+    """Groups of ``members`` whose in-plane boxes overlap (transitively); a few dozen at most, so a
+    pairwise test and a small union-find (scipy's sparse graph costs more than the whole frame)."""
     n = members.size
-    graph = coo_matrix((np.ones(a.size, dtype=np.int8), (a, b)), shape=(n, n))
-    n_groups, comp = connected_components(graph, directed=False)
-    order = np.argsort(comp, kind="stable")
-    splits = np.cumsum(np.bincount(comp, minlength=n_groups))[:-1]
-    return [members[g] for g in np.split(order, splits)]
+    if n <= 1:
+        return [members[i : i + 1] for i in range(n)]
+    lo_m, hi_m = lo[members], hi[members]
+    ou = np.minimum(hi_m[:, None, 0], hi_m[None, :, 0]) - np.maximum(lo_m[:, None, 0], lo_m[None, :, 0])
+    ov = np.minimum(hi_m[:, None, 1], hi_m[None, :, 1]) - np.maximum(lo_m[:, None, 1], lo_m[None, :, 1])
+    root = list(range(n))
+
+    def find(x: int) -> int:
+        while root[x] != x:
+            root[x] = root[root[x]]
+            x = root[x]
+        return x
+
+    for a, b in zip(*np.nonzero(np.triu((ou > 0) & (ov > 0), 1)), strict=True):
+        ra, rb = find(int(a)), find(int(b))
+        if ra != rb:
+            root[max(ra, rb)] = min(ra, rb)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return [members[np.array(g)] for g in groups.values()]
 
 
 def _select(
@@ -286,13 +296,15 @@ def _segment_flat(
     b = buffers
     n_runs, _ = kernels.label_runs(
         flat, width, p4, rows, thr, config.min_height, config.max_height, config.jump_abs, config.jump_quad,
-        b.labels, b.parent, b.run_start, b.run_len, b.run_sum, b.run_lo, b.run_hi,
+        b.labels, b.parent, b.run_start, b.run_len, b.run_low, b.run_sum, b.run_lo, b.run_hi,
+        config.max_object_height,
     )  # fmt: skip
     k = kernels.merge_runs(
-        n_runs, width, b.parent, b.run_comp, b.run_start, b.run_len, b.run_sum, b.run_lo, b.run_hi, rows,
-        origin, b.counts, b.sums, b.lo, b.hi, b.bbox,
+        n_runs, width, b.parent, b.run_comp, b.run_start, b.run_len, b.run_low, b.run_sum, b.run_lo, b.run_hi,
+        rows, origin, b.counts, b.counts_low, b.sums, b.lo, b.hi, b.bbox,
     )  # fmt: skip
     counts, lo, hi, sums, bbox = b.counts[:k], b.lo[:k], b.hi[:k], b.sums[:k], b.bbox[:k]
+    low_counts = b.counts_low[:k]
     sel = _select(counts, sums, lo, hi, bbox, config, max(thr, config.min_height))
     remap = np.full(max(k, 1), -1, dtype=np.int64)
     for o, g in enumerate(sel.groups):
@@ -303,7 +315,7 @@ def _segment_flat(
     points = np.empty((total, 3), dtype=np.float32)
     pixels = np.empty(total, dtype=np.int64)
     kernels.gather_runs(flat, n_runs, b.run_comp, b.run_start, b.run_len, remap, offsets, points, pixels)
-    rejected = _rejected(sel, counts, sums, lo, hi, bbox)
+    rejected = _rejected(sel, counts, low_counts, sums, lo, hi, bbox)
     colors = None
     if color is not None:
         colors = color.reshape(-1, 3)[pixels]
@@ -328,16 +340,23 @@ def _segment_flat(
 def _rejected(
     sel: _Selection,
     counts: NDArray[np.int64],
+    low_counts: NDArray[np.int64],
     sums: NDArray[np.float64],
     lo: NDArray[np.float64],
     hi: NDArray[np.float64],
     bbox: NDArray[np.int64] | None,
 ) -> tuple[RejectedSegment, ...]:
+    """Summaries of the rejected segments. Their centroid and in-plane extent cover the part below
+    ``max_object_height`` (NaN when nothing of it is that low); ``height`` is their true top."""
+
+    def finite(values: NDArray[np.float64]) -> tuple[float, float, float]:
+        return tuple(float(v) if np.isfinite(v) else float("nan") for v in values)  # type: ignore[return-value]
+
     return tuple(
         RejectedSegment(
             int(counts[c]),
-            tuple(float(v) for v in sums[c] / counts[c]),  # type: ignore[arg-type]
-            tuple(float(v) for v in hi[c] - lo[c]),  # type: ignore[arg-type]
+            finite(sums[c] / low_counts[c]) if low_counts[c] else (float("nan"),) * 3,
+            finite(hi[c] - lo[c]),
             float(hi[c, 2]),
             None if bbox is None else (int(bbox[c, 0]), int(bbox[c, 1]), int(bbox[c, 2]), int(bbox[c, 3])),
             why,
@@ -601,7 +620,7 @@ def segment_points(
     groups = [cand[np.isin(cluster_of, g)] for g in chosen.groups]
     idx = np.concatenate(groups) if groups else np.zeros(0, dtype=np.int64)
     offsets = np.concatenate([[0], np.cumsum([g.size for g in groups])]).astype(np.int64)
-    rejected = _rejected(chosen, counts, sums, lo, hi, None)
+    rejected = _rejected(chosen, counts, counts, sums, lo, hi, None)
     meta: dict[str, float | int | str] = {
         "plane_inliers": fit.n_inliers,
         "n_valid": fit.n_valid,
