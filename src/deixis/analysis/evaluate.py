@@ -17,7 +17,8 @@ Methods (all in one run, so they share folds)
     ``fused-directional``  the same with a direction-dependent mean;
     ``adaptive``  :class:`~deixis.model.adaptive.AdaptiveErrorModel`, starting from the population
     for each test person and updated, in the dataset's row order, from the true target of every trial
-    on which the robot *asked* (decision not unique: the answer to the clarification question);
+    on which the robot *asked* (its decision under ``adapt_rule``, the ratio rule by default, was not
+    unique: the answer to the clarification question); each trial is scored before its own update.
     ``adapt_labels="all"`` updates after every trial, ``"none"`` never.
 Decisions
     Each method's distances go through the resolver's three rules (:mod:`deixis.resolve.decide`):
