@@ -94,6 +94,9 @@ def register(app: typer.Typer) -> None:
         ] = 2.0,
         rule: Annotated[str, typer.Option(help="Ambiguity rule: ratio, threshold or probability.")] = "ratio",
         ratio: Annotated[float, typer.Option(help="Ratio test: ambiguous when D1/D2 exceeds this.")] = 0.5,
+        hold_time: Annotated[
+            float, typer.Option("--hold-time", help="Delta t_g (s): how long a --skeleton gesture must hold.")
+        ] = 0.5,
         fmt: Annotated[
             str | None, typer.Option("--format", help="Recording format, if not from the extension.")
         ] = None,
@@ -140,11 +143,14 @@ def register(app: typer.Typer) -> None:
             return
 
         from deixis.gesture.pipeline import resolve_recording
+        from deixis.gesture.recognizer import GestureConfig
         from deixis.skeleton.readers import read_skeleton
 
         assert skeleton is not None
         stream = read_skeleton(skeleton, format=fmt, up=up_vec)
-        results = resolve_recording(stream, pm, cands, config=config)
+        results = resolve_recording(
+            stream, pm, cands, config=config, recognizer=GestureConfig(hold_time=hold_time)
+        )
         for r in results:
             data = r.to_dict()
             if json_out:

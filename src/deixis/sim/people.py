@@ -145,7 +145,7 @@ class SyntheticPerson:
         f, r = self._axes
         base = np.asarray(self.position, dtype=np.float64)
         drop = 0.0
-        if self.seated and height > 0.53 * self.height:
+        if self.seated and height >= 0.53 * self.height - 1e-9:
             drop = 0.53 * self.height - 0.45 - 0.05  # hips from standing height to the seat
         out: NDArray[np.float64] = base + forward * f + right * r + (height - drop) * UP
         return out
@@ -214,10 +214,11 @@ class SyntheticPerson:
                 elbow = sh - self.upper_arm * UP + 0.02 * f
                 hand = elbow - self.forearm * UP + 0.04 * f
             elif kind == "seated_lap":
-                elbow = sh - self.upper_arm * unit(UP - 0.25 * f, "arm")
-                knee = j[Joint(f"{side}_knee")]
-                hand = knee + 0.25 * (j[Joint(f"{side}_hip")] - knee) + 0.06 * UP
-                hand = elbow + self.forearm * unit(hand - elbow, "forearm")
+                # Hands resting on the thighs: forearms about 58 degrees from vertical (50-65 measured
+                # on the real seated frames of the rgbd-pointing data), elbows by the torso.
+                elbow = sh - self.upper_arm * unit(UP - 0.15 * f, "arm")
+                tilt = np.deg2rad(58.0)
+                hand = elbow + self.forearm * (np.sin(tilt) * f - np.cos(tilt) * UP)
             elif kind == "arms_crossed":
                 elbow = sh - self.upper_arm * unit(UP - 0.35 * f, "arm")
                 hand = elbow + self.forearm * unit(0.5 * f - s * r + 0.15 * UP, "forearm")
