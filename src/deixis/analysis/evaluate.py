@@ -31,7 +31,8 @@ Metrics (:class:`Metrics`)
     and ``none`` decisions, ``accuracy_unique`` (right among unique decisions), how often an ambiguous
     set contains the truth, and calibration of the probabilities: the multi-class Brier score (over the
     candidates and "none"), the expected calibration error of the top candidate's probability (10
-    equal-width bins) and the log loss.
+    equal-width bins), the log loss, and the mean top probability (``mean_confidence``; below
+    ``accuracy_top1`` means under-confident).
 """
 
 from __future__ import annotations
@@ -135,6 +136,7 @@ class Metrics:
     brier: float
     ece: float
     log_loss: float
+    mean_confidence: float
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
@@ -318,6 +320,7 @@ def metrics_from_distances(
         brier=brier,
         ece=_ece(conf, correct),
         log_loss=float(-np.mean(np.log(np.clip(p_true, 1e-12, 1.0)))),
+        mean_confidence=float(conf.mean()),
     )
 
 

@@ -186,6 +186,7 @@ def evaluation_csv(evaluation: Evaluation) -> str:
         "brier",
         "ece",
         "log_loss",
+        "mean_confidence",
     ]
     w.writerow(["method", "rays", "rule", "headline", *keys])
     for m in evaluation.methods:
