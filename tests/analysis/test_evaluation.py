@@ -111,6 +111,9 @@ def test_adaptive_labels_policies(dataset):
         results[labels] = evaluate(dataset, methods=["adaptive"], config=cfg).methods[0].headline
     # With constant errors people do not differ, so adapting cannot hurt much.
     assert results["all"].accuracy_top1 >= results["none"].accuracy_top1 - 0.05
+    one = evaluate(dataset, methods=["adaptive"], config=EvalConfig(adaptive_rays=("head-hand",)))
+    assert one.methods[0].rays == ("head-hand",)
+    assert 0.0 <= one.methods[0].headline.mean_confidence <= 1.0
 
 
 def test_fit_model_kinds_and_errors(dataset):
