@@ -22,7 +22,7 @@ def test_analyze_writes_tables_and_figures(tmp_path, dataset):
             "figure5_elbow-hand.png",
             "figure5_head-hand.png",
             "figure5_head-index.png",
-            "figure5_shoulder-index_tip.png",
+            "figure5_shoulder-index.png",
             "figure6.png",
         ]
     )

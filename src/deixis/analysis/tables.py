@@ -42,7 +42,7 @@ __all__ = [
 ]
 
 #: Rays analysed by default, when the dataset has their joints.
-ANALYSIS_RAYS = ("elbow-hand", "head-hand", "head-index", "shoulder-index_tip")
+ANALYSIS_RAYS = ("elbow-hand", "head-hand", "head-index", "shoulder-index")
 
 
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:

@@ -39,10 +39,12 @@ def register(app: typer.Typer) -> None:
 
         table = Table(title="Presets: paper Tables 1-2 (degrees)")
         for col in ("name", "theta mu", "theta sigma", "psi mu", "psi sigma", "note"):
-            table.add_column(col, justify="left" if col in ("name", "note") else "right")
+            table.add_column(
+                col, justify="left" if col in ("name", "note") else "right", no_wrap=col == "name"
+            )
         for r in rows:
             table.add_row(
-                r["name"],
+                str(r["name"]),
                 f"{r['theta_mean_deg']:.1f}",
                 f"{r['theta_std_deg']:.1f}",
                 f"{r['psi_mean_deg']:.2f}",

@@ -20,6 +20,8 @@ NAMED_RAYS: dict[str, tuple[str, str]] = {
     "elbow-hand": ("elbow", "hand"),
     "head-hand": ("head", "hand"),
     "shoulder-hand": ("shoulder", "hand"),
+    "shoulder-index": ("shoulder", "index_tip"),
+    "elbow-index": ("elbow", "index_tip"),
     "eye-index": ("eye", "index_tip"),
     "head-index": ("head", "index_tip"),
     "hand-index": ("hand", "index_tip"),
@@ -55,7 +57,7 @@ class RaySpec:
     """Which two joints define a ray: ``from_joint`` -> ``to_joint`` (the ray's origin is ``to_joint``).
 
     Parse with :meth:`parse`: a named ray (``elbow-hand``, ``head-hand``, ``eye-index``...) or any
-    ``A-B`` pair of joint names (``shoulder-index_tip``, ``right_elbow-right_hand``).
+    ``A-B`` pair of joint names (``shoulder-wrist``, ``right_elbow-right_hand``).
     """
 
     from_joint: str
@@ -84,7 +86,7 @@ class RaySpec:
         if len(parts) != 2:
             raise InputError(
                 f"cannot parse ray {text!r}: expected one of {', '.join(NAMED_RAYS)} or 'A-B' with two "
-                f"joint names (use '_' inside a joint name, e.g. 'shoulder-index_tip')"
+                f"joint names (use '_' inside a joint name, e.g. 'shoulder-wrist')"
             )
         return cls(parts[0].replace(" ", "_"), parts[1].replace(" ", "_"))
 

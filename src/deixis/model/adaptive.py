@@ -54,7 +54,7 @@ from deixis.skeleton.pose import Pose
 __all__ = ["DEFAULT_ADAPTIVE_RAYS", "AdaptiveErrorModel", "Prepared"]
 
 #: The pair of rays that adapts best on ATHCC (docs/RESULTS.md): eye-finger sighting and arm direction.
-DEFAULT_ADAPTIVE_RAYS = ("head-index", "shoulder-index_tip")
+DEFAULT_ADAPTIVE_RAYS = ("head-index", "shoulder-index")
 
 
 @dataclass(frozen=True)

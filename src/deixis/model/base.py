@@ -28,6 +28,7 @@ __all__ = [
     "FORMAT",
     "METRICS",
     "PointingModel",
+    "chi_threshold",
     "load_model",
     "read_model_file",
     "register_kind",
@@ -60,6 +61,20 @@ class PointingModel(Protocol):
         ...
 
 
+def chi_threshold(dof: int, d_thresh: float = 2.0) -> float:
+    """The distance threshold in ``dof`` dimensions with the coverage ``d_thresh`` has in two.
+
+    ``D <= 2`` holds ``1 - exp(-2) = 86.5%`` of a 2-D Gaussian; this returns the ``D`` that holds the
+    same share of a ``dof``-dimensional one (chi-square quantile).
+    """
+    from scipy.stats import chi2
+
+    if dof == 2:
+        return float(d_thresh)
+    coverage = float(chi2.cdf(d_thresh**2, 2))
+    return float(np.sqrt(chi2.ppf(coverage, dof)))
+
+
 _KINDS: dict[str, Callable[[dict[str, Any]], PointingModel]] = {}
 
 
@@ -77,6 +92,7 @@ def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             json.dump(data, fh, indent=2)
             fh.write("\n")
+        Path(tmp).chmod(0o644)
         Path(tmp).replace(target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -109,7 +125,12 @@ def _load_builtin_kinds() -> None:
     # Importing the modules registers their kinds.
     import importlib
 
-    for module in ("deixis.model.angular", "deixis.model.fused", "deixis.model.directional"):
+    for module in (
+        "deixis.model.angular",
+        "deixis.model.fused",
+        "deixis.model.directional",
+        "deixis.model.adaptive",
+    ):
         try:
             importlib.import_module(module)
         except ModuleNotFoundError as err:

@@ -149,7 +149,7 @@ def ray_angles(
     ----------
     joints : mapping of Joint to array of shape (n, 3)
     rays : sequence of str
-        Ray names (``elbow-hand``, ``head-index``, ``shoulder-index_tip``...).
+        Ray names (``elbow-hand``, ``head-index``, ``shoulder-index``...).
     points : array-like of shape (n, m, 3) or (m, 3)
         Candidates per posture (or shared).
 

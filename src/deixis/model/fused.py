@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import InputError, NotFittedError
 from deixis.geometry.rays import RaySpec, as_points, unit
-from deixis.model.base import FORMAT, register_kind, write_json_atomic
+from deixis.model.base import FORMAT, chi_threshold, register_kind, write_json_atomic
 from deixis.model.directional import (
     JointArrays,
     _array,
@@ -48,21 +48,7 @@ from deixis.skeleton.pose import Pose
 __all__ = ["DEFAULT_FUSED_RAYS", "FusedErrorModel", "chi_threshold"]
 
 #: A ray set that every full-arm-plus-head tracker (and ATHCC) has.
-DEFAULT_FUSED_RAYS = ("elbow-hand", "head-hand", "head-index", "shoulder-index_tip")
-
-
-def chi_threshold(dof: int, d_thresh: float = 2.0) -> float:
-    """The distance threshold in ``dof`` dimensions with the coverage ``d_thresh`` has in two.
-
-    ``D <= 2`` holds ``1 - exp(-2) = 86.5%`` of a 2-D Gaussian; this returns the ``D`` that holds the
-    same share of a ``dof``-dimensional one (chi-square quantile).
-    """
-    from scipy.stats import chi2
-
-    if dof == 2:
-        return float(d_thresh)
-    coverage = float(chi2.cdf(d_thresh**2, 2))
-    return float(np.sqrt(chi2.ppf(coverage, dof)))
+DEFAULT_FUSED_RAYS = ("elbow-hand", "head-hand", "head-index", "shoulder-index")
 
 
 class FusedErrorModel:
@@ -261,7 +247,3 @@ class FusedErrorModel:
 
 
 register_kind("fused", FusedErrorModel.from_dict)
-
-# The adaptive model builds on this one; importing it here registers its "adaptive" kind for
-# load_model (deixis.model.base loads the fused and directional modules on demand).
-import deixis.model.adaptive  # noqa: E402, F401

@@ -17,6 +17,10 @@ runner-up's likelihood is at most ``exp(-(D2^2 - D1^2)/2)``, i.e. below 22% of t
 ``D1 = 1``: the robot asks when the runner-up is still plausible and not otherwise. ``docs/DECISIONS.md``
 shows the sweep behind it.
 
+Models over several rays (``model.dof > 2``): ``d_thresh`` and ``none_distance`` keep their 2-D
+meaning — the share of true targets inside (86.5% for 2) — and are converted to the distance with the
+same coverage in ``dof`` dimensions (:func:`deixis.model.base.chi_threshold`).
+
 Probabilities: each candidate's likelihood is ``exp(-D^2 / 2)`` (a Gaussian in the corrected angles;
 its normalising constant is shared by all candidates of one model), and an explicit "none of these"
 hypothesis has the likelihood of a candidate lying exactly at ``none_distance`` (default ``d_thresh``).
@@ -25,7 +29,7 @@ Probabilities are the likelihoods normalised over the candidates plus "none".
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -33,7 +37,7 @@ from numpy.typing import NDArray
 
 from deixis.errors import GeometryError, InputError
 from deixis.geometry.rays import Ray
-from deixis.model.base import PointingModel
+from deixis.model.base import PointingModel, chi_threshold
 from deixis.resolve.candidates import Candidates
 from deixis.skeleton.pose import Pose
 
@@ -189,6 +193,15 @@ def resolve(
     from deixis.resolve.question import clarification_question
 
     arm = arm or pose.pointing_arm()
+    dof = int(getattr(model, "dof", 2))
+    if dof != 2:
+        # D_thresh is given with its 2-D meaning (the share of true targets it keeps); a model over
+        # several rays gets the threshold with the same coverage in its dimension.
+        config = replace(
+            config,
+            d_thresh=chi_threshold(dof, config.d_thresh),
+            none_distance=None if config.none_distance is None else chi_threshold(dof, config.none_distance),
+        )
     per_point = model.distances(pose, candidates.points, arm=arm, correction=config.correction)
     dist, where = candidates.min_per_object(per_point)
     if not np.any(np.isfinite(dist)):
