@@ -246,13 +246,13 @@ class SeparationResult:
         top = f"not within {max(c.separations) * 100:g} cm"
 
         def cm(value: float | None) -> str:
-            return top if value is None else f"{value * 100:g} cm"
+            return top if value is None else f"from {value * 100:g} cm"
 
         for ray in self.rays:
             for corr in (True, False):
                 e = cm(self.ambiguity_ends(ray, corr))
                 d = cm(self.decision_ambiguity_ends(ray, corr))
-                lines.append(f"| {ray} | {'corrected' if corr else 'uncorrected'} | from {e} | from {d} |")
+                lines.append(f"| {ray} | {'corrected' if corr else 'uncorrected'} | {e} | {d} |")
         lines += [
             "",
             "| separation (cm) | ray | corrected | D intended mean (max) | D other mean (min) "
