@@ -35,12 +35,118 @@ from deixis.skeleton.readers._common import tracks_from_rows
 from deixis.skeleton.stream import SkeletonStream
 from deixis.skeleton.trackers import TrackerMap, get_tracker, parse_tf_frame, swap_side
 
-__all__ = ["TF_TYPES", "read_rosbag", "write_tf_bag"]
+__all__ = [
+    "TF_TYPES",
+    "GroupedFrame",
+    "TFFrameGrouper",
+    "read_rosbag",
+    "tf_joint_name",
+    "tf_skeleton_joint",
+    "write_tf_bag",
+]
 
 #: Message types carrying TF (ROS 2 spelling as rosbags normalises them).
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 
 _TFMESSAGE_MSG = "geometry_msgs/TransformStamped[] transforms\n"
+
+
+#: One grouped skeleton frame: ``(time, user, {joint: (x, y, z)})``, time being its first stamp (s).
+GroupedFrame = tuple[float, str, dict[Joint, tuple[float, float, float]]]
+
+
+def tf_skeleton_joint(
+    child_frame_id: str, tracker: TrackerMap, *, mirrored: bool | None = None, prefix: str = ""
+) -> tuple[str, Joint] | None:
+    """``"head_1"`` -> ``("1", Joint.HEAD)``: the user and joint a TF child frame is, or None.
+
+    ``prefix`` (e.g. ``"skel_"``) must start the child frame (after any leading ``/``) and is removed
+    before the ``<joint>_<user>`` name is parsed; frames without it are not skeleton frames. Names
+    are looked up in ``tracker`` (``mirrored`` as in :meth:`TrackerMap.get`); unknown names give None.
+    """
+    child = str(child_frame_id).lstrip("/")
+    if prefix:
+        if not child.startswith(prefix):
+            return None
+        child = child[len(prefix) :]
+    parsed = parse_tf_frame(child)
+    if parsed is None:
+        return None
+    name, user = parsed
+    joint = tracker.get(name, mirrored=mirrored)
+    return None if joint is None else (user, joint)
+
+
+class TFFrameGrouper:
+    """Per-joint transforms into per-user frames, one sample at a time (the module docstring's rule).
+
+    :meth:`add` a user's samples in time order; it returns the frame the sample *closed* (a joint
+    repeated, or the stamps spread more than ``tolerance`` seconds), or None. A live reader does not
+    want to wait for the next frame to start: :meth:`complete` tells when the open frame already has
+    every joint the user had in its earlier frames, and :meth:`flush` closes open frames.
+    :func:`read_rosbag` groups whole bags with it, so live and recorded skeletons are grouped alike.
+    """
+
+    def __init__(self, tolerance: float = 0.010) -> None:
+        if not (np.isfinite(tolerance) and tolerance >= 0):
+            raise InputError(f"frame tolerance must be a number of seconds >= 0, got {tolerance!r}")
+        self.tolerance = float(tolerance)
+        self._open: dict[str, GroupedFrame] = {}
+        self._known: dict[str, set[Joint]] = {}
+
+    def add(
+        self, time: float, user: str, joint: Joint, xyz: tuple[float, float, float]
+    ) -> GroupedFrame | None:
+        """Add one transform; returns the user's frame it closed, if any."""
+        t = float(time)
+        closed: GroupedFrame | None = None
+        current = self._open.get(user)
+        if current is not None and (joint in current[2] or t - current[0] > self.tolerance):
+            closed = self._close(user)
+            current = None
+        if current is None:
+            current = (t, user, {})
+            self._open[user] = current
+        current[2][joint] = xyz
+        return closed
+
+    def _close(self, user: str) -> GroupedFrame:
+        frame = self._open.pop(user)
+        self._known.setdefault(user, set()).update(frame[2])
+        return frame
+
+    def complete(self, user: str) -> bool:
+        """Whether ``user``'s open frame has every joint seen in the user's earlier frames (and any)."""
+        current = self._open.get(user)
+        known = self._known.get(user)
+        return current is not None and known is not None and bool(known) and known.issubset(current[2])
+
+    def open_users(self) -> tuple[str, ...]:
+        """Users with an open frame."""
+        return tuple(self._open)
+
+    def flush(self, user: str | None = None) -> list[GroupedFrame]:
+        """Close the open frame of ``user`` (default: every user's) and return the closed frames."""
+        users = list(self._open) if user is None else [user] if user in self._open else []
+        return [self._close(u) for u in users]
+
+
+def tf_joint_name(
+    joint: Joint, names: Literal["openni", "deixis"] = "openni", mirrored: bool = True
+) -> str | None:
+    """The TF name (before ``_<user>``) :func:`write_tf_bag` gives ``joint``, or None if it is left out.
+
+    ``"openni"``: openni_tracker's 15 joints only, with NITE's mirrored sides when ``mirrored``;
+    ``"deixis"``: every joint under its deixis name.
+    """
+    if names == "deixis":
+        return joint.value
+    if joint not in _OPENNI_JOINTS:
+        return None
+    return (swap_side(joint) if mirrored else joint).value
+
+
+_OPENNI_JOINTS = frozenset(j for _, j in get_tracker("openni").order)
 
 
 def _rosbags() -> Any:
@@ -107,13 +213,10 @@ def read_rosbag(
                 for tfs in msg.transforms:
                     child = str(tfs.child_frame_id)
                     seen_children.setdefault(child, None)
-                    parsed = parse_tf_frame(child)
-                    if parsed is None:
+                    hit = tf_skeleton_joint(child, tmap, mirrored=mirrored)
+                    if hit is None:
                         continue
-                    name, user = parsed
-                    joint = tmap.get(name, mirrored=mirrored)
-                    if joint is None:
-                        continue
+                    user, joint = hit
                     stamp = tfs.header.stamp
                     t_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
                     if t_ns == 0:
@@ -152,19 +255,16 @@ def _group(
     joints: dict[Joint, int] = {}
     for s in samples:
         joints.setdefault(s[2], len(joints))
-    rows_t: list[float] = []
-    rows_person: list[str] = []
-    rows_pos: list[dict[Joint, tuple[float, float, float]]] = []
-    current_user: str | None = None
-    start = -np.inf
+    grouper = TFFrameGrouper(tolerance)
+    frames: list[GroupedFrame] = []
     for t, user, joint, xyz in samples:
-        new = user != current_user or joint in rows_pos[-1] or t - start > tolerance
-        if new:
-            rows_t.append(t)
-            rows_person.append(user)
-            rows_pos.append({})
-            current_user, start = user, t
-        rows_pos[-1][joint] = xyz
+        closed = grouper.add(t, user, joint, xyz)
+        if closed is not None:
+            frames.append(closed)
+    frames += grouper.flush()
+    rows_t = [f[0] for f in frames]
+    rows_person = [f[1] for f in frames]
+    rows_pos = [f[2] for f in frames]
     order = list(joints)
     pos = np.full((len(rows_t), len(order), 3), np.nan)
     for r, frame in enumerate(rows_pos):
@@ -210,8 +310,6 @@ def write_tf_bag(
     p = Path(path)
     if p.exists():
         raise InputError(f"{p} exists already; rosbags writes new bags only")
-    openni = get_tracker("openni")
-    allowed = {j for _, j in openni.order}
     for person in stream.people:
         if not person.isdigit():
             raise InputError(f"person id {person!r} is not a whole number; TF frames are named <joint>_<id>")
@@ -259,12 +357,9 @@ def write_tf_bag(
                 xyz = track.positions[i, c]
                 if np.isnan(xyz[0]):
                     continue
-                if names == "openni":
-                    if joint not in allowed:
-                        continue
-                    name = (swap_side(joint) if mirrored else joint).value
-                else:
-                    name = joint.value
+                name = tf_joint_name(joint, names, mirrored)
+                if name is None:
+                    continue
                 t_joint = t0 + (k * joint_spacing if per_joint else 0.0)
                 k += 1
                 tf = stamped(t_joint, f"{name}_{track.person}", xyz)
