@@ -43,7 +43,6 @@ def _match(bbox: tuple[int, int, int, int]) -> str | None:
 
 
 @pytest.mark.shared
-@pytest.mark.slow
 def test_floor_and_four_objects_in_every_frame() -> None:
     if not (DATA / "depth").is_dir():
         pytest.skip(f"../shared/data/rgbd-pointing not found: {DATA}")
