@@ -168,3 +168,14 @@ def test_correction_off_uses_raw_angles():
     pts = np.array([[2.5, -0.2, 1.2]])  # exactly on the ray
     assert np.isclose(m.distances(pose, pts, correction=False)[0], 0.0, atol=1e-9)
     assert m.distances(pose, pts)[0] > 1.0
+
+
+def test_questions_are_said_left_to_right_and_name_three_candidates():
+    from deixis.resolve.question import clarification_question, describe_candidates
+
+    pose = pose_pointing_along_x()  # facing +x, so +y is the person's left
+    pts = [[2.0, -0.3, 1.0], [2.0, 0.3, 1.0], [2.0, 0.0, 1.0]]
+    q = clarification_question(["bowl", "cup", "can"], pts, pose, "right")
+    assert q == "Did you mean the cup on the left, the can in the middle or the bowl on the right?"
+    phrases, order = describe_candidates(["bowl", "cup"], pts[:2], pose, "right")
+    assert phrases == ["the bowl on the right", "the cup on the left"] and order == [1, 0]

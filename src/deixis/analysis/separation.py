@@ -97,6 +97,7 @@ class SeparationRow:
     d_other: float
     decision: str
     resolved_to: str | None
+    question: str | None = None
 
 
 @dataclass(frozen=True)
@@ -355,6 +356,7 @@ def run_separation(
     """Run the experiment of the module docstring; ``progress(done, total)`` is called per separation."""
     from deixis.model.angular import AngularErrorModel
     from deixis.perception.segment import SceneSegmenter
+    from deixis.resolve.candidates import Candidates
     from deixis.resolve.decide import ResolverConfig, resolve
     from deixis.sim.people import SyntheticPerson, sample_errors
     from deixis.sim.render import render, robot_camera, tabletop_scene
@@ -390,8 +392,13 @@ def run_separation(
             in_world = c2w[:3, :3] @ scene.objects[i].centroid + c2w[:3, 3]
             offsets.append(float(np.linalg.norm(in_world[:2] - can.center[:2])))
         frames.append(FramePerception(sep, len(scene), True, tuple(offsets)))
-        candidates = scene.to_candidates()
         ids = [scene.objects[i].id for i in idx]
+        # Name the perceived cans as a person would ("can", not "can A"), so questions read naturally.
+        names = {oid: cans[k].label.split()[0] for k, oid in enumerate(ids)}
+        candidates = Candidates.from_objects(
+            [(o.id, o.points.astype(np.float64)) for o in scene.objects],
+            labels=[names.get(o.id, o.label) for o in scene.objects],
+        )
         for t, can in enumerate(cans):
             target = can.center
             for g in range(config.gestures):
@@ -408,7 +415,7 @@ def run_separation(
                             config=ResolverConfig(
                                 d_thresh=config.d_thresh, rule=config.rule, correction=corrected
                             ),
-                            ask=False,
+                            ask=corrected,
                         )
                         dist = {c.id: c.distance for c in res.candidates}
                         rows.append(
@@ -422,6 +429,7 @@ def run_separation(
                                 d_other=float(dist[ids[1 - t]]),
                                 decision=res.decision,
                                 resolved_to=_label_of(res.target, ids, [c.label for c in cans]),
+                                question=res.question,
                             )
                         )
         if progress is not None:

@@ -20,6 +20,7 @@ __all__ = ["COMMAND_MODULES", "app", "main"]
 COMMAND_MODULES = (
     "deixis.cli.resolve",
     "deixis.cli.gestures",
+    "deixis.cli.run",
     "deixis.cli.segment",
     "deixis.cli.convert",
     "deixis.cli.fit",

@@ -13,12 +13,21 @@ from deixis.geometry.rays import as_points, unit
 __all__ = ["Plane", "intersect_rays_plane"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Plane:
     """The plane ``normal · p + offset = 0`` with a unit ``normal``."""
 
     normal: NDArray[np.float64]
     offset: float
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, Plane)
+            and bool(np.array_equal(self.normal, other.normal))
+            and self.offset == other.offset
+        )
+
+    __hash__ = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         n = as_points(self.normal, "plane normal")

@@ -77,6 +77,7 @@ class Landmarks2D:
     pixels: NDArray[np.float64]
     confidence: NDArray[np.float64]
     names: tuple[str, ...] = LANDMARK_NAMES
+    mask: NDArray[np.float32] | None = None  #: (height, width) person probability, if asked for
 
 
 class MediaPipePose:
@@ -92,6 +93,8 @@ class MediaPipePose:
         Use the VIDEO running mode (tracking between frames; give increasing timestamps).
     min_confidence : float
         Detection, presence and tracking confidence thresholds.
+    masks : bool
+        Also return each person's segmentation mask (used to keep the person out of the objects).
 
     Use as a context manager, or call :meth:`close`.
     """
@@ -103,6 +106,7 @@ class MediaPipePose:
         num_poses: int = 1,
         video: bool = False,
         min_confidence: float = 0.5,
+        masks: bool = False,
     ) -> None:
         path = Path(model_path) if model_path is not None else default_model_path()
         if path is None:
@@ -126,6 +130,7 @@ class MediaPipePose:
             min_pose_detection_confidence=min_confidence,
             min_pose_presence_confidence=min_confidence,
             min_tracking_confidence=min_confidence,
+            output_segmentation_masks=masks,
         )
         self._warm = False
         try:
@@ -152,13 +157,17 @@ class MediaPipePose:
                 result = self._landmarker.detect(image)
         self._warm = True
         people = []
-        for landmarks in result.pose_landmarks:
+        masks = list(getattr(result, "segmentation_masks", None) or [])
+        for k, landmarks in enumerate(result.pose_landmarks):
             px = np.array([[lm.x * w, lm.y * h] for lm in landmarks], dtype=np.float64)
             conf = np.array(
                 [min(float(lm.visibility or 0.0), float(lm.presence or 0.0)) for lm in landmarks],
                 dtype=np.float64,
             )
-            people.append(Landmarks2D(px, np.clip(conf, 0.0, 1.0)))
+            mask = (
+                np.asarray(masks[k].numpy_view(), dtype=np.float32).reshape(h, w) if k < len(masks) else None
+            )
+            people.append(Landmarks2D(px, np.clip(conf, 0.0, 1.0), mask=mask))
         return people
 
     def close(self) -> None:

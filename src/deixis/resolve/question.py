@@ -30,8 +30,9 @@ def _viewpoint(pose: Pose, arm: str) -> np.ndarray:
 
 def describe_candidates(
     labels: Sequence[str | None], positions: ArrayLike, pose: Pose, arm: str
-) -> list[str]:
-    """Phrases naming each candidate, e.g. ``["the cup on the left", "the bowl on the right"]``."""
+) -> tuple[list[str], list[int]]:
+    """Phrases naming each candidate (``"the cup on the left"``), aligned with the input, and the order
+    in which to say them (left to right, or nearer first)."""
     pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     n = pos.shape[0]
     if n != len(labels):
@@ -41,11 +42,9 @@ def describe_candidates(
     forward = pos.mean(axis=0) - eye
     forward = forward - np.dot(forward, up) * up
     if np.linalg.norm(forward) < 1e-9:
-        forward = (
-            pose.ray("elbow-hand", arm).direction
-            if Joint(f"{arm}_elbow") in pose.joints
-            else np.cross(up, [1.0, 0, 0])
-        )
+        forward = np.cross(up, [1.0, 0.0, 0.0])
+        if np.linalg.norm(forward) < 1e-9:
+            forward = np.cross(up, [0.0, 1.0, 0.0])
         forward = forward - np.dot(forward, up) * up
     forward = forward / np.linalg.norm(forward)
     right = np.cross(forward, up)
@@ -53,27 +52,15 @@ def describe_candidates(
     depth = np.linalg.norm((pos - eye) - ((pos - eye) @ up)[:, None] * up, axis=1)
     nouns = [lab if lab else "one" for lab in labels]
     if n == 1:
-        return [f"the {nouns[0]}"]
-    if n == 2:
-        lat_gap = abs(lateral[0] - lateral[1])
-        dep_gap = abs(depth[0] - depth[1])
-        if lat_gap >= dep_gap:
-            sides = (
-                ("on the left", "on the right")
-                if lateral[0] < lateral[1]
-                else ("on the right", "on the left")
-            )
-        else:
-            sides = (
-                ("nearer to you", "farther away")
-                if depth[0] < depth[1]
-                else ("farther away", "nearer to you")
-            )
-        return [f"the {nouns[i]} {sides[i]}" for i in range(2)]
-    order = np.argsort(lateral)
-    rank = np.empty(n, dtype=int)
-    rank[order] = np.arange(n)
-    words = []
+        return [f"the {nouns[0]}"], [0]
+    if n == 2 and abs(lateral[0] - lateral[1]) < abs(depth[0] - depth[1]):
+        near = int(np.argmin(depth))
+        words = ["farther away", "farther away"]
+        words[near] = "nearer to you"
+        return [f"the {nouns[i]} {words[i]}" for i in range(2)], [near, 1 - near]
+    order = [int(i) for i in np.argsort(lateral, kind="stable")]
+    rank = {idx: r for r, idx in enumerate(order)}
+    phrases = []
     for i in range(n):
         if rank[i] == 0:
             where = "on the left"
@@ -82,9 +69,9 @@ def describe_candidates(
         elif n == 3:
             where = "in the middle"
         else:
-            where = f"{_ordinal(int(rank[i]) + 1)} from the left"
-        words.append(f"the {nouns[i]} {where}")
-    return [words[i] for i in order]
+            where = f"{_ordinal(rank[i] + 1)} from the left"
+        phrases.append(f"the {nouns[i]} {where}")
+    return phrases, order
 
 
 def _ordinal(k: int) -> str:
@@ -93,7 +80,8 @@ def _ordinal(k: int) -> str:
 
 def clarification_question(labels: Sequence[str | None], positions: ArrayLike, pose: Pose, arm: str) -> str:
     """The question to ask, e.g. ``"Did you mean the cup on the left or the bowl on the right?"``."""
-    phrases = describe_candidates(labels, positions, pose, arm)
-    if len(phrases) == 1:
-        return f"Did you mean {phrases[0]}?"
-    return f"Did you mean {', '.join(phrases[:-1])} or {phrases[-1]}?"
+    phrases, order = describe_candidates(labels, positions, pose, arm)
+    said = [phrases[i] for i in order]
+    if len(said) == 1:
+        return f"Did you mean {said[0]}?"
+    return f"Did you mean {', '.join(said[:-1])} or {said[-1]}?"

@@ -1,0 +1,136 @@
+"""``deixis run``: the whole pipeline on RGB-D frames (a PNG folder or a ROS bag)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+__all__ = ["register"]
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("run")
+    def run_cmd(
+        source: Annotated[Path, typer.Argument(help="Folder with color/ and depth/ PNGs, or a ROS bag.")],
+        pose_model: Annotated[
+            Path | None,
+            typer.Option(
+                "--pose-model",
+                help="MediaPipe pose_landmarker .task file (or $DEIXIS_POSE_MODEL).",
+                dir_okay=False,
+            ),
+        ] = None,
+        intrinsics: Annotated[
+            Path | None,
+            typer.Option(
+                help="Intrinsics JSON (default: the one JSON in the folder / the bag's CameraInfo).",
+                dir_okay=False,
+            ),
+        ] = None,
+        ray: Annotated[
+            str, typer.Option(help="elbow-hand or head-hand (for the default preset model).")
+        ] = "elbow-hand",
+        model: Annotated[str | None, typer.Option(help="Preset or model JSON (default: NI-<ray>).")] = None,
+        sensor: Annotated[str, typer.Option(help="Segmentation preset: kinect or realsense.")] = "kinect",
+        fps: Annotated[float, typer.Option(help="Frame rate of a folder without times.csv.")] = 30.0,
+        hold_time: Annotated[
+            float, typer.Option("--hold-time", help="Delta t_g (s) of the gesture hold.")
+        ] = 0.5,
+        every_frame: Annotated[
+            bool, typer.Option("--every-frame", help="Also resolve every frame's pose.")
+        ] = False,
+        d_thresh: Annotated[float, typer.Option("--d-thresh")] = 2.0,
+        rule: Annotated[str, typer.Option(help="ratio, threshold or probability.")] = "ratio",
+        ratio: Annotated[float, typer.Option()] = 0.5,
+        annotate_dir: Annotated[
+            Path | None,
+            typer.Option("--annotate", help="Write annotated PNGs into this folder.", file_okay=False),
+        ] = None,
+        color_topic: Annotated[str | None, typer.Option(help="Bag colour Image topic.")] = None,
+        depth_topic: Annotated[str | None, typer.Option(help="Bag aligned depth Image topic.")] = None,
+        json_out: Annotated[
+            bool,
+            typer.Option("--json", help="JSON lines: one per gesture (and per frame with --every-frame)."),
+        ] = False,
+    ) -> None:
+        """Find the person, their pointing gestures and the objects, and say which object is meant."""
+        from rich.console import Console
+        from rich.progress import Progress
+
+        from deixis.cli.common import echo_json
+        from deixis.errors import InputError
+        from deixis.gesture.recognizer import GestureConfig
+        from deixis.model.base import load_model
+        from deixis.perception.intrinsics import load_intrinsics
+        from deixis.perception.segment import preset
+        from deixis.pose.mediapipe import default_model_path
+        from deixis.resolve.decide import ResolverConfig
+        from deixis.rgbd.pipeline import RGBDPipeline
+        from deixis.rgbd.sources import open_rgbd
+
+        path = pose_model or default_model_path()
+        if path is None:
+            raise InputError("no pose model: pass --pose-model PATH (a MediaPipe pose_landmarker .task file)")
+        if ray not in ("elbow-hand", "head-hand") and model is None:
+            raise InputError(f"no preset for ray {ray!r}: pass --model with a fitted model JSON")
+        pm = load_model(model or ("NI-Elbow-Hand" if ray == "elbow-hand" else "NI-Head-Hand"))
+        config = ResolverConfig(d_thresh=d_thresh, rule=rule, ratio=ratio)  # type: ignore[arg-type]
+        src = open_rgbd(
+            source,
+            intrinsics=load_intrinsics(intrinsics) if intrinsics is not None else None,
+            fps=fps,
+            color_topic=color_topic,
+            depth_topic=depth_topic,
+        )
+        if annotate_dir is not None:
+            annotate_dir.mkdir(parents=True, exist_ok=True)
+        console = Console(stderr=True)
+        n_gestures = 0
+        with (
+            RGBDPipeline(
+                src.intrinsics, pm, str(path), gesture=GestureConfig(hold_time=hold_time), resolver=config,
+                segment=preset(sensor), every_frame=every_frame,
+            ) as pipeline,
+            Progress(transient=True, disable=json_out, console=console) as progress,
+        ):  # fmt: skip
+            task = progress.add_task(f"{src.description}", total=src.n_frames)
+            frames: dict[str, Any] = {}
+            for result in pipeline.run(_remember(src.frames, frames)):
+                progress.advance(task)
+                if annotate_dir is not None and result.name in frames:
+                    from deixis.rgbd.annotate import write_annotated
+
+                    write_annotated(
+                        annotate_dir / f"{result.name}.png", frames.pop(result.name), result, src.intrinsics
+                    )
+                for g in result.gestures:
+                    n_gestures += 1
+                    data = g.to_dict()
+                    if json_out:
+                        echo_json({"event": "gesture", "frame": result.name, **data})
+                    else:
+                        target = f" -> {data['target']}" if data.get("target") else ""
+                        question = f"  {data['question']}" if data.get("question") else ""
+                        when = f"{data['onset']:7.2f}-{data['end']:.2f} s"
+                        typer.echo(f"{when}  {data['arm']} arm: {data['decision']}{target}{question}")
+                if every_frame and json_out:
+                    echo_json({"event": "frame", **result.to_dict()})
+                elif every_frame and result.instant is not None:
+                    r = result.instant
+                    best = r.candidates[0] if r.candidates else None
+                    d = f"{best.id} D={best.distance:.2f}" if best is not None else ""
+                    typer.echo(f"  frame {result.name}: {r.decision} {r.target or ''} (best {d})")
+        if not json_out:
+            typer.echo(f"{n_gestures} gesture(s) in {src.description}")
+
+
+def _remember(frames: Iterator[Any], store: dict[str, Any]) -> Iterator[Any]:
+    """Pass frames through, keeping each colour image until its annotation is written."""
+    for f in frames:
+        store[f.name] = f.color
+        if len(store) > 4:
+            store.pop(next(iter(store)))
+        yield f

@@ -1,0 +1,274 @@
+"""The RGB-D pipeline: one frame in, the pointed-at object (or a question) out.
+
+Per frame:
+
+1. MediaPipe pose on the colour image (:mod:`deixis.pose.mediapipe`), with the person's segmentation
+   mask; its landmarks are lifted to 3D with the depth (:mod:`deixis.pose.lift`) and the joints the rays
+   need (hand, head) are derived (:mod:`deixis.pose.derived`).
+2. The person's pixels are removed from the depth (the mask, dilated), and the rest is segmented into a
+   supporting plane and the objects on it (:class:`deixis.perception.segment.SceneSegmenter`, plane
+   tracked between frames).
+3. The plane's normal gives "up" (the camera's tilt is unknown otherwise), so the hand frame is
+   gravity-aligned even from a tilted camera.
+4. The online gesture recogniser (paper Sec. 3.2) gets the pose; when a gesture ends, its fused hold pose
+   is resolved against the objects of the latest frame (paper Sec. 5). With ``every_frame=True`` each
+   frame's pose is also resolved on its own, for single images and for debugging.
+
+Everything is in the camera's optical frame (x right, y down, z forward).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from deixis.errors import DeixisError, GeometryError, InputError
+from deixis.gesture.pipeline import GestureResolution, resolve_gesture
+from deixis.gesture.recognizer import GestureConfig, OnlineRecognizer
+from deixis.model.base import PointingModel
+from deixis.perception.intrinsics import Intrinsics
+from deixis.perception.objects import Scene
+from deixis.perception.segment import SceneSegmenter, SegmentConfig
+from deixis.pose.derived import derive_joints
+from deixis.pose.lift import lift_landmarks
+from deixis.resolve.decide import Resolution, ResolverConfig, resolve
+from deixis.rgbd.sources import RGBDFrame
+from deixis.skeleton.joints import Joint
+from deixis.skeleton.pose import Pose
+from deixis.skeleton.trackers import get_tracker
+
+__all__ = ["FrameResult", "RGBDPipeline"]
+
+PERSON = "0"
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """What one frame produced. ``gestures`` are the gestures that *ended* at this frame."""
+
+    time: float
+    name: str
+    scene: Scene | None
+    pose: Pose | None
+    pixels: NDArray[np.float64] | None
+    gestures: tuple[GestureResolution, ...] = ()
+    instant: Resolution | None = None
+    notes: tuple[str, ...] = ()
+    up: NDArray[np.float64] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary (objects without their points)."""
+        return {
+            "time": round(self.time, 6),
+            "frame": self.name,
+            "person": self.pose is not None,
+            "objects": [o.to_dict() for o in self.scene.objects] if self.scene is not None else [],
+            "plane": None
+            if self.scene is None or self.scene.plane is None
+            else [*self.scene.plane.normal.tolist(), self.scene.plane.offset],
+            "gestures": [g.to_dict() for g in self.gestures],
+            "instant": self.instant.to_dict() if self.instant is not None else None,
+            "notes": list(self.notes),
+        }
+
+
+class _ObjectIds:
+    """Stable object ids across frames: an object keeps the id of the previous frame's object whose
+    centroid is nearest, within ``radius`` metres (greedy, nearest pairs first); new ones get new ids."""
+
+    def __init__(self, radius: float = 0.1) -> None:
+        self.radius = radius
+        self._last: dict[str, NDArray[np.float64]] = {}
+        self._next = 0
+
+    def relabel(self, scene: Scene) -> Scene:
+        import dataclasses
+
+        cents = [np.asarray(o.centroid, dtype=np.float64) for o in scene.objects]
+        old = list(self._last.items())
+        pairs = sorted(
+            (float(np.linalg.norm(c - oc)), i, key) for i, c in enumerate(cents) for key, oc in old
+        )
+        ids: dict[int, str] = {}
+        used: set[str] = set()
+        for dist, i, key in pairs:
+            if dist <= self.radius and i not in ids and key not in used:
+                ids[i] = key
+                used.add(key)
+        for i in range(len(cents)):
+            if i not in ids:
+                ids[i] = f"obj{self._next}"
+                self._next += 1
+        self._last = {ids[i]: c for i, c in enumerate(cents)}
+        objects = tuple(dataclasses.replace(o, id=ids[i]) for i, o in enumerate(scene.objects))
+        return dataclasses.replace(scene, objects=objects)
+
+
+@dataclass
+class _State:
+    scene: Scene | None = None
+    up: NDArray[np.float64] | None = None
+    candidates: Any = None
+    scenes: dict[float, Any] = field(default_factory=dict)
+
+
+class RGBDPipeline:
+    """Run deixis on a stream of RGB-D frames from one camera.
+
+    Parameters
+    ----------
+    intrinsics : Intrinsics
+        The (colour-aligned) depth camera's.
+    model : PointingModel
+        The error model that scores candidates.
+    pose_model : path
+        The MediaPipe ``.task`` bundle.
+    gesture : GestureConfig
+        The recogniser's settings (paper defaults).
+    resolver : ResolverConfig
+        How distances become decisions.
+    segment : SegmentConfig
+        Segmentation settings (see :data:`deixis.perception.segment.PRESETS`).
+    every_frame : bool
+        Also resolve every frame's pose on its own.
+    mask_dilation : int
+        Pixels by which the person mask grows before it is cut out of the depth.
+    """
+
+    def __init__(
+        self,
+        intrinsics: Intrinsics,
+        model: PointingModel,
+        pose_model: str,
+        *,
+        gesture: GestureConfig | None = None,
+        resolver: ResolverConfig | None = None,
+        segment: SegmentConfig | None = None,
+        every_frame: bool = False,
+        mask_dilation: int = 7,
+        rng: np.random.Generator | int | None = 0,
+    ) -> None:
+        from deixis.pose.mediapipe import MediaPipePose
+
+        if mask_dilation < 0:
+            raise InputError(f"mask_dilation must be >= 0 pixels, got {mask_dilation}")
+        self.intrinsics = intrinsics
+        self.model = model
+        self.resolver = resolver if resolver is not None else ResolverConfig()
+        self.every_frame = every_frame
+        self.mask_dilation = mask_dilation
+        self.gesture = gesture if gesture is not None else GestureConfig()
+        self._pose = MediaPipePose(pose_model, masks=True, video=True)
+        self._segmenter = SceneSegmenter(
+            intrinsics, segment if segment is not None else SegmentConfig(), track=True, rng=rng
+        )
+        self._ids = _ObjectIds()
+        self._recognizer: OnlineRecognizer | None = None
+        self._tracker = get_tracker("mediapipe")
+        self._state = _State()
+        self._last_ms = -1
+
+    def close(self) -> None:
+        """Release the pose model."""
+        self._pose.close()
+
+    def __enter__(self) -> RGBDPipeline:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- one frame ---------------------------------------------------------------------------------
+    def _person(self, frame: RGBDFrame) -> tuple[dict[Joint, NDArray[np.float64]], NDArray[np.float64], Any]:
+        ms = max(round(frame.time * 1000), self._last_ms + 1)
+        self._last_ms = ms
+        people = self._pose.detect(frame.color, timestamp_ms=ms)
+        if not people:
+            return {}, np.empty((0, 2)), None
+        person = people[0]
+        depth_m = np.asarray(frame.depth, dtype=np.float64)
+        if frame.depth.dtype == np.uint16:
+            depth_m = depth_m / 1000.0
+        k = self.intrinsics
+        xyz, conf = lift_landmarks(person.pixels, person.confidence, depth_m, k.fx, k.fy, k.cx, k.cy)
+        joints: dict[Joint, NDArray[np.float64]] = {}
+        for name, p, c in zip(person.names, xyz, conf, strict=True):
+            joint = self._tracker.get(name)
+            if joint is not None and c >= self.gesture.min_confidence and np.all(np.isfinite(p)):
+                joints[joint] = p
+        return derive_joints(joints), person.pixels, person.mask
+
+    def _scene(self, frame: RGBDFrame, mask: Any) -> Scene:
+        depth = np.array(frame.depth, copy=True)
+        if mask is not None:
+            import cv2
+
+            person = (np.asarray(mask) > 0.5).astype(np.uint8)
+            if self.mask_dilation:
+                size = 2 * self.mask_dilation + 1
+                person = np.asarray(cv2.dilate(person, np.ones((size, size), np.uint8)), dtype=np.uint8)
+            depth[person.astype(bool)] = 0
+        return self._ids.relabel(self._segmenter.segment(depth, frame.color))
+
+    def process(self, frame: RGBDFrame) -> FrameResult:
+        """Run every step on one frame (see the module docstring)."""
+        notes: list[str] = []
+        joints, pixels, mask = self._person(frame)
+        try:
+            scene: Scene | None = self._scene(frame, mask)
+        except (GeometryError, InputError) as err:
+            scene = None
+            notes.append(f"no scene: {err}")
+        state = self._state
+        if scene is not None and scene.plane is not None:
+            state.up = scene.plane.normal.copy()
+        if scene is not None and scene.objects:
+            state.scene = scene
+            state.candidates = scene.to_candidates()
+        if state.up is None:
+            notes.append("no supporting plane yet: cannot tell up; skipping the person")
+            return FrameResult(frame.time, frame.name, scene, None, pixels, notes=tuple(notes))
+        if self._recognizer is None:
+            self._recognizer = OnlineRecognizer(self.gesture, up=state.up)
+        pose = None
+        if joints:
+            try:
+                pose = Pose(joints, up=state.up)
+            except DeixisError as err:
+                notes.append(f"pose rejected: {err}")
+        gestures = self._recognizer.update_frame(frame.time, {PERSON: pose} if pose is not None else {})
+        resolved = tuple(self._resolve(g) for g in gestures) if state.candidates is not None else ()
+        if gestures and state.candidates is None:
+            notes.append(f"{len(gestures)} gesture(s) but no objects seen yet")
+        instant = None
+        if self.every_frame and pose is not None and state.candidates is not None:
+            try:
+                instant = resolve(self.model, pose, state.candidates, config=self.resolver)
+            except DeixisError as err:
+                notes.append(f"no instant resolution: {err}")
+        return FrameResult(
+            frame.time, frame.name, scene, pose, pixels, resolved, instant, tuple(notes), state.up
+        )
+
+    def _resolve(self, gesture: Any) -> GestureResolution:
+        return resolve_gesture(gesture, self.model, self._state.candidates, config=self.resolver)
+
+    def finish(self) -> tuple[GestureResolution, ...]:
+        """End the stream: gestures still holding are closed and resolved."""
+        if self._recognizer is None or self._state.candidates is None:
+            return ()
+        return tuple(self._resolve(g) for g in self._recognizer.flush())
+
+    def run(self, frames: Iterable[RGBDFrame]) -> Iterator[FrameResult]:
+        """:meth:`process` every frame; the gestures that :meth:`finish` closes come last (empty frame)."""
+        last: RGBDFrame | None = None
+        for frame in frames:
+            last = frame
+            yield self.process(frame)
+        tail = self.finish()
+        if tail and last is not None:
+            yield FrameResult(last.time, "end", None, None, None, tail, notes=("end of stream",))

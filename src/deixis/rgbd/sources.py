@@ -1,0 +1,252 @@
+"""RGB-D frame sources: a folder of aligned colour/depth PNGs, or a ROS bag with image topics.
+
+Folder layout (the one of the public RGB-D pointing frames, and what ``deixis`` writes)::
+
+    FOLDER/color/<name>.png     8-bit colour
+    FOLDER/depth/<name>.png     16-bit depth in millimetres, aligned to colour
+    FOLDER/*.json               intrinsics (see :func:`deixis.perception.intrinsics.load_intrinsics`),
+                                found automatically when there is exactly one JSON file
+    FOLDER/times.csv            optional ``name,t`` (seconds); else frames are ``1 / fps`` apart
+
+Bags: ``sensor_msgs/msg/Image`` colour (``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``, ``mono8``) and depth
+(``16UC1`` millimetres, ``32FC1`` metres) topics, aligned, with ``sensor_msgs/msg/CameraInfo`` for the
+intrinsics; each depth image is paired with the colour image nearest in time (within ``max_skew``).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from deixis.errors import DataFormatError, InputError
+from deixis.perception.intrinsics import Intrinsics
+
+__all__ = ["RGBDFrame", "RGBDSource", "open_rgbd"]
+
+
+@dataclass(frozen=True)
+class RGBDFrame:
+    """One aligned pair: ``color`` RGB ``(h, w, 3)`` uint8, ``depth`` ``(h, w)`` uint16 mm or float32 m."""
+
+    time: float
+    color: NDArray[np.uint8]
+    depth: NDArray[Any]
+    name: str
+
+
+@dataclass(frozen=True)
+class RGBDSource:
+    """Frames and the camera they come from; iterate :attr:`frames` once."""
+
+    intrinsics: Intrinsics
+    frames: Iterator[RGBDFrame]
+    n_frames: int | None
+    description: str
+
+
+def _find_intrinsics(folder: Path) -> Path:
+    found = sorted(folder.glob("*.json"))
+    if len(found) != 1:
+        raise DataFormatError(
+            f"{folder}: expected exactly one intrinsics JSON file beside color/ and depth/, found "
+            f"{len(found)}; pass --intrinsics"
+        )
+    return found[0]
+
+
+def _read_times(path: Path) -> dict[str, float]:
+    out: dict[str, float] = {}
+    with path.open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or [c.strip().lower() for c in rows[0][:2]] != ["name", "t"]:
+        raise DataFormatError(f"{path}: expected a header 'name,t'")
+    for i, r in enumerate(rows[1:], start=2):
+        try:
+            out[r[0].strip()] = float(r[1])
+        except (IndexError, ValueError):
+            raise DataFormatError(f"{path}: row {i}: expected name,t with t in seconds") from None
+    return out
+
+
+def _folder(folder: Path, intrinsics: Intrinsics | None, fps: float) -> RGBDSource:
+    from deixis.perception.cloud import read_color, read_depth
+    from deixis.perception.intrinsics import load_intrinsics
+
+    color_dir, depth_dir = folder / "color", folder / "depth"
+    if not (color_dir.is_dir() and depth_dir.is_dir()):
+        raise DataFormatError(f"{folder}: expected sub-folders color/ and depth/ of PNG images")
+    names = sorted(p.stem for p in color_dir.glob("*.png"))
+    missing = [n for n in names if not (depth_dir / f"{n}.png").exists()]
+    if missing:
+        raise DataFormatError(f"{depth_dir}: no depth image for colour frame {missing[0]!r}")
+    if not names:
+        raise DataFormatError(f"{color_dir}: no PNG frames")
+    k = intrinsics if intrinsics is not None else load_intrinsics(_find_intrinsics(folder))
+    times_path = folder / "times.csv"
+    times = _read_times(times_path) if times_path.exists() else None
+    if not (np.isfinite(fps) and fps > 0):
+        raise InputError(f"fps must be positive, got {fps}")
+
+    def frames() -> Iterator[RGBDFrame]:
+        last = -np.inf
+        for i, name in enumerate(names):
+            t = times.get(name, np.nan) if times is not None else i / fps
+            if not np.isfinite(t) or t <= last:
+                raise DataFormatError(f"{times_path}: frame {name!r}: time missing or not increasing")
+            last = t
+            yield RGBDFrame(
+                float(t),
+                read_color(color_dir / f"{name}.png", shape=k.shape),
+                read_depth(depth_dir / f"{name}.png", shape=k.shape),
+                name,
+            )
+
+    return RGBDSource(k, frames(), len(names), f"{folder} ({len(names)} frames)")
+
+
+def _image_array(msg: Any, path: Path, topic: str) -> NDArray[Any]:
+    enc = str(msg.encoding).lower()
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    layouts = {
+        "rgb8": (np.uint8, 3), "bgr8": (np.uint8, 3), "rgba8": (np.uint8, 4), "bgra8": (np.uint8, 4),
+        "mono8": (np.uint8, 1), "16uc1": (np.uint16, 1), "mono16": (np.uint16, 1), "32fc1": (np.float32, 1),
+    }  # fmt: skip
+    if enc not in layouts:
+        raise DataFormatError(f"{path}: topic {topic}: unsupported image encoding {msg.encoding!r}")
+    dtype, ch = layouts[enc]
+    itemsize = np.dtype(dtype).itemsize
+    if data.size < h * step or step < w * ch * itemsize:
+        raise DataFormatError(f"{path}: topic {topic}: image data shorter than height x step")
+    rows = data[: h * step].reshape(h, step)[:, : w * ch * itemsize]
+    big = bool(getattr(msg, "is_bigendian", 0))
+    arr = rows.copy().view(np.dtype(dtype).newbyteorder(">" if big else "<")).reshape(h, w, ch)
+    arr = arr.astype(dtype)
+    if enc in ("bgr8", "bgra8"):
+        arr = arr[:, :, 2::-1] if enc == "bgr8" else arr[:, :, [2, 1, 0]]
+    elif enc == "rgba8":
+        arr = arr[:, :, :3]
+    elif enc == "mono8":
+        arr = np.repeat(arr, 3, axis=2)
+    return np.ascontiguousarray(arr[:, :, 0] if ch == 1 and dtype != np.uint8 else arr)
+
+
+def _bag(
+    path: Path,
+    color_topic: str | None,
+    depth_topic: str | None,
+    intrinsics: Intrinsics | None,
+    max_skew: float,
+) -> RGBDSource:
+    try:
+        from rosbags.highlevel import AnyReader
+    except ImportError as err:  # pragma: no cover - rosbags is a core dependency
+        raise DataFormatError(f"{path}: reading bags needs rosbags") from err
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.typesys import Stores, get_typestore
+
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+        reader.open()
+    except (AnyReaderError, OSError, ValueError) as err:
+        raise DataFormatError(f"{path}: not a readable ROS bag ({err})") from err
+    try:
+        images = {c.topic: c for c in reader.connections if c.msgtype == "sensor_msgs/msg/Image"}
+        infos = [c for c in reader.connections if c.msgtype == "sensor_msgs/msg/CameraInfo"]
+
+        def pick(topic: str | None, words: tuple[str, ...], what: str) -> str:
+            if topic is not None:
+                if topic not in images:
+                    raise DataFormatError(
+                        f"{path}: no Image topic {topic!r} (have: {', '.join(images) or 'none'})"
+                    )
+                return topic
+            hits = [t for t in images if any(w in t.lower() for w in words)]
+            if what == "color":  # "aligned_depth_to_color" names a depth topic
+                hits = [t for t in hits if "depth" not in t.lower()]
+            if len(hits) != 1:
+                raise DataFormatError(
+                    f"{path}: cannot tell the {what} topic among {', '.join(images) or 'no Image topics'}; "
+                    f"pass --{what}-topic"
+                )
+            return hits[0]
+
+        ctopic = pick(color_topic, ("color", "rgb", "colour"), "color")
+        dtopic = pick(depth_topic, ("depth",), "depth")
+        k = intrinsics
+        if k is None:
+            for conn, _, raw in reader.messages(connections=infos):
+                info: Any = reader.deserialize(raw, conn.msgtype)
+                kk = np.asarray(info.k, dtype=np.float64).reshape(3, 3)
+                k = Intrinsics.from_matrix(kk, int(info.width), int(info.height))
+                if "depth" in conn.topic and "aligned" not in conn.topic:
+                    continue
+                break
+        if k is None:
+            raise DataFormatError(f"{path}: no sensor_msgs/CameraInfo topic; pass --intrinsics")
+        colors: list[tuple[float, Any]] = []
+        depths: list[tuple[float, Any]] = []
+        conns = [images[ctopic], images[dtopic]]
+        for conn, stamp, raw in reader.messages(connections=conns):
+            msg: Any = reader.deserialize(raw, conn.msgtype)
+            t = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec) or stamp * 1e-9
+            (colors if conn.topic == ctopic else depths).append((t, msg))
+    finally:
+        reader.close()
+    if not colors or not depths:
+        raise DataFormatError(f"{path}: topics {ctopic} and {dtopic} need at least one image each")
+    ctimes = np.array([t for t, _ in colors])
+    pairs = []
+    for t, dmsg in depths:
+        i = int(np.argmin(np.abs(ctimes - t)))
+        if abs(ctimes[i] - t) <= max_skew:
+            pairs.append((t, colors[i][1], dmsg))
+    t0 = pairs[0][0] if pairs else 0.0
+    assert k is not None
+
+    def frames() -> Iterator[RGBDFrame]:
+        last = -np.inf
+        for j, (t, cmsg, dmsg) in enumerate(pairs):
+            if t <= last:
+                continue
+            last = t
+            color = _image_array(cmsg, path, ctopic)
+            depth = _image_array(dmsg, path, dtopic)
+            if color.shape[:2] != k.shape or depth.shape != k.shape:
+                raise DataFormatError(
+                    f"{path}: frame {j}: colour {color.shape[:2]} and depth {depth.shape} must both be "
+                    f"{k.shape} (aligned depth)"
+                )
+            yield RGBDFrame(t - t0, color, depth, f"{j:06d}")
+
+    return RGBDSource(k, frames(), len(pairs), f"{path} ({ctopic} + {dtopic}, {len(pairs)} pairs)")
+
+
+def open_rgbd(
+    source: str | os.PathLike[str],
+    *,
+    intrinsics: Intrinsics | None = None,
+    fps: float = 30.0,
+    color_topic: str | None = None,
+    depth_topic: str | None = None,
+    max_skew: float = 0.02,
+) -> RGBDSource:
+    """Open a folder of PNG pairs or a ROS bag (``.bag``, ``.db3``, ``.mcap`` or a ROS 2 bag folder)."""
+    path = Path(source)
+    if not path.exists():
+        raise DataFormatError(f"{path}: no such file or folder")
+    is_bag = path.suffix.lower() in (".bag", ".db3", ".mcap") or (
+        path.is_dir() and (path / "metadata.yaml").exists()
+    )
+    if is_bag:
+        return _bag(path, color_topic, depth_topic, intrinsics, max_skew)
+    if path.is_dir():
+        return _folder(path, intrinsics, fps)
+    raise DataFormatError(f"{path}: expected a folder with color/ and depth/, or a ROS bag")

@@ -1,0 +1,137 @@
+import json
+
+import numpy as np
+import pytest
+
+from deixis.errors import DataFormatError
+from deixis.perception.cloud import write_color, write_depth
+from deixis.perception.intrinsics import Intrinsics
+from deixis.rgbd.sources import open_rgbd
+
+K = {"fx": 100.0, "fy": 100.0, "cx": 16.0, "cy": 12.0, "width": 32, "height": 24}
+
+
+def make_folder(tmp_path, n=3, times=None):
+    (tmp_path / "color").mkdir()
+    (tmp_path / "depth").mkdir()
+    for i in range(n):
+        write_color(tmp_path / "color" / f"{i:05d}.png", np.full((24, 32, 3), 10 * i, np.uint8))
+        write_depth(tmp_path / "depth" / f"{i:05d}.png", np.full((24, 32), 1000 + i, np.uint16))
+    (tmp_path / "camera.json").write_text(json.dumps(K))
+    if times is not None:
+        (tmp_path / "times.csv").write_text(
+            "name,t\n" + "".join(f"{i:05d},{t}\n" for i, t in enumerate(times))
+        )
+    return tmp_path
+
+
+def test_folder_frames_in_order_with_fps(tmp_path):
+    src = open_rgbd(make_folder(tmp_path), fps=10)
+    assert src.intrinsics == Intrinsics(**K) and src.n_frames == 3
+    frames = list(src.frames)
+    assert [f.name for f in frames] == ["00000", "00001", "00002"]
+    assert np.allclose([f.time for f in frames], [0.0, 0.1, 0.2])
+    assert frames[2].depth.dtype == np.uint16 and frames[2].depth[0, 0] == 1002
+    assert frames[1].color.shape == (24, 32, 3)
+
+
+def test_folder_times_csv(tmp_path):
+    frames = list(open_rgbd(make_folder(tmp_path, times=[0.5, 0.7, 1.5])).frames)
+    assert [f.time for f in frames] == [0.5, 0.7, 1.5]
+
+
+def test_folder_bad_inputs(tmp_path):
+    with pytest.raises(DataFormatError, match="no such file"):
+        open_rgbd(tmp_path / "nope")
+    with pytest.raises(DataFormatError, match="color/ and depth/"):
+        open_rgbd(tmp_path)
+    folder = make_folder(tmp_path / "a" if (tmp_path / "a").mkdir() is None else tmp_path)
+    (folder / "depth" / "00001.png").unlink()
+    with pytest.raises(DataFormatError, match="no depth image for colour frame '00001'"):
+        open_rgbd(folder)
+
+
+def test_folder_non_increasing_times(tmp_path):
+    src = open_rgbd(make_folder(tmp_path, times=[0.5, 0.4, 1.0]))
+    with pytest.raises(DataFormatError, match="not increasing"):
+        list(src.frames)
+
+
+def test_folder_needs_one_intrinsics_file(tmp_path):
+    folder = make_folder(tmp_path)
+    (folder / "other.json").write_text("{}")
+    with pytest.raises(DataFormatError, match="exactly one intrinsics JSON"):
+        open_rgbd(folder)
+
+
+def write_rgbd_bag(path, storage="sqlite3", n=3, depth_encoding="16UC1"):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    t = store.types
+    image_t, info_t, header_t, time_t = (
+        t["sensor_msgs/msg/Image"],
+        t["sensor_msgs/msg/CameraInfo"],
+        t["std_msgs/msg/Header"],
+        t["builtin_interfaces/msg/Time"],
+    )
+    roi_t = t["sensor_msgs/msg/RegionOfInterest"]
+    plugin = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}[storage]
+    with Writer(path, version=8, storage_plugin=plugin) as w:
+        c_img = w.add_connection("/camera/color/image_raw", "sensor_msgs/msg/Image", typestore=store)
+        c_dep = w.add_connection(
+            "/camera/aligned_depth_to_color/image_raw", "sensor_msgs/msg/Image", typestore=store
+        )
+        c_inf = w.add_connection("/camera/color/camera_info", "sensor_msgs/msg/CameraInfo", typestore=store)
+        for i in range(n):
+            ns = 1_000_000_000 + i * 100_000_000
+            header = header_t(
+                stamp=time_t(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="camera_color_optical_frame"
+            )
+            bgr = np.zeros((24, 32, 3), np.uint8)
+            bgr[..., 2] = 200  # red in BGR order
+            color = image_t(header=header, height=24, width=32, encoding="bgr8", is_bigendian=0, step=96,
+                            data=bgr.reshape(-1))  # fmt: skip
+            if depth_encoding == "16UC1":
+                d = np.full((24, 32), 1500 + i, np.uint16)
+                step = 64
+            else:
+                d = np.full((24, 32), 1.5 + i / 1000, np.float32)
+                step = 128
+            depth = image_t(header=header, height=24, width=32, encoding=depth_encoding, is_bigendian=0,
+                            step=step, data=d.view(np.uint8).reshape(-1))  # fmt: skip
+            k = np.array([100.0, 0, 16, 0, 100.0, 12, 0, 0, 1])
+            info = info_t(header=header, height=24, width=32, distortion_model="plumb_bob", d=np.zeros(5),
+                          k=k, r=np.eye(3).reshape(-1), p=np.zeros(12), binning_x=0, binning_y=0,
+                          roi=roi_t(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))  # fmt: skip
+            w.write(c_img, ns, store.serialize_cdr(color, "sensor_msgs/msg/Image"))
+            w.write(c_dep, ns + 1_000_000, store.serialize_cdr(depth, "sensor_msgs/msg/Image"))
+            w.write(c_inf, ns, store.serialize_cdr(info, "sensor_msgs/msg/CameraInfo"))
+
+
+@pytest.mark.parametrize(("storage", "encoding"), [("sqlite3", "16UC1"), ("mcap", "32FC1")])
+def test_ros2_bag_images(tmp_path, storage, encoding):
+    bag = tmp_path / "rec"
+    write_rgbd_bag(bag, storage=storage, depth_encoding=encoding)
+    src = open_rgbd(bag)
+    assert src.intrinsics.fx == 100.0 and src.intrinsics.shape == (24, 32)
+    frames = list(src.frames)
+    assert len(frames) == 3
+    assert np.allclose([f.time for f in frames], [0.0, 0.1, 0.2], atol=2e-3)
+    assert tuple(frames[0].color[0, 0]) == (200, 0, 0)  # converted to RGB
+    if encoding == "16UC1":
+        assert frames[1].depth.dtype == np.uint16 and frames[1].depth[0, 0] == 1501
+    else:
+        assert frames[1].depth.dtype == np.float32 and np.isclose(frames[1].depth[0, 0], 1.501)
+
+
+def test_bag_topic_errors(tmp_path):
+    bag = tmp_path / "rec"
+    write_rgbd_bag(bag)
+    with pytest.raises(DataFormatError, match="no Image topic '/nope'"):
+        open_rgbd(bag, color_topic="/nope")
+    broken = tmp_path / "broken.mcap"
+    broken.write_bytes(b"not a bag at all")
+    with pytest.raises(DataFormatError, match="not a readable ROS bag"):
+        open_rgbd(broken)
