@@ -1,0 +1,306 @@
+"""PointingNode over a real DDS transport, in-process: TF of synthetic pointing in, JSON resolutions out.
+
+Each test joins a random domain (100-200). Frames are published and the node spun in turn, so the
+tests need no sleeps and no threads (except the one that checks :meth:`PointingNode.stop`).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+from deixis.errors import InputError
+from deixis.gesture.pipeline import resolve_recording
+from deixis.gesture.recognizer import GestureConfig
+from deixis.gesture.synthetic import Segment, pointing_script, scripted_stream
+from deixis.model.base import load_model
+from deixis.resolve.candidates import Candidates
+from deixis.resolve.decide import ResolverConfig
+from deixis.ros.node import JsonListener, NodeConfig, PointingNode, StringWriter, TFPublisher
+from deixis.skeleton.stream import SkeletonStream
+
+A = (2.0, 0.8, 0.8)
+B = (2.0, -0.8, 0.8)
+# The simulator puts the hand exactly on the head-hand line: score that ray uncorrected (as the
+# gesture pipeline's tests do), so the intended target is the answer.
+MODEL = load_model("NI-Head-Hand")
+RESOLVER = ResolverConfig(correction=False)
+CANDS = Candidates.from_points(["a", "b"], np.array([A, B]), labels=["red can", "blue can"])
+# The keys ``deixis resolve --skeleton --json`` prints (GestureResolution.to_dict()).
+KEYS = {
+    "person",
+    "arm",
+    "onset",
+    "fired",
+    "end",
+    "duration",
+    "frames",
+    "decision",
+    "target",
+    "candidates",
+    "probability_none",
+    "question",
+    "ambiguous",
+    "ray",
+    "config",
+    "note",
+}
+
+
+def _stream(target: tuple[float, float, float] = A, start: float | None = None, **kw: Any) -> SkeletonStream:
+    """One pointing at ``target``, stamped from ``start`` (default: now, like a live sensor)."""
+    t0 = time.time() if start is None else start
+    short = {"before": 0.5, "move": 0.4, "hold": 1.0, "after": 0.3, **kw}  # few frames: CDR in Python is slow
+    stream, _ = scripted_stream(pointing_script(target, **short), rate=30, start=t0, noise=0.002, rng=0)
+    return stream
+
+
+def _node(domain: int, candidates: Candidates | None = CANDS, **config: Any) -> PointingNode:
+    config.setdefault("tracker", "deixis")
+    return PointingNode(MODEL, candidates, config=NodeConfig(domain=domain, **config), resolver=RESOLVER)
+
+
+def _play(
+    node: PointingNode, pub: TFPublisher, stream: SkeletonStream, *, per_joint: bool = False
+) -> Iterator[tuple[float, list[dict[str, Any]]]]:
+    """Publish frame by frame, spinning the node after each: yields (frame time, published)."""
+    for frame in stream.frames():
+        pub.publish(frame.time, frame.people, stream.frame, per_joint=per_joint)
+        yield frame.time, node.spin_once(0.0)
+
+
+def _connect(*ends: Any) -> None:
+    """Wait until every writer among ``ends`` has a reader and every listener a writer (volatile QoS
+    drops what is sent before that)."""
+    for end in ends:
+        if isinstance(end, JsonListener):
+            assert end.wait_for_publishers(2.0)
+        else:
+            assert end.wait_for_subscribers(2.0)
+
+
+def _received(listener: JsonListener, n: int, timeout: float = 2.0) -> list[tuple[str, Any]]:
+    out: list[tuple[str, Any]] = []
+    deadline = time.monotonic() + timeout
+    while len(out) < n and time.monotonic() < deadline:
+        out += listener.receive(0.2)
+    return out
+
+
+def test_a_gesture_is_resolved_while_the_arm_is_up(domain: int) -> None:
+    stream = _stream()
+    with JsonListener(domain) as listener, _node(domain) as node, TFPublisher(domain, names="deixis") as pub:
+        _connect(listener, pub)
+        published = [(t, p) for t, ps in _play(node, pub, stream) for p in ps]
+        (got,) = _received(listener, 1)
+    assert len(published) == 1
+    t_published, payload = published[0]
+    assert got == ("/deixis/resolution", payload)
+    assert set(payload) == KEYS
+    assert (payload["person"], payload["arm"], payload["decision"], payload["target"]) == (
+        "1",
+        "right",
+        "unique",
+        "a",
+    )
+    # Published at the frame that fired, Delta t_g after the onset, before the arm comes down.
+    assert payload["fired"] == pytest.approx(t_published, abs=1e-5)
+    assert payload["fired"] - payload["onset"] == pytest.approx(GestureConfig().hold_time, abs=0.05)
+    assert payload["end"] == payload["fired"]
+    assert node.stats["frames"] == len(stream) and node.stats["resolutions"] == 1
+    assert node.frame == "world"
+
+
+def test_final_trigger_publishes_what_resolve_skeleton_prints(domain: int) -> None:
+    short = {"before": 0.5, "move": 0.4, "hold": 1.0, "after": 0.3}
+    script = (
+        pointing_script(A, **short) + [Segment("move", 0.4)] + pointing_script(B, arm="left", **short)[2:]
+    )
+    stream, _ = scripted_stream(script, rate=30, start=time.time(), noise=0.002, rng=1)
+    expected = [r.to_dict() for r in resolve_recording(stream, MODEL, CANDS, config=RESOLVER)]
+    with (
+        JsonListener(domain) as listener,
+        _node(domain, trigger="final") as node,
+        TFPublisher(domain, names="deixis") as pub,
+    ):
+        _connect(listener, pub)
+        published = [p for _, ps in _play(node, pub, stream) for p in ps]
+        published += node.flush()
+        got = [p for _, p in _received(listener, 2)]
+    assert [(p["arm"], p["target"]) for p in published] == [("right", "a"), ("left", "b")]
+    assert got == published
+    assert len(published) == len(expected)
+    for ours, ref in zip(published, expected, strict=True):
+        assert set(ours) == set(ref)
+        for key in ("onset", "fired", "end", "duration"):
+            assert ours[key] == pytest.approx(ref[key], abs=2e-6)  # stamps travel as integer ns
+        for key in (
+            "person",
+            "arm",
+            "frames",
+            "decision",
+            "target",
+            "question",
+            "ambiguous",
+            "config",
+            "note",
+        ):
+            assert ours[key] == ref[key]
+        for c_ours, c_ref in zip(ours["candidates"], ref["candidates"], strict=True):
+            assert c_ours["id"] == c_ref["id"]
+            assert c_ours["distance"] == pytest.approx(c_ref["distance"], abs=1e-5)
+
+
+def test_openni_tracker_style_tf_one_joint_per_message(domain: int) -> None:
+    # openni_tracker: NITE's mirrored names (left_hand_1 is the right hand), one transform per message.
+    stream = _stream().transformed(np.eye(3), frame="openni_depth_frame")
+    with _node(domain, tracker="openni") as node, TFPublisher(domain) as pub:
+        _connect(pub)
+        published = [p for _, ps in _play(node, pub, stream, per_joint=True) for p in ps]
+    assert [(p["person"], p["arm"], p["target"]) for p in published] == [("1", "right", "a")]
+    assert node.frame == "openni_depth_frame"
+    # The simulator's joints that openni_tracker has too: head, neck, shoulders, elbows, hands, hips, knees.
+    assert node.stats["tf_messages"] == node.stats["transforms"] == 12 * len(stream)
+    assert node.stats["frames"] == len(stream) and node.stats["late_frames"] == 0
+
+
+def test_someone_at_rest_beside_the_pointing_person(domain: int) -> None:
+    a = _stream()
+    rest, _ = scripted_stream([Segment("rest", a.duration)], rate=30, start=a.start + 0.005, person_id="2")
+    both = SkeletonStream((a.tracks[0], rest.tracks[0]), frame="world")
+    with _node(domain) as node, TFPublisher(domain, names="deixis") as pub:
+        _connect(pub)
+        published = [p for _, ps in _play(node, pub, both) for p in ps]
+    assert [(p["person"], p["target"]) for p in published] == [("1", "a")]
+
+
+def test_ambiguous_pointing_asks_a_question(domain: int) -> None:
+    near = Candidates.from_points(
+        ["a", "a2"], np.array([A, np.add(A, (0.0, 0.03, 0.0))]), ["red can", "blue can"]
+    )
+    resolver = ResolverConfig(correction=False, rule="threshold")
+    topics = ["/deixis/resolution", "/deixis/question"]
+    cfg = NodeConfig(domain=domain, tracker="deixis")
+    with (
+        JsonListener(domain, topics) as listener,
+        PointingNode(MODEL, near, config=cfg, resolver=resolver) as node,
+        TFPublisher(domain, names="deixis") as pub,
+    ):
+        _connect(listener, pub)
+        published = [p for _, ps in _play(node, pub, _stream()) for p in ps]
+        got = dict(_received(listener, 2))
+    (payload,) = published
+    assert payload["decision"] == "ambiguous" and payload["question"]
+    assert got["/deixis/question"] == {"data": payload["question"]}
+    assert got["/deixis/resolution"]["question"] == payload["question"]
+
+
+def test_request_mode_answers_only_inside_the_window(domain: int) -> None:
+    stream = _stream()
+    cfg = {"listen": "request"}
+    with (
+        _node(domain, **cfg) as node,
+        TFPublisher(domain, names="deixis") as pub,
+        StringWriter(domain, "/deixis/request") as req,
+    ):
+        _connect(pub, req)
+        # No request yet: the gesture is seen but not answered.
+        assert [p for _, ps in _play(node, pub, stream) for p in ps] == []
+        assert node.stats["gestures"] == 1 and node.stats["ignored_gestures"] == 1
+        # A request, then the same pointing again (stamped later): answered once, tagged.
+        req.publish('{"id": 7}')
+        assert node.spin_once(1.0) == [] and node.window_open
+        again = _stream(start=stream.end + 0.5)
+        published = [p for _, ps in _play(node, pub, again) for p in ps]
+    assert [(p["target"], p["request"]) for p in published] == [("a", '{"id": 7}')]
+    assert not node.window_open and node.stats["requests"] == 1
+
+
+def test_a_request_window_that_expires_says_none(domain: int) -> None:
+    with (
+        JsonListener(domain) as listener,
+        _node(domain, listen="request") as node,
+        TFPublisher(domain, names="deixis") as pub,
+    ):
+        _connect(listener, pub)
+        rest, _ = scripted_stream([Segment("rest", 0.5)], rate=30, start=time.time())
+        list(_play(node, pub, rest))
+        node.request(json.dumps({"window": 0.2}))
+        deadline = time.monotonic() + 3.0
+        published: list[dict[str, Any]] = []
+        while not published and time.monotonic() < deadline:
+            published += node.spin_once(0.1)
+        (got,) = _received(listener, 1)
+    (payload,) = published
+    assert payload["decision"] == "none" and payload["person"] is None
+    assert "within 0.2 s" in payload["note"] and payload["request"] == '{"window": 0.2}'
+    assert got[1] == payload and node.stats["timeouts"] == 1
+
+
+def test_objects_topic_replaces_the_candidates(domain: int) -> None:
+    with (
+        _node(domain, candidates=None) as node,
+        TFPublisher(domain, names="deixis") as pub,
+        StringWriter(domain, "/deixis/objects") as objects,
+    ):
+        _connect(pub, objects)
+        # Without candidates a gesture still gets an answer: none, with a note.
+        stream = _stream()
+        (first,) = [p for _, ps in _play(node, pub, stream) for p in ps]
+        assert first["decision"] == "none" and "no candidates" in first["note"]
+        objects.publish("this is not JSON")
+        objects.publish(
+            {"frame_id": "world", "objects": [{"id": "can", "points": [A, np.add(A, 0.02).tolist()]}]}
+        )
+        deadline = time.monotonic() + 2.0
+        while node.stats["objects_updates"] == 0 and time.monotonic() < deadline:
+            node.spin_once(0.1)
+        assert node.candidates is not None and node.candidates.ids == ("can",)
+        assert node.stats["bad_messages"] == 1 and "not JSON" in node.errors[-1]
+        (second,) = [p for _, ps in _play(node, pub, _stream(start=stream.end + 0.5)) for p in ps]
+    assert (second["decision"], second["target"]) == ("unique", "can")
+
+
+def test_late_and_foreign_transforms_are_skipped(domain: int) -> None:
+    stream = _stream()
+    frames = list(stream.frames())
+    with _node(domain) as node, TFPublisher(domain, names="deixis") as pub:
+        _connect(pub)
+        pub.publish(frames[5].time, frames[5].people, "world")
+        node.spin_once(0.2)
+        pub.publish(frames[4].time, frames[4].people, "world")  # older than the last frame
+        pub.publish(frames[6].time, frames[6].people, "some_other_camera")
+        node.spin_once(0.2)
+        node.spin_once(0.2)
+    assert node.stats["frames"] == 1 and node.stats["late_frames"] == 1
+    assert node.stats["other_parent"] == len(frames[6].people["1"].joints)
+
+
+def test_spin_stops_from_another_thread_and_close_is_clean(domain: int) -> None:
+    node = _node(domain)
+    with JsonListener(domain) as listener:
+        assert listener.wait_for_publishers(2.0)
+        timer = threading.Timer(0.2, node.stop)
+        timer.start()
+        t0 = time.monotonic()
+        assert node.spin(None) == 0
+        assert time.monotonic() - t0 < 5.0
+        timer.join()
+        node.close()
+        node.close()
+        with pytest.raises(InputError, match="closed"):
+            node.spin_once(0.0)
+        # The node left the domain: its resolution writer is gone.
+        deadline = time.monotonic() + 2.0
+        while (
+            listener._readers[0].get_subscription_matched_status().current_count
+            and time.monotonic() < deadline
+        ):
+            listener.receive(0.05)
+        assert listener._readers[0].get_subscription_matched_status().current_count == 0
