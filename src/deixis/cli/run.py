@@ -87,8 +87,12 @@ def register(app: typer.Typer) -> None:
         )
         if annotate_dir is not None:
             annotate_dir.mkdir(parents=True, exist_ok=True)
+        import time
+
         console = Console(stderr=True)
         n_gestures = 0
+        n_frames = 0
+        started = time.perf_counter()
         with (
             RGBDPipeline(
                 src.intrinsics, pm, str(path), gesture=GestureConfig(hold_time=hold_time), resolver=config,
@@ -100,6 +104,7 @@ def register(app: typer.Typer) -> None:
             frames: dict[str, Any] = {}
             for result in pipeline.run(_remember(src.frames, frames)):
                 progress.advance(task)
+                n_frames += result.name != "end"
                 if annotate_dir is not None and result.name in frames:
                     from deixis.rgbd.annotate import write_annotated
 
@@ -124,7 +129,10 @@ def register(app: typer.Typer) -> None:
                     d = f"{best.id} D={best.distance:.2f}" if best is not None else ""
                     typer.echo(f"  frame {result.name}: {r.decision} {r.target or ''} (best {d})")
         if not json_out:
-            typer.echo(f"{n_gestures} gesture(s) in {src.description}")
+            took = time.perf_counter() - started
+            per = 1000 * took / max(n_frames, 1)
+            rate = f"{n_frames} frames in {took:.1f} s ({per:.0f} ms/frame, with model load and compilation)"
+            typer.echo(f"{n_gestures} gesture(s) in {src.description}; {rate}")
 
 
 def _remember(frames: Iterator[Any], store: dict[str, Any]) -> Iterator[Any]:
