@@ -49,6 +49,12 @@ def register(app: typer.Typer) -> None:
             Path | None,
             typer.Option("--annotate", help="Write annotated PNGs into this folder.", file_okay=False),
         ] = None,
+        annotate_frames: Annotated[
+            str | None, typer.Option("--annotate-frames", help="Only these frames (comma-separated names).")
+        ] = None,
+        annotate_scale: Annotated[
+            float, typer.Option("--annotate-scale", help="Scale of the annotated PNGs.")
+        ] = 1.0,
         color_topic: Annotated[str | None, typer.Option(help="Bag colour Image topic.")] = None,
         depth_topic: Annotated[str | None, typer.Option(help="Bag aligned depth Image topic.")] = None,
         json_out: Annotated[
@@ -87,6 +93,9 @@ def register(app: typer.Typer) -> None:
         )
         if annotate_dir is not None:
             annotate_dir.mkdir(parents=True, exist_ok=True)
+        if not 0.05 <= annotate_scale <= 4:
+            raise InputError(f"--annotate-scale must be between 0.05 and 4, got {annotate_scale}")
+        only = {n.strip() for n in annotate_frames.split(",")} if annotate_frames else None
         import time
 
         console = Console(stderr=True)
@@ -105,12 +114,16 @@ def register(app: typer.Typer) -> None:
             for result in pipeline.run(_remember(src.frames, frames)):
                 progress.advance(task)
                 n_frames += result.name != "end"
-                if annotate_dir is not None and result.name in frames:
+                if (
+                    annotate_dir is not None
+                    and result.name in frames
+                    and (only is None or result.name in only)
+                ):
                     from deixis.rgbd.annotate import write_annotated
 
-                    write_annotated(
-                        annotate_dir / f"{result.name}.png", frames.pop(result.name), result, src.intrinsics
-                    )
+                    image = frames.pop(result.name)
+                    path_png = annotate_dir / f"{result.name}.png"
+                    write_annotated(path_png, image, result, src.intrinsics, scale=annotate_scale)
                 for g in result.gestures:
                     n_gestures += 1
                     data = g.to_dict()

@@ -105,9 +105,20 @@ def annotate(color_rgb: NDArray[np.uint8], result: FrameResult, intrinsics: Intr
 
 
 def write_annotated(
-    path: str | os.PathLike[str], color_rgb: NDArray[np.uint8], result: FrameResult, intrinsics: Any
+    path: str | os.PathLike[str],
+    color_rgb: NDArray[np.uint8],
+    result: FrameResult,
+    intrinsics: Any,
+    *,
+    scale: float = 1.0,
 ) -> None:
-    """:func:`annotate` and write the PNG atomically."""
+    """:func:`annotate` and write the PNG atomically, resized by ``scale``."""
+    import cv2
+
     from deixis.perception.cloud import write_color
 
-    write_color(path, annotate(color_rgb, result, intrinsics))
+    img = annotate(color_rgb, result, intrinsics)
+    if scale != 1.0:
+        size = (max(1, round(img.shape[1] * scale)), max(1, round(img.shape[0] * scale)))
+        img = np.asarray(cv2.resize(img, size, interpolation=cv2.INTER_AREA), dtype=np.uint8)
+    write_color(path, img)

@@ -5,9 +5,11 @@ Per frame:
 1. MediaPipe pose on the colour image (:mod:`deixis.pose.mediapipe`), with the person's segmentation
    mask; its landmarks are lifted to 3D with the depth (:mod:`deixis.pose.lift`) and the joints the rays
    need (hand, head) are derived (:mod:`deixis.pose.derived`).
-2. The person's pixels are removed from the depth (the mask, dilated), and the rest is segmented into a
-   supporting plane and the objects on it (:class:`deixis.perception.segment.SceneSegmenter`, plane
-   tracked between frames).
+2. The depth is segmented into a supporting plane and the objects on it
+   (:class:`deixis.perception.segment.SceneSegmenter`, plane tracked between frames); segments lying
+   mostly on the person's mask (dilated) are dropped, so a hand or a knee is never a candidate. (Cutting
+   the person out of the depth *before* segmenting was tried: it leaves fragments of the furniture
+   behind the person, e.g. a sofa's front between the legs, that look like objects.)
 3. The plane's normal gives "up" (the camera's tilt is unknown otherwise), so the hand frame is
    gravity-aligned even from a tilted camera.
 4. The online gesture recogniser (paper Sec. 3.2) gets the pose; when a gesture ends, its fused hold pose
@@ -76,6 +78,26 @@ class FrameResult:
         }
 
 
+def _keep_objects(scene: Scene, keep: NDArray[np.bool_]) -> Scene:
+    """``scene`` with only the objects flagged in ``keep`` (the grouped arrays rebuilt to match)."""
+    import dataclasses
+
+    if bool(np.all(keep)):
+        return scene
+    index = np.flatnonzero(keep)
+    spans = [np.arange(scene.offsets[i], scene.offsets[i + 1]) for i in index]
+    take = np.concatenate(spans) if spans else np.zeros(0, dtype=np.int64)
+    sizes = [len(sp) for sp in spans]
+    return dataclasses.replace(
+        scene,
+        objects=tuple(scene.objects[i] for i in index),
+        points=scene.points[take],
+        offsets=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+        pixels=None if scene.pixels is None else scene.pixels[take],
+        colors=None if scene.colors is None else scene.colors[take],
+    )
+
+
 class _ObjectIds:
     """Stable object ids across frames: an object keeps the id of the previous frame's object whose
     centroid is nearest, within ``radius`` metres (greedy, nearest pairs first); new ones get new ids."""
@@ -136,7 +158,10 @@ class RGBDPipeline:
     every_frame : bool
         Also resolve every frame's pose on its own.
     mask_dilation : int
-        Pixels by which the person mask grows before it is cut out of the depth.
+        Pixels by which the person's mask grows before objects are checked against it.
+    max_person_share : float
+        Segments with more than this share of their pixels on the person (a hand, a knee) are not
+        objects.
     """
 
     def __init__(
@@ -150,6 +175,7 @@ class RGBDPipeline:
         segment: SegmentConfig | None = None,
         every_frame: bool = False,
         mask_dilation: int = 7,
+        max_person_share: float = 0.3,
         rng: np.random.Generator | int | None = 0,
     ) -> None:
         from deixis.pose.mediapipe import MediaPipePose
@@ -161,6 +187,7 @@ class RGBDPipeline:
         self.resolver = resolver if resolver is not None else ResolverConfig()
         self.every_frame = every_frame
         self.mask_dilation = mask_dilation
+        self.max_person_share = max_person_share
         self.gesture = gesture if gesture is not None else GestureConfig()
         self._pose = MediaPipePose(pose_model, masks=True, video=True)
         self._segmenter = SceneSegmenter(
@@ -203,16 +230,18 @@ class RGBDPipeline:
         return derive_joints(joints), person.pixels, person.mask
 
     def _scene(self, frame: RGBDFrame, mask: Any) -> Scene:
-        depth = np.array(frame.depth, copy=True)
-        if mask is not None:
+        scene = self._segmenter.segment(frame.depth, frame.color)
+        if mask is not None and scene.objects and scene.pixels is not None:
             import cv2
 
             person = (np.asarray(mask) > 0.5).astype(np.uint8)
             if self.mask_dilation:
                 size = 2 * self.mask_dilation + 1
                 person = np.asarray(cv2.dilate(person, np.ones((size, size), np.uint8)), dtype=np.uint8)
-            depth[person.astype(bool)] = 0
-        return self._ids.relabel(self._segmenter.segment(depth, frame.color))
+            on_person = person.reshape(-1).astype(bool)[scene.pixels]
+            share = np.add.reduceat(on_person.astype(np.float64), scene.offsets[:-1]) / np.diff(scene.offsets)
+            scene = _keep_objects(scene, share <= self.max_person_share)
+        return self._ids.relabel(scene)
 
     def process(self, frame: RGBDFrame) -> FrameResult:
         """Run every step on one frame (see the module docstring)."""
