@@ -101,6 +101,7 @@ def register(app: typer.Typer) -> None:
         console = Console(stderr=True)
         n_gestures = 0
         n_frames = 0
+        stage_times: list[dict[str, float]] = []
         started = time.perf_counter()
         with (
             RGBDPipeline(
@@ -114,6 +115,8 @@ def register(app: typer.Typer) -> None:
             for result in pipeline.run(_remember(src.frames, frames)):
                 progress.advance(task)
                 n_frames += result.name != "end"
+                if result.timings:
+                    stage_times.append(result.timings)
                 if (
                     annotate_dir is not None
                     and result.name in frames
@@ -146,6 +149,15 @@ def register(app: typer.Typer) -> None:
             per = 1000 * took / max(n_frames, 1)
             rate = f"{n_frames} frames in {took:.1f} s ({per:.0f} ms/frame, with model load and compilation)"
             typer.echo(f"{n_gestures} gesture(s) in {src.description}; {rate}")
+            steady = stage_times[1:] or stage_times
+            if steady:
+                import numpy as np
+
+                med = {k: 1000 * float(np.median([t[k] for t in steady])) for k in steady[0]}
+                typer.echo(
+                    "median per frame after the first: "
+                    + ", ".join(f"{k} {v:.1f} ms" for k, v in med.items())
+                )
 
 
 def _remember(frames: Iterator[Any], store: dict[str, Any]) -> Iterator[Any]:

@@ -61,6 +61,7 @@ class FrameResult:
     instant: Resolution | None = None
     notes: tuple[str, ...] = ()
     up: NDArray[np.float64] | None = None
+    timings: dict[str, float] = field(default_factory=dict)  #: seconds per stage: pose, scene, total
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able summary (objects without their points)."""
@@ -75,6 +76,7 @@ class FrameResult:
             "gestures": [g.to_dict() for g in self.gestures],
             "instant": self.instant.to_dict() if self.instant is not None else None,
             "notes": list(self.notes),
+            "timings_ms": {k: round(1000 * v, 3) for k, v in self.timings.items()},
         }
 
 
@@ -245,13 +247,18 @@ class RGBDPipeline:
 
     def process(self, frame: RGBDFrame) -> FrameResult:
         """Run every step on one frame (see the module docstring)."""
+        import time
+
         notes: list[str] = []
+        t0 = time.perf_counter()
         joints, pixels, mask = self._person(frame)
+        t1 = time.perf_counter()
         try:
             scene: Scene | None = self._scene(frame, mask)
         except (GeometryError, InputError) as err:
             scene = None
             notes.append(f"no scene: {err}")
+        timings = {"pose": t1 - t0, "scene": time.perf_counter() - t1}
         state = self._state
         if scene is not None and scene.plane is not None:
             state.up = scene.plane.normal.copy()
@@ -260,7 +267,10 @@ class RGBDPipeline:
             state.candidates = scene.to_candidates()
         if state.up is None:
             notes.append("no supporting plane yet: cannot tell up; skipping the person")
-            return FrameResult(frame.time, frame.name, scene, None, pixels, notes=tuple(notes))
+            timings["total"] = time.perf_counter() - t0
+            return FrameResult(
+                frame.time, frame.name, scene, None, pixels, notes=tuple(notes), timings=timings
+            )
         if self._recognizer is None:
             self._recognizer = OnlineRecognizer(self.gesture, up=state.up)
         pose = None
@@ -279,8 +289,9 @@ class RGBDPipeline:
                 instant = resolve(self.model, pose, state.candidates, config=self.resolver)
             except DeixisError as err:
                 notes.append(f"no instant resolution: {err}")
+        timings["total"] = time.perf_counter() - t0
         return FrameResult(
-            frame.time, frame.name, scene, pose, pixels, resolved, instant, tuple(notes), state.up
+            frame.time, frame.name, scene, pose, pixels, resolved, instant, tuple(notes), state.up, timings
         )
 
     def _resolve(self, gesture: Any) -> GestureResolution:
