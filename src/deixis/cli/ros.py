@@ -1,0 +1,312 @@
+"""``deixis ros``: the pointing node on a ROS 2 graph (Cyclone DDS), and tools to test it without a robot.
+
+``deixis ros run`` resolves live pointing from skeleton TF and publishes JSON on ``/deixis/resolution``;
+``deixis ros echo`` prints what is published there; ``deixis ros play REC`` publishes a recording's
+skeleton as TF at its original rate; ``deixis ros request`` sends the paper's request. See
+``docs/ROS.md``.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+__all__ = ["register"]
+
+_DOMAIN_HELP = "DDS domain id (ROS_DOMAIN_ID)."
+
+
+def _describe(payload: dict[str, Any]) -> str:
+    """One line for a resolution (rich markup)."""
+    decision = str(payload.get("decision"))
+    colour = {"unique": "green", "ambiguous": "yellow", "none": "red"}.get(decision, "white")
+    if payload.get("person") is not None:
+        fired = float(payload["fired"])
+        when = (  # wall-clock stamps as a time of day, recording clocks as seconds
+            datetime.fromtimestamp(fired).strftime("%H:%M:%S.%f")[:-4] if fired > 1e9 else f"{fired:.2f} s"
+        )
+        who = f"person {payload['person']} {payload['arm']} arm at {when}"
+    else:
+        who = "request"
+    line = f"{who}: [{colour}]{decision}[/{colour}]"
+    if payload.get("target"):
+        line += f" -> [bold]{payload['target']}[/bold]"
+    elif payload.get("ambiguous"):
+        line += f" among {', '.join(map(str, payload['ambiguous']))}"
+    if payload.get("note"):
+        line += f" ({payload['note']})"
+    if payload.get("question"):
+        line += f'\n  [bold yellow]"{payload["question"]}"[/bold yellow]'
+    return line
+
+
+def register(app: typer.Typer) -> None:
+    ros_app = typer.Typer(
+        help="Run deixis on a ROS 2 graph over DDS (no ROS 2 install needed) and test it.",
+        no_args_is_help=True,
+    )
+    app.add_typer(ros_app, name="ros")
+
+    @ros_app.command("run")
+    def run_cmd(
+        targets: Annotated[
+            Path | None,
+            typer.Option("--targets", "-t", help="Point targets CSV: id,x,y,z[,label].", dir_okay=False),
+        ] = None,
+        objects: Annotated[
+            Path | None,
+            typer.Option(
+                "--objects", "-o", help="Object cloud with per-point ids (.npz, .ply, .pcd).", dir_okay=False
+            ),
+        ] = None,
+        model: Annotated[
+            str | None,
+            typer.Option(help="Preset (NI-Elbow-Hand, NI-Head-Hand/T2...) or model JSON. Default: NI-<ray>."),
+        ] = None,
+        ray: Annotated[
+            str | None, typer.Option(help="Ray: elbow-hand (default) or head-hand (picks the preset).")
+        ] = None,
+        domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,
+        tf_topic: Annotated[
+            str, typer.Option("--tf-topic", help="TF topic with the skeleton frames.")
+        ] = "/tf",
+        tracker: Annotated[
+            str, typer.Option(help="Joint names of the TF frames: openni (openni_tracker), deixis, ...")
+        ] = "openni",
+        mirrored: Annotated[
+            bool | None,
+            typer.Option(
+                "--mirrored/--no-mirrored", help="Swap left/right names (default: the tracker's; openni is)."
+            ),
+        ] = None,
+        prefix: Annotated[
+            str, typer.Option(help="Prefix of the skeleton child frames, removed before <joint>_<user>.")
+        ] = "",
+        on_request: Annotated[
+            bool,
+            typer.Option(
+                "--on-request", help="Answer only the first gesture within --window s of a /deixis/request."
+            ),
+        ] = False,
+        window: Annotated[float, typer.Option(help="The request window T (s); the paper's is 30.")] = 30.0,
+        trigger: Annotated[
+            str,
+            typer.Option(help="fired: answer when the hold is established; final: when it has ended."),
+        ] = "fired",
+        hold_time: Annotated[
+            float, typer.Option("--hold-time", help="Delta t_g (s): how long a gesture must hold.")
+        ] = 0.5,
+        up: Annotated[
+            str | None, typer.Option(help="Up vector of the skeleton frame, e.g. 0,0,1 (default: tracker's).")
+        ] = None,
+        no_correction: Annotated[
+            bool, typer.Option("--no-correction", help="Do not subtract the mean error.")
+        ] = False,
+        d_thresh: Annotated[
+            float, typer.Option("--d-thresh", help="Reject candidates with D above this.")
+        ] = 2.0,
+        rule: Annotated[str, typer.Option(help="Ambiguity rule: ratio, threshold or probability.")] = "ratio",
+        ratio: Annotated[float, typer.Option(help="Ratio test: ambiguous when D1/D2 exceeds this.")] = 0.5,
+        duration: Annotated[
+            float | None, typer.Option(help="Stop after this many seconds (default: until Ctrl-C).")
+        ] = None,
+        count: Annotated[
+            int | None, typer.Option(help="Stop after publishing this many resolutions.")
+        ] = None,
+        json_out: Annotated[
+            bool, typer.Option("--json", help="Print each resolution as a JSON line.")
+        ] = False,
+    ) -> None:
+        """Resolve live pointing gestures from skeleton TF; publish them on /deixis/resolution."""
+        from rich.console import Console
+
+        from deixis.cli.common import echo_json, parse_vector
+        from deixis.errors import InputError
+        from deixis.geometry.rays import RaySpec
+        from deixis.gesture.recognizer import GestureConfig
+        from deixis.model.base import load_model
+        from deixis.resolve.decide import ResolverConfig
+        from deixis.resolve.io import read_object_cloud, read_targets_csv
+        from deixis.ros.node import NodeConfig, PointingNode
+
+        if targets is not None and objects is not None:
+            raise InputError("give at most one of --targets and --objects (or neither, for /deixis/objects)")
+        if model is None:
+            spec = RaySpec.parse(ray or "elbow-hand")
+            if spec.name not in ("elbow-hand", "head-hand"):
+                raise InputError(f"no preset for ray {spec.name!r}: pass --model with a fitted model JSON")
+            model = "NI-Elbow-Hand" if spec.name == "elbow-hand" else "NI-Head-Hand"
+        pm = load_model(model)
+        if ray is not None and RaySpec.parse(ray).name not in pm.rays:
+            raise InputError(
+                f"model {model!r} reads the {', '.join(pm.rays)} ray, not {RaySpec.parse(ray).name}"
+            )
+        cands = None
+        if targets is not None:
+            cands = read_targets_csv(targets)
+        elif objects is not None:
+            cands = read_object_cloud(objects)
+        up_vec = parse_vector(up, "--up") if up is not None else None
+        config = NodeConfig(
+            domain=domain,
+            tf_topic=tf_topic,
+            listen="request" if on_request else "always",
+            trigger=trigger,  # type: ignore[arg-type]
+            tracker=tracker,
+            mirrored=mirrored,
+            frame_prefix=prefix,
+            up=None if up_vec is None else (float(up_vec[0]), float(up_vec[1]), float(up_vec[2])),
+        )
+        resolver = ResolverConfig(d_thresh=d_thresh, rule=rule, ratio=ratio, correction=not no_correction)  # type: ignore[arg-type]
+        gesture = GestureConfig(window=window, hold_time=hold_time)
+        out = Console(highlight=False)
+        err = Console(stderr=True, highlight=False)
+
+        if count is not None and count < 1:
+            raise InputError(f"--count must be at least 1, got {count}")
+        published = 0
+
+        def on_publish(role: str, payload: Any) -> None:
+            nonlocal published
+            if role == "resolution":
+                if json_out:
+                    echo_json(payload)
+                else:
+                    out.print(_describe(payload))
+                published += 1
+                if count is not None and published >= count:
+                    node.stop()
+            elif role == "error":
+                err.print(f"[yellow]warning:[/yellow] {payload}")
+
+        with PointingNode(
+            pm, cands, config=config, gesture=gesture, resolver=resolver, on_publish=on_publish
+        ) as node:
+            if not json_out:
+                what = f"{len(cands)} candidates" if cands is not None else "candidates from /deixis/objects"
+                mode = f"on request (T = {window:g} s)" if on_request else "always listening"
+                err.print(
+                    f"deixis node on domain {domain}: {tf_topic} -> /deixis/resolution, {pm.rays[0]} "
+                    f"({model}), {what}, {mode}, trigger {trigger}"
+                )
+            node.spin(duration)
+            if not json_out:
+                s = node.stats
+                err.print(
+                    f"{s['tf_messages']} TF messages, {s['frames']} frames, {s['gestures']} gestures, "
+                    f"{s['resolutions']} published"
+                )
+
+    @ros_app.command("echo")
+    def echo_cmd(
+        domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,
+        topic: Annotated[str, typer.Option(help="String topic to print.")] = "/deixis/resolution",
+        question: Annotated[bool, typer.Option("--question", help="Also print /deixis/question.")] = False,
+        count: Annotated[int | None, typer.Option(help="Stop after this many messages.")] = None,
+        duration: Annotated[
+            float | None, typer.Option(help="Stop after this many seconds (default: until Ctrl-C).")
+        ] = None,
+        json_out: Annotated[bool, typer.Option("--json", help="Print each message as a JSON line.")] = False,
+    ) -> None:
+        """Print the resolutions (JSON strings) the node publishes."""
+        import time
+
+        from rich.console import Console
+
+        from deixis.cli.common import echo_json
+        from deixis.errors import InputError
+        from deixis.ros.node import JsonListener
+
+        if count is not None and count < 1:
+            raise InputError(f"--count must be at least 1, got {count}")
+        topics = [topic] + (["/deixis/question"] if question else [])
+        out = Console(highlight=False)
+        deadline = None if duration is None else time.monotonic() + duration
+        seen = 0
+        with JsonListener(domain, topics) as listener:
+            while count is None or seen < count:
+                left = 0.2 if deadline is None else min(0.2, deadline - time.monotonic())
+                if left <= 0:
+                    break
+                for name, payload in listener.receive(left):
+                    if json_out:
+                        echo_json(payload if name == topic else {"topic": name, **payload})
+                    elif "decision" in payload:
+                        out.print(_describe(payload))
+                    else:
+                        out.print(f"{name}: {payload.get('data', payload)}")
+                    seen += 1
+                    if count is not None and seen >= count:
+                        break
+
+    @ros_app.command("play")
+    def play_cmd(
+        recording: Annotated[
+            Path, typer.Argument(help="A skeleton recording (CSV, JSONL, ROS bag, MCAP, Azure JSON).")
+        ],
+        domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,
+        tf_topic: Annotated[str, typer.Option("--tf-topic", help="TF topic to publish on.")] = "/tf",
+        speed: Annotated[
+            float, typer.Option(help="Playback speed (pacing only; stamps keep their spacing).")
+        ] = 1.0,
+        keep_stamps: Annotated[
+            bool, typer.Option("--keep-stamps", help="Keep the recording's stamps (default: restamp to now).")
+        ] = False,
+        per_joint: Annotated[
+            bool, typer.Option("--per-joint", help="One transform per message, as openni_tracker sends.")
+        ] = False,
+        names: Annotated[
+            str, typer.Option(help="openni (openni_tracker's 15 joints, NITE-mirrored) or deixis (all).")
+        ] = "openni",
+        wait: Annotated[
+            float, typer.Option(help="Seconds to wait for a TF subscriber before playing (0: do not wait).")
+        ] = 2.0,
+        fmt: Annotated[
+            str | None, typer.Option("--format", help="Recording format, if not from the extension.")
+        ] = None,
+    ) -> None:
+        """Publish a recording's skeleton as live TF, to test a node without a robot."""
+        from rich.console import Console
+
+        from deixis.errors import InputError
+        from deixis.ros.node import TFPublisher, play_stream
+        from deixis.skeleton.readers import read_skeleton
+
+        if names not in ("openni", "deixis"):
+            raise InputError(f"--names must be openni or deixis, got {names!r}")
+        stream = read_skeleton(recording, format=fmt)
+        err = Console(stderr=True, highlight=False)
+        with TFPublisher(domain, tf_topic, names=names) as pub:  # type: ignore[arg-type]
+            if wait > 0 and not pub.wait_for_subscribers(wait):
+                err.print(f"[yellow]warning:[/yellow] nobody subscribes to {tf_topic} on domain {domain}")
+            sent = play_stream(stream, pub, speed=speed, restamp=not keep_stamps, per_joint=per_joint)
+        err.print(f"{recording}: {len(stream)} frames, {sent} TF messages on {tf_topic}")
+
+    @ros_app.command("request")
+    def request_cmd(
+        payload: Annotated[str, typer.Argument(help="Request text (echoed back in the resolution).")] = "",
+        domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,
+        topic: Annotated[str, typer.Option(help="Request topic.")] = "/deixis/request",
+        window: Annotated[
+            float | None, typer.Option(help="Window T (s) for this request (default: the node's).")
+        ] = None,
+        wait: Annotated[float, typer.Option(help="Seconds to wait for the node to subscribe.")] = 2.0,
+    ) -> None:
+        """Send the paper's request: the node answers the first pointing gesture in the next T seconds."""
+        import json
+
+        from deixis.errors import DeixisError, InputError
+        from deixis.ros.node import StringWriter
+
+        text = payload
+        if window is not None:
+            if not window > 0:
+                raise InputError(f"--window must be positive, got {window}")
+            text = json.dumps({"window": window, "request": payload})
+        with StringWriter(domain, topic) as writer:
+            if not writer.wait_for_subscribers(wait):
+                raise DeixisError(f"no node subscribes to {topic} on domain {domain} (waited {wait:g} s)")
+            writer.publish(text)

@@ -1,0 +1,151 @@
+"""``deixis ros run / play / echo / request`` over a real in-process DDS transport.
+
+The command under test runs in the main thread (CliRunner); its counterpart (a TF player, a node, a
+publisher) in a background thread on the same random domain.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from deixis.cli.app import app, main
+from deixis.gesture.synthetic import pointing_script, scripted_stream
+from deixis.model.base import load_model
+from deixis.resolve.candidates import Candidates
+from deixis.resolve.decide import ResolverConfig
+from deixis.ros.node import NodeConfig, PointingNode, StringWriter, TFPublisher, play_stream
+from deixis.skeleton.readers import write_skeleton
+from deixis.skeleton.stream import SkeletonStream
+
+runner = CliRunner()
+A = (2.0, 0.8, 0.8)
+B = (2.0, -0.8, 0.8)
+SHORT = {"before": 0.5, "move": 0.4, "hold": 1.0, "after": 0.3}
+
+
+def _stream() -> SkeletonStream:
+    stream, _ = scripted_stream(pointing_script(A, **SHORT), rate=30, noise=0.002, rng=0)
+    return stream
+
+
+@pytest.fixture
+def targets(tmp_path: Path) -> Path:
+    path = tmp_path / "targets.csv"
+    path.write_text(f"id,x,y,z,label\na,{A[0]},{A[1]},{A[2]},red can\nb,{B[0]},{B[1]},{B[2]},blue can\n")
+    return path
+
+
+@contextmanager
+def _background(fn: Callable[[], object]) -> Iterator[None]:
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            fn()
+        except BaseException as err:  # re-raised in the test's thread
+            errors.append(err)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        thread.join(10.0)
+        assert not thread.is_alive()
+        if errors:
+            raise errors[0]
+
+
+def test_run_prints_the_resolution(domain: int, targets: Path) -> None:
+    def player() -> None:
+        with TFPublisher(domain) as pub:
+            assert pub.wait_for_subscribers(5.0)
+            play_stream(_stream(), pub, speed=4.0)
+
+    args = ["ros", "run", "--targets", str(targets), "--ray", "head-hand", "--no-correction"]
+    args += ["--domain", str(domain), "--duration", "5.0", "--count", "1", "--json"]
+    with _background(player):
+        result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    (line,) = [json.loads(x) for x in result.output.splitlines() if x.startswith("{")]
+    assert (line["person"], line["arm"], line["decision"], line["target"]) == ("1", "right", "unique", "a")
+    assert line["fired"] == pytest.approx(time.time(), abs=30.0)  # restamped to now
+
+
+def test_play_feeds_a_node(domain: int, tmp_path: Path) -> None:
+    rec = tmp_path / "rec.csv"
+    write_skeleton(_stream(), rec)
+    cands = Candidates.from_points(["a", "b"], np.array([A, B]))
+    node = PointingNode(
+        load_model("NI-Head-Hand"),
+        cands,
+        config=NodeConfig(domain=domain),
+        resolver=ResolverConfig(correction=False),
+    )
+    published: list[dict[str, object]] = []
+
+    def spin() -> None:
+        deadline = time.monotonic() + 5.0
+        while not published and time.monotonic() < deadline:
+            published.extend(node.spin_once(0.1))
+
+    with node, _background(spin):
+        result = runner.invoke(app, ["ros", "play", str(rec), "--domain", str(domain), "--speed", "4"])
+    assert result.exit_code == 0, result.output
+    assert [(p["person"], p["arm"], p["target"]) for p in published] == [("1", "right", "a")]
+    assert node.stats["tf_messages"] > 0
+
+
+def test_echo_prints_what_is_published(domain: int) -> None:
+    payload = {"decision": "unique", "target": "a", "person": "1", "arm": "right", "fired": 12.5}
+
+    def talker() -> None:
+        with StringWriter(domain, "/deixis/resolution") as w:
+            assert w.wait_for_subscribers(5.0)
+            w.publish(payload)
+
+    with _background(talker):
+        result = runner.invoke(
+            app, ["ros", "echo", "--domain", str(domain), "--count", "1", "--json", "--duration", "5"]
+        )
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output) == payload
+
+
+def test_request_reaches_the_node(domain: int) -> None:
+    node = PointingNode(load_model("NI-Elbow-Hand"), config=NodeConfig(domain=domain))
+
+    def spin() -> None:
+        deadline = time.monotonic() + 5.0
+        while not node.window_open and time.monotonic() < deadline:
+            node.spin_once(0.1)
+
+    with node, _background(spin):
+        result = runner.invoke(
+            app, ["ros", "request", "which one?", "--window", "5", "--domain", str(domain)]
+        )
+    assert result.exit_code == 0, result.output
+    assert node.window_open and node.stats["requests"] == 1
+
+
+def test_request_without_a_node_is_a_one_line_error(domain: int, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["ros", "request", "--domain", str(domain), "--wait", "0.2"])
+    assert exc.value.code == 1
+    assert "no node subscribes to /deixis/request" in capsys.readouterr().err
+
+
+def test_run_refuses_two_candidate_sources(targets: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["ros", "run", "--targets", str(targets), "--objects", str(targets), "--duration", "0"])
+    assert exc.value.code == 1
+    assert "at most one of --targets and --objects" in capsys.readouterr().err
