@@ -123,3 +123,48 @@ def test_python_dash_m_runs_the_cli():
         [sys.executable, "-m", "deixis", "--help"], capture_output=True, text=True, check=True
     )
     assert "resolve" in out.stdout
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".pcd"])
+def test_resolve_objects_ply_and_pcd(tmp_path, scene, suffix):
+    from deixis.perception.io import write_cloud
+
+    j, _ = scene
+    rng = np.random.default_rng(1)
+    pts = np.concatenate(
+        [rng.normal([1.0, 0.1, 0.8], 0.02, (100, 3)), rng.normal([1.0, -0.3, 0.8], 0.02, (100, 3))]
+    )
+    cloud = tmp_path / f"objects{suffix}"
+    write_cloud(cloud, pts, fields={"object": np.repeat([3, 7], 100)})
+    result = CliRunner().invoke(app, ["resolve", "-j", str(j), "--objects", str(cloud), "--json"])
+    assert result.exit_code == 0, result.output
+    assert {c["id"] for c in json.loads(result.stdout)["candidates"]} == {"3", "7"}
+
+
+def test_resolve_ply_without_object_ids_is_a_clear_error(tmp_path, scene, capsys):
+    from deixis.perception.io import write_cloud
+
+    j, _ = scene
+    cloud = tmp_path / "plain.ply"
+    write_cloud(cloud, np.zeros((5, 3)))
+    code, _, err = run_main(["resolve", "-j", str(j), "--objects", str(cloud)], capsys)
+    assert code == 1 and "no per-point object id" in err
+
+
+def test_resolve_skeleton_recording_one_line_per_gesture(tmp_path):
+    from deixis.gesture.synthetic import pointing_script, scripted_stream
+    from deixis.skeleton.readers import write_skeleton
+
+    stream, holds = scripted_stream(pointing_script((2.0, 0.3, 0.8)), rng=0)
+    rec = tmp_path / "rec.csv"
+    write_skeleton(stream, rec)
+    targets = tmp_path / "t.csv"
+    targets.write_text("id,x,y,z,label\na,2.0,0.3,0.8,cup\nb,2.0,-0.9,0.8,bowl\n")
+    args = ["resolve", "--skeleton", str(rec), "-t", str(targets), "--ray", "head-hand"]
+    result = CliRunner().invoke(app, [*args, "--model", "NI-Head-Hand", "--no-correction", "--json"])
+    assert result.exit_code == 0, result.output
+    lines = [json.loads(line) for line in result.stdout.splitlines()]
+    assert len(lines) == len(holds) == 1
+    g = lines[0]
+    assert {"person", "arm", "onset", "end", "ray", "decision", "target", "candidates", "question"} <= set(g)
+    assert g["target"] == "a" and g["arm"] == "right"
