@@ -134,3 +134,23 @@ def test_bad_arguments() -> None:
         Cylinder((0, 0, 0), radius=0)
     with pytest.raises(InputError):
         Box((0, 0, 0), (1, 0, 1))
+
+
+def test_ground_truth_candidates_are_the_visible_surfaces():
+    from deixis.sim.render import render, robot_camera, tabletop_scene
+
+    frame = render(tabletop_scene(0.05), robot_camera(), supersample=1, rng=0)
+    cands = frame.candidates()
+    assert cands.labels == ("can A", "can B")
+    for i, can in enumerate(frame.objects):
+        pts = cands.object_points(i)
+        assert pts.shape[0] > 100
+        radial = np.linalg.norm(pts[:, :2] - can.base[:2], axis=1)
+        on_side = pts[:, 2] < can.base[2] + can.height - 1e-3
+        # Side points lie on the cylinder's surface (within 2 mm), facing the camera.
+        assert np.all(np.abs(radial[on_side] - can.radius) < 2e-3)
+        cam = frame.camera2world[:3, 3]
+        facing = (pts[on_side, :2] - can.base[:2]) @ (cam[:2] - can.base[:2])
+        assert np.all(facing > -1e-9)
+    in_cam = frame.candidates("camera")
+    assert np.allclose(frame.to_camera(cands.points), in_cam.points, atol=1e-6)

@@ -215,6 +215,29 @@ class RenderedFrame:
         out[:3, 3] = -rot.T @ self.camera2world[:3, 3]
         return out
 
+    def candidates(self, frame: str = "world", *, noisy: bool = False) -> Any:
+        """The ground-truth objects as :class:`deixis.resolve.Candidates`: each object's points as the
+        camera sees them (its visible surface, one point per pixel), in the ``world`` or ``camera``
+        frame, ids ``"0", "1", ...`` (index into :attr:`objects`) and the objects' labels.
+
+        ``noisy`` uses the noisy, quantised depth instead of the exact one.
+        """
+        from deixis.perception.cloud import cloud_from_depth
+        from deixis.resolve.candidates import Candidates
+
+        if frame not in ("world", "camera"):
+            raise InputError(f"frame must be 'world' or 'camera', got {frame!r}")
+        depth = self.depth if noisy else self.depth_true
+        cloud = cloud_from_depth(depth, self.intrinsics).reshape(-1, 3).astype(np.float64)
+        labels = self.labels.reshape(-1)
+        keep = (labels >= 0) & np.all(np.isfinite(cloud), axis=1)
+        pts, ids = cloud[keep], labels[keep]
+        if frame == "world":
+            c2w = self.camera2world
+            pts = pts @ c2w[:3, :3].T + c2w[:3, 3]
+        names = {str(i): obj.label for i, obj in enumerate(self.objects)}
+        return Candidates.from_labelled_cloud(pts, ids, names)
+
     def to_camera(self, points: ArrayLike) -> NDArray[np.float64]:
         """World points ``(..., 3)`` in the camera frame."""
         w2c = self.world2camera
