@@ -16,9 +16,12 @@ Pointing Gesture Targets" (2015), on today's sensors. The package's rooms follow
 
 from deixis.errors import DeixisError, InputError, NotFittedError
 from deixis.geometry import Plane, Ray, RaySpec, hand_frames
+from deixis.gesture.recognizer import GestureConfig, GestureRecognizer, OnlineRecognizer
 from deixis.model import AngularErrorModel, PointingModel, load_model
 from deixis.resolve import Candidates, Resolution, ResolverConfig, resolve
 from deixis.skeleton import Joint, Pose
+from deixis.skeleton.readers import read_skeleton, write_skeleton
+from deixis.skeleton.stream import SkeletonStream
 
 __version__ = "0.1.0"
 
@@ -26,9 +29,12 @@ __all__ = [
     "AngularErrorModel",
     "Candidates",
     "DeixisError",
+    "GestureConfig",
+    "GestureRecognizer",
     "InputError",
     "Joint",
     "NotFittedError",
+    "OnlineRecognizer",
     "Plane",
     "PointingModel",
     "Pose",
@@ -36,8 +42,11 @@ __all__ = [
     "RaySpec",
     "Resolution",
     "ResolverConfig",
+    "SkeletonStream",
     "__version__",
     "hand_frames",
     "load_model",
+    "read_skeleton",
     "resolve",
+    "write_skeleton",
 ]
