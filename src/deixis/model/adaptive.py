@@ -38,6 +38,7 @@ from deixis.errors import InputError, NotFittedError
 from deixis.geometry.rays import RaySpec, as_points, unit
 from deixis.model.base import FORMAT, register_kind, write_json_atomic
 from deixis.model.directional import (
+    BatchDistances,
     JointArrays,
     _array,
     _check_fit_inputs,
@@ -69,7 +70,7 @@ class Prepared:
     features: NDArray[np.float64]
 
 
-class AdaptiveErrorModel:
+class AdaptiveErrorModel(BatchDistances):
     """A fused, direction-dependent error model with a per-person Bayesian update (module docstring).
 
     Parameters
@@ -286,16 +287,6 @@ class AdaptiveErrorModel:
             d2 = np.einsum("nmi,ij,nmj->nm", prep.angles, inv, prep.angles)
             return np.where(prep.front, np.sqrt(np.maximum(d2, 0.0)), np.inf)
         return self.distances_prepared(prep)
-
-    def distances(
-        self, pose: Pose, points: ArrayLike, *, arm: str = "right", correction: bool = True
-    ) -> NDArray[np.float64]:
-        """``D`` for every point ``(n_points, 3)`` (the resolver's interface); ``inf`` behind a hand."""
-        pts = as_points(points).reshape(-1, 3)
-        out: NDArray[np.float64] = self.distances_batch(
-            joints_of_pose(pose), pts, up=pose.up, arm=arm, correction=correction
-        )[0]
-        return out
 
     # -- persistence ---------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

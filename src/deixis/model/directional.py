@@ -217,7 +217,36 @@ def _check_fit_inputs(
     return js, t
 
 
-class DirectionalErrorModel:
+class BatchDistances:
+    """The resolver's ``distances(pose, points)`` for models that score batches of trials.
+
+    A model defines ``distances_batch(joints, points, *, up, arm, correction)`` over ``(n, m, 3)`` points
+    for ``n`` trials; one pose is a batch of one.
+    """
+
+    def distances_batch(
+        self,
+        joints: JointArrays,
+        points: ArrayLike,
+        *,
+        up: ArrayLike | None = None,
+        arm: str = "right",
+        correction: bool = True,
+    ) -> NDArray[np.float64]:
+        raise NotImplementedError
+
+    def distances(
+        self, pose: Pose, points: ArrayLike, *, arm: str = "right", correction: bool = True
+    ) -> NDArray[np.float64]:
+        """``D`` for every point ``(n_points, 3)`` (the resolver's interface); ``inf`` behind a hand."""
+        pts = as_points(points).reshape(-1, 3)
+        out: NDArray[np.float64] = self.distances_batch(
+            joints_of_pose(pose), pts, up=pose.up, arm=arm, correction=correction
+        )[0]
+        return out
+
+
+class DirectionalErrorModel(BatchDistances):
     """Mean and spread of one ray's angular error as smooth functions of the target direction.
 
     Parameters
@@ -370,16 +399,6 @@ class DirectionalErrorModel:
             mean, var = self.predict(joints, points, u)
             d2 = np.sum((angles - mean) ** 2 / var + np.log(var / self.var_ref_), axis=-1)
         return np.where(front, np.sqrt(np.maximum(d2, 0.0)), np.inf)
-
-    def distances(
-        self, pose: Pose, points: ArrayLike, *, arm: str = "right", correction: bool = True
-    ) -> NDArray[np.float64]:
-        """``D`` for every point ``(n_points, 3)`` (the resolver's interface); ``inf`` behind the hand."""
-        pts = as_points(points).reshape(-1, 3)
-        out: NDArray[np.float64] = self.distances_batch(
-            joints_of_pose(pose), pts, up=pose.up, arm=arm, correction=correction
-        )[0]
-        return out
 
     # -- persistence ---------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

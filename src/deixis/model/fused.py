@@ -32,18 +32,17 @@ from deixis.errors import InputError, NotFittedError
 from deixis.geometry.rays import RaySpec, as_points, unit
 from deixis.model.base import FORMAT, chi_threshold, register_kind, write_json_atomic
 from deixis.model.directional import (
+    BatchDistances,
     JointArrays,
     _array,
     _check_fit_inputs,
     body_frames,
     direction_features,
-    joints_of_pose,
     n_features,
     ray_angles,
     ridge,
     training_rows,
 )
-from deixis.skeleton.pose import Pose
 
 __all__ = ["DEFAULT_FUSED_RAYS", "FusedErrorModel", "chi_threshold"]
 
@@ -51,7 +50,7 @@ __all__ = ["DEFAULT_FUSED_RAYS", "FusedErrorModel", "chi_threshold"]
 DEFAULT_FUSED_RAYS = ("elbow-hand", "head-hand", "head-index", "shoulder-index")
 
 
-class FusedErrorModel:
+class FusedErrorModel(BatchDistances):
     """Joint Gaussian error model of several rays (module docstring).
 
     Parameters
@@ -183,16 +182,6 @@ class FusedErrorModel:
         inv = np.linalg.inv(self.covariance_)
         d2 = np.einsum("nmi,ij,nmj->nm", r, inv, r)
         return np.where(front, np.sqrt(np.maximum(d2, 0.0)), np.inf)
-
-    def distances(
-        self, pose: Pose, points: ArrayLike, *, arm: str = "right", correction: bool = True
-    ) -> NDArray[np.float64]:
-        """``D`` for every point ``(n_points, 3)`` (the resolver's interface); ``inf`` behind a hand."""
-        pts = as_points(points).reshape(-1, 3)
-        out: NDArray[np.float64] = self.distances_batch(
-            joints_of_pose(pose), pts, up=pose.up, arm=arm, correction=correction
-        )[0]
-        return out
 
     # -- persistence ---------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
