@@ -64,7 +64,8 @@ def _bare_hop(domain: int, text: str, n: int) -> float:
 def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int = 0) -> dict[str, Any]:
     """Play ``n_gestures`` pointings as live TF into a node; returns latencies (s) and timings.
 
-    Keys: ``latencies`` (per gesture received), ``targets``, ``resolve_seconds`` (median time of
+    Keys: ``latencies`` (per gesture received), ``in_node`` (the part until the node had written the
+    resolution, per gesture), ``targets``, ``resolve_seconds`` (median time of
     resolving one fused gesture, in process), ``hop_seconds`` (the bare DDS hop), ``frames``,
     ``tf_messages``.
     """
@@ -82,7 +83,15 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
     resolver = ResolverConfig(correction=False)
     cands = Candidates.from_points(["a", "b"], np.array([_A, _B]), labels=["red can", "blue can"])
     sent: dict[float, float] = {}
-    node = PointingNode(model, cands, config=NodeConfig(domain=domain), resolver=resolver)
+    published: list[float] = []
+
+    def on_publish(role: str, _payload: Any) -> None:
+        if role == "resolution":
+            published.append(time.perf_counter())
+
+    node = PointingNode(
+        model, cands, config=NodeConfig(domain=domain), resolver=resolver, on_publish=on_publish
+    )
     received: list[tuple[float, dict[str, Any]]] = []
     with node, JsonListener(domain) as listener, TFPublisher(domain) as pub:
         listener.wait_for_publishers(5.0)
@@ -106,10 +115,11 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
         spinner.join(5.0)
         frames, tf_messages = node.stats["frames"], node.stats["tf_messages"]
     stamps = np.array(sorted(sent))
-    latencies = []
-    for t_recv, payload in received:
+    latencies, in_node = [], []
+    for (t_recv, payload), t_pub in zip(received, published, strict=False):
         i = int(np.argmin(np.abs(stamps - float(payload["fired"]))))
         latencies.append(t_recv - sent[float(stamps[i])])
+        in_node.append(t_pub - sent[float(stamps[i])])
     # The work the node does per gesture, without transport: resolve the fused pose.
     from deixis.gesture.recognizer import GestureRecognizer
 
@@ -125,6 +135,7 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
     hop = _bare_hop(domain, json.dumps(text), 50)
     return {
         "latencies": latencies,
+        "in_node": in_node,
         "targets": [p.get("target") for _, p in received],
         "resolve_seconds": resolve_s,
         "hop_seconds": hop,
@@ -134,7 +145,7 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
 
 
 def _bench(ctx: BenchContext, per_joint: bool) -> BenchResult:
-    n = 1 if ctx.quick else 4
+    n = 1 if ctx.quick else 6
     r = measure_latency(n, per_joint=per_joint, seed=ctx.seed)
     lat = np.asarray(r["latencies"], dtype=np.float64)
     if lat.size == 0:
@@ -152,6 +163,7 @@ def _bench(ctx: BenchContext, per_joint: bool) -> BenchResult:
         extra={
             "max_ms": float(lat.max() * 1e3),
             "median_ms": float(np.median(lat) * 1e3),
+            "in_node_median_ms": float(np.median(r["in_node"]) * 1e3),
             "resolve_ms": float(r["resolve_seconds"] * 1e3),
             "hop_ms": float(r["hop_seconds"] * 1e3),
             "gestures": float(lat.size),
