@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
@@ -55,6 +56,10 @@ def register(app: typer.Typer) -> None:
         annotate_scale: Annotated[
             float, typer.Option("--annotate-scale", help="Scale of the annotated PNGs.")
         ] = 1.0,
+        rerun_path: Annotated[
+            Path | None,
+            typer.Option("--rerun", help="Also write a Rerun recording (.rrd) here.", dir_okay=False),
+        ] = None,
         color_topic: Annotated[str | None, typer.Option(help="Bag colour Image topic.")] = None,
         depth_topic: Annotated[str | None, typer.Option(help="Bag aligned depth Image topic.")] = None,
         json_out: Annotated[
@@ -109,11 +114,20 @@ def register(app: typer.Typer) -> None:
                 segment=preset(sensor), every_frame=every_frame,
             ) as pipeline,
             Progress(transient=True, disable=json_out, console=console) as progress,
+            contextlib.ExitStack() as stack,
         ):  # fmt: skip
+            viz = None
+            if rerun_path is not None:
+                from deixis.viz.rerun import RerunLogger
+
+                viz = stack.enter_context(RerunLogger(rerun_path, src.intrinsics))
             task = progress.add_task(f"{src.description}", total=src.n_frames)
             frames: dict[str, Any] = {}
-            for result in pipeline.run(_remember(src.frames, frames)):
+            depths: dict[str, Any] = {}
+            for result in pipeline.run(_remember(src.frames, frames, depths)):
                 progress.advance(task)
+                if viz is not None:
+                    viz.log(result, frames.get(result.name), depths.get(result.name))
                 n_frames += result.name != "end"
                 if result.timings:
                     stage_times.append(result.timings)
@@ -124,7 +138,7 @@ def register(app: typer.Typer) -> None:
                 ):
                     from deixis.rgbd.annotate import write_annotated
 
-                    image = frames.pop(result.name)
+                    image = frames[result.name]
                     path_png = annotate_dir / f"{result.name}.png"
                     write_annotated(path_png, image, result, src.intrinsics, scale=annotate_scale)
                 for g in result.gestures:
@@ -160,10 +174,12 @@ def register(app: typer.Typer) -> None:
                 )
 
 
-def _remember(frames: Iterator[Any], store: dict[str, Any]) -> Iterator[Any]:
-    """Pass frames through, keeping each colour image until its annotation is written."""
+def _remember(frames: Iterator[Any], colors: dict[str, Any], depths: dict[str, Any]) -> Iterator[Any]:
+    """Pass frames through, keeping the last few images for the annotations and the Rerun log."""
     for f in frames:
-        store[f.name] = f.color
-        if len(store) > 4:
-            store.pop(next(iter(store)))
+        colors[f.name] = f.color
+        depths[f.name] = f.depth
+        for store in (colors, depths):
+            if len(store) > 4:
+                store.pop(next(iter(store)))
         yield f

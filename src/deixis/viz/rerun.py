@@ -1,0 +1,163 @@
+"""Log the RGB-D pipeline to a Rerun recording (``.rrd``), to replay in the Rerun viewer.
+
+Entity layout (camera optical frame, "[Right, Down, Forward]" as Rerun writes it)::
+
+    camera                 Pinhole intrinsics
+    camera/image           colour image               camera/depth     depth (metres)
+    camera/objects         2D boxes of the objects    camera/skeleton  2D landmarks
+    scene/objects/<id>     object points (green = chosen, amber = asked about, grey = other)
+    scene/skeleton         3D bones                   scene/ray        the pointing ray (to the plane)
+    decision               text log: decision, target, question, per gesture and (optionally) per frame
+
+Time line ``time`` is the frame's time in seconds. Use :class:`RerunLogger` as a context manager; the file
+is written to a temporary name and renamed when the logger closes, so a crash leaves no half file under
+the final name.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from deixis.errors import MissingDependencyError
+from deixis.perception.intrinsics import Intrinsics
+from deixis.resolve.decide import Resolution
+from deixis.rgbd.pipeline import FrameResult
+from deixis.skeleton.joints import Joint
+
+__all__ = ["RerunLogger"]
+
+_BONES = (
+    ("left_shoulder", "right_shoulder"), ("left_hip", "right_hip"), ("left_shoulder", "left_hip"),
+    ("right_shoulder", "right_hip"), ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
+    ("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"), ("neck", "head"),
+    ("left_hip", "left_knee"), ("right_hip", "right_knee"), ("left_knee", "left_ankle"),
+    ("right_knee", "right_ankle"),
+)  # fmt: skip
+_GREEN, _AMBER, _GREY, _CYAN = (60, 200, 60), (255, 170, 0), (150, 150, 150), (0, 220, 255)
+
+
+class RerunLogger:
+    """Write :class:`~deixis.rgbd.pipeline.FrameResult` s (and their images) to ``path`` (``.rrd``)."""
+
+    def __init__(
+        self, path: str | os.PathLike[str], intrinsics: Intrinsics, *, app_id: str = "deixis"
+    ) -> None:
+        try:
+            import rerun as rr
+        except ImportError as err:
+            raise MissingDependencyError(
+                "Rerun recordings need rerun-sdk: pip install 'deixis[viz]'"
+            ) from err
+        self._rr = rr
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = self.path.with_name(f".{self.path.name}.tmp")
+        self.intrinsics = intrinsics
+        self._rec: Any = rr.RecordingStream(app_id)
+        self._rec.save(str(self._tmp))
+        k = intrinsics
+        self._rec.log(
+            "camera",
+            rr.Pinhole(
+                focal_length=[k.fx, k.fy], principal_point=[k.cx, k.cy], width=k.width, height=k.height,
+                camera_xyz=rr.ViewCoordinates.RDF,
+            ),
+            static=True,
+        )  # fmt: skip
+
+    def log(self, result: FrameResult, color: Any | None = None, depth: Any | None = None) -> None:
+        """Log one frame's result, and its colour and depth images when given."""
+        rr, rec = self._rr, self._rec
+        rec.set_time("time", duration=float(result.time))
+        if color is not None:
+            rec.log("camera/image", rr.Image(np.asarray(color)))
+        if depth is not None:
+            d = np.asarray(depth)
+            rec.log("camera/depth", rr.DepthImage(d, meter=1000.0 if d.dtype == np.uint16 else 1.0))
+        res = result.gestures[-1].resolution if result.gestures else result.instant
+        chosen = {res.target} if res is not None and res.target else set()
+        asked = set(res.ambiguous_ids) if res is not None else set()
+        if result.scene is not None:
+            boxes, labels, colours = [], [], []
+            rec.log("scene/objects", rr.Clear(recursive=True))
+            for obj in result.scene.objects:
+                colour = _GREEN if obj.id in chosen else _AMBER if obj.id in asked else _GREY
+                rec.log(f"scene/objects/{obj.id}", rr.Points3D(obj.points, colors=colour, radii=0.003))
+                if obj.bbox is not None:
+                    boxes.append(list(obj.bbox))
+                    labels.append(obj.label or obj.id)
+                    colours.append(colour)
+            if boxes:
+                rec.log(
+                    "camera/objects",
+                    rr.Boxes2D(array=boxes, array_format=rr.Box2DFormat.XYXY, labels=labels, colors=colours),
+                )
+        if result.pixels is not None and len(result.pixels):
+            rec.log("camera/skeleton", rr.Points2D(result.pixels, radii=3.0))
+        if result.pose is not None:
+            joints = result.pose.joints
+            strips = [
+                [joints[Joint(a)].tolist(), joints[Joint(b)].tolist()]
+                for a, b in _BONES
+                if Joint(a) in joints and Joint(b) in joints
+            ]
+            rec.log("scene/skeleton", rr.LineStrips3D(strips, colors=(255, 255, 255)))
+        if res is not None and res.ray is not None:
+            length = self._ray_length(result, res)
+            rec.log(
+                "scene/ray",
+                rr.Arrows3D(origins=[res.ray.origin], vectors=[res.ray.direction * length], colors=_CYAN),
+            )
+        for g in result.gestures:
+            r = g.resolution
+            text = f"gesture {g.gesture.arm} arm {g.gesture.onset:.2f}-{g.gesture.end:.2f} s: {r.decision}"
+            if r.target:
+                text += f" -> {r.target}"
+            if r.question:
+                text += f" | {r.question}"
+            rec.log("decision", rr.TextLog(text, level="INFO"))
+        if result.instant is not None and not result.gestures:
+            r = result.instant
+            rec.log(
+                "decision", rr.TextLog(f"frame {result.name}: {r.decision} {r.target or ''}", level="DEBUG")
+            )
+
+    @staticmethod
+    def _ray_length(result: FrameResult, res: Resolution) -> float:
+        assert res.ray is not None
+        if result.scene is not None and result.scene.plane is not None:
+            plane = result.scene.plane
+            denom = float(res.ray.direction @ plane.normal)
+            if abs(denom) > 1e-6:
+                t = -(float(res.ray.origin @ plane.normal) + plane.offset) / denom
+                if 0 < t < 10:
+                    return t
+        return 2.0
+
+    def close(self) -> None:
+        """Finish the recording and move it to its final name."""
+        if self._rec is None:
+            return
+        self._rec.flush()
+        self._rec.disconnect()
+        self._rec = None
+        self._tmp.replace(self.path)
+
+    def __enter__(self) -> RerunLogger:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            rec, self._rec = self._rec, None
+            if rec is not None:
+                rec.disconnect()
+            self._tmp.unlink(missing_ok=True)
