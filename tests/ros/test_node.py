@@ -22,7 +22,7 @@ from deixis.gesture.synthetic import Segment, pointing_script, scripted_stream
 from deixis.model.base import load_model
 from deixis.resolve.candidates import Candidates
 from deixis.resolve.decide import ResolverConfig
-from deixis.ros.node import JsonListener, NodeConfig, PointingNode, StringWriter, TFPublisher
+from deixis.ros.node import JsonListener, NodeConfig, PointingNode, StringWriter, TFPublisher, play_stream
 from deixis.skeleton.stream import SkeletonStream
 
 A = (2.0, 0.8, 0.8)
@@ -292,6 +292,11 @@ def test_spin_stops_from_another_thread_and_close_is_clean(domain: int) -> None:
         assert node.spin(None) == 0
         assert time.monotonic() - t0 < 5.0
         timer.join()
+        node.stop()  # a stop before spin ends that spin at once; the next one runs
+        assert node.spin(5.0) == 0
+        t0 = time.monotonic()
+        node.spin(0.2)
+        assert time.monotonic() - t0 >= 0.15
         node.close()
         node.close()
         with pytest.raises(InputError, match="closed"):
@@ -304,3 +309,11 @@ def test_spin_stops_from_another_thread_and_close_is_clean(domain: int) -> None:
         ):
             listener.receive(0.05)
         assert listener._readers[0].get_subscription_matched_status().current_count == 0
+
+
+def test_replay_keeps_only_stamps_ros_can_carry(domain: int) -> None:
+    stream, _ = scripted_stream(pointing_script(A), rate=30)  # starts at 0 s: "no stamp" to ROS
+    with TFPublisher(domain) as pub, pytest.raises(InputError, match="zero stamp"):
+        play_stream(stream, pub, restamp=False)
+    with TFPublisher(domain) as pub, pytest.raises(InputError, match="speed"):
+        play_stream(stream, pub, speed=0.0)

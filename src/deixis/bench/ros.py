@@ -61,13 +61,34 @@ def _bare_hop(domain: int, text: str, n: int) -> float:
     return float(np.median(times))
 
 
+def _frame_costs(domain: int, stream: Any, model: Any, cands: Any, resolver: Any) -> tuple[float, float]:
+    """Seconds the node spends on an ordinary frame (median) and on the frames that fire (median),
+    publishing and spinning in turn in one thread, so no other thread takes the interpreter."""
+    from deixis.ros.node import NodeConfig, PointingNode, TFPublisher
+
+    ordinary: list[float] = []
+    firing: list[float] = []
+    with (
+        PointingNode(model, cands, config=NodeConfig(domain=domain), resolver=resolver) as node,
+        TFPublisher(domain) as pub,
+    ):
+        pub.wait_for_subscribers(5.0)
+        for frame in stream.frames():
+            pub.publish(frame.time, frame.people, stream.frame)
+            t0 = time.perf_counter()
+            out = node.spin_once(0.0)
+            (firing if out else ordinary).append(time.perf_counter() - t0)
+    return float(np.median(ordinary)), float(np.median(firing)) if firing else float("nan")
+
+
 def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int = 0) -> dict[str, Any]:
     """Play ``n_gestures`` pointings as live TF into a node; returns latencies (s) and timings.
 
-    Keys: ``latencies`` (per gesture received), ``in_node`` (the part until the node had written the
-    resolution, per gesture), ``targets``, ``resolve_seconds`` (median time of
-    resolving one fused gesture, in process), ``hop_seconds`` (the bare DDS hop), ``frames``,
-    ``tf_messages``.
+    Keys: ``latencies`` (per gesture received), ``in_node`` (the part until the node had written
+    the resolution, per gesture), ``targets``, ``resolve_seconds`` (median time of resolving one
+    fused gesture, in process), ``hop_seconds`` (the bare DDS hop), ``frame_seconds`` and
+    ``firing_frame_seconds`` (the node's work on an ordinary frame and on a frame that fires, one
+    TFMessage per frame, measured in one thread), ``frames``, ``tf_messages``.
     """
     from deixis.gesture.pipeline import resolve_gesture
     from deixis.gesture.synthetic import scripted_stream
@@ -77,7 +98,8 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
     from deixis.ros.node import JsonListener, NodeConfig, PointingNode, TFPublisher, play_stream
 
     domain = random.SystemRandom().randint(100, 200)
-    stream, _ = scripted_stream(_script(n_gestures), rate=30, noise=0.002, rng=seed)
+    # Stamped like a live sensor (play_stream restamps anyway; _frame_costs publishes these stamps).
+    stream, _ = scripted_stream(_script(n_gestures), rate=30, start=time.time(), noise=0.002, rng=seed)
     stream = stream.transformed(np.eye(3), frame="openni_depth_frame")
     model = load_model("NI-Head-Hand")
     resolver = ResolverConfig(correction=False)
@@ -133,7 +155,10 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
     import json
 
     hop = _bare_hop(domain, json.dumps(text), 50)
+    frame_s, firing_s = _frame_costs(domain, stream, model, cands, resolver)
     return {
+        "frame_seconds": frame_s,
+        "firing_frame_seconds": firing_s,
         "latencies": latencies,
         "in_node": in_node,
         "targets": [p.get("target") for _, p in received],
@@ -165,6 +190,8 @@ def _bench(ctx: BenchContext, per_joint: bool) -> BenchResult:
             "median_ms": float(np.median(lat) * 1e3),
             "in_node_median_ms": float(np.median(r["in_node"]) * 1e3),
             "resolve_ms": float(r["resolve_seconds"] * 1e3),
+            "frame_ms": float(r["frame_seconds"] * 1e3),
+            "firing_frame_ms": float(r["firing_frame_seconds"] * 1e3),
             "hop_ms": float(r["hop_seconds"] * 1e3),
             "gestures": float(lat.size),
             "correct": float(sum(t == ("a" if k % 2 == 0 else "b") for k, t in enumerate(r["targets"]))),

@@ -572,15 +572,17 @@ class PointingNode:
 
     def spin(self, duration: float | None = None) -> int:
         """Run :meth:`spin_once` for ``duration`` seconds (None: until :meth:`stop`); returns the number
-        of resolutions published."""
+        of resolutions published. A :meth:`stop` that comes before the call makes it return at once."""
         deadline = None if duration is None else time.monotonic() + max(0.0, duration)
         count = 0
-        self._stop.clear()
-        while not self._stop.is_set():
-            left = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
-            if left <= 0:
-                break
-            count += sum(1 for p in self.spin_once(left) if "decision" in p)
+        try:
+            while not self._stop.is_set():
+                left = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
+                if left <= 0:
+                    break
+                count += len(self.spin_once(left))
+        finally:
+            self._stop.clear()  # a stop ends one spin, the next one runs again
         return count
 
     def stop(self) -> None:
@@ -919,6 +921,11 @@ def play_stream(
         raise InputError(f"speed must be a positive number, got {speed!r}")
     if not stream.n_samples:
         raise InputError(f"{stream.source}: the recording has no skeleton frames")
+    if not restamp and not stream.start > 0:
+        raise InputError(
+            f"{stream.source}: the recording's stamps start at {stream.start!r} s; ROS reads a zero stamp "
+            f"as 'no stamp' and has no negative times: restamp it (the default)"
+        )
     ids = {p: p if p.isdigit() else str(i + 1) for i, p in enumerate(stream.people)}
     if len(set(ids.values())) != len(ids):
         ids = {p: str(i + 1) for i, p in enumerate(stream.people)}
