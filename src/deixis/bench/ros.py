@@ -176,6 +176,9 @@ def _bench(ctx: BenchContext, per_joint: bool) -> BenchResult:
     if lat.size == 0:
         raise RuntimeError("the node published no resolution during the benchmark")
     style = "one transform per message (openni_tracker)" if per_joint else "one TFMessage per frame"
+    extra: dict[str, float | str] = {}
+    if np.isfinite(r["firing_frame_seconds"]):  # JSON output has no NaN
+        extra["firing_frame_ms"] = float(r["firing_frame_seconds"] * 1e3)
     return BenchResult(
         name="ros.latency_openni" if per_joint else "ros.latency",
         description=(
@@ -191,11 +194,11 @@ def _bench(ctx: BenchContext, per_joint: bool) -> BenchResult:
             "in_node_median_ms": float(np.median(r["in_node"]) * 1e3),
             "resolve_ms": float(r["resolve_seconds"] * 1e3),
             "frame_ms": float(r["frame_seconds"] * 1e3),
-            "firing_frame_ms": float(r["firing_frame_seconds"] * 1e3),
             "hop_ms": float(r["hop_seconds"] * 1e3),
             "gestures": float(lat.size),
             "correct": float(sum(t == ("a" if k % 2 == 0 else "b") for k, t in enumerate(r["targets"]))),
             "tf_messages": float(r["tf_messages"]),
+            **extra,
         },
     )
 
