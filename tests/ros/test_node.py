@@ -317,3 +317,17 @@ def test_replay_keeps_only_stamps_ros_can_carry(domain: int) -> None:
         play_stream(stream, pub, restamp=False)
     with TFPublisher(domain) as pub, pytest.raises(InputError, match="speed"):
         play_stream(stream, pub, speed=0.0)
+
+
+def test_final_trigger_answers_after_the_person_leaves(domain: int) -> None:
+    # No frame follows the hold's end by 1.4 s: the node lets its clock run on while TF is silent.
+    stream = _stream(after=0.2)
+    with _node(domain, trigger="final") as node, TFPublisher(domain, names="deixis") as pub:
+        _connect(pub)
+        published = [p for _, ps in _play(node, pub, stream) for p in ps]
+        assert published == []
+        deadline = time.monotonic() + 4.0
+        while not published and time.monotonic() < deadline:
+            published += node.spin_once(0.1)
+    assert [(p["arm"], p["target"]) for p in published] == [("right", "a")]
+    assert published[0]["end"] - published[0]["onset"] > 0.8  # fused over the whole hold
