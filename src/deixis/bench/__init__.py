@@ -25,7 +25,12 @@ __all__ = [
 ]
 
 #: Modules contributing benchmarks; one not (yet) present is skipped.
-BENCH_MODULES = ("deixis.bench.resolve", "deixis.bench.perception", "deixis.bench.gesture")
+BENCH_MODULES = (
+    "deixis.bench.resolve",
+    "deixis.bench.perception",
+    "deixis.bench.gesture",
+    "deixis.bench.ros",
+)
 
 
 @dataclass(frozen=True)

@@ -605,6 +605,19 @@ class OnlineRecognizer:
         """``(person, arm, onset)`` of every hold in progress."""
         return [(p, a, m.hold.onset) for (p, a), m in self._machines.items() if m.hold is not None]
 
+    def holding(self, person: str | None = None) -> list[PointingGesture]:
+        """The gestures being held right now, fused over the hold so far (``person`` or everyone).
+
+        :meth:`update` returns a gesture once it is final (``merge_gap`` after its hold ends): right
+        for recordings, late for a robot, which should answer when the hold is established (the
+        paper's trigger); this gives the holds in progress for that. ``onset`` identifies a hold.
+        """
+        return [
+            self._finish(p, a, m.hold)
+            for (p, a), m in self._machines.items()
+            if m.hold is not None and (person is None or p == person)
+        ]
+
     def flush(self) -> list[PointingGesture]:
         """End every hold (the stream is over) and return the gestures not yet returned."""
         out: list[PointingGesture] = []

@@ -276,23 +276,6 @@ def _timeout_payload(request: str, window: float, resolver: ResolverConfig) -> d
     }
 
 
-def _holding(rec: OnlineRecognizer, person: str) -> list[tuple[tuple[str, str, float], Any]]:
-    """``((person, arm, onset), hold)`` of each of ``person``'s arms holding a gesture right now.
-
-    :class:`OnlineRecognizer` returns a gesture once it is final (``merge_gap`` after the hold
-    ends): right for recordings, late for a robot. The paper's recogniser *triggers* when the hold
-    is established, so the node reads the hold in progress from the recogniser's arm machines (and
-    fuses it with the recogniser's own code, :meth:`OnlineRecognizer._finish`). This is the one place
-    that reaches into the recogniser; a public ``OnlineRecognizer.holding()`` would replace it.
-    """
-    out = []
-    for arm in rec.config.arms:
-        machine = rec._machines.get((person, arm))
-        if machine is not None and machine.hold is not None:
-            out.append(((person, arm, float(machine.hold.onset)), machine.hold))
-    return out
-
-
 # -- the node -----------------------------------------------------------------------------------------
 
 
@@ -701,14 +684,15 @@ class PointingNode:
         out: list[dict[str, Any]] = []
         rec = self._recognizer
         finals = rec.update(t, user, pose)
-        holding = _holding(rec, user)
+        holding = rec.holding(user)
         if holding:
             self._last_active = t
         if self.config.trigger == "fired":
-            for key, hold in holding:
+            for g in holding:
+                key = (g.person, g.arm, float(g.onset))
                 if key not in self._announced:
                     self._announced.add(key)
-                    out += self._gesture(rec._finish(key[0], key[1], hold))
+                    out += self._gesture(g)
         for g in finals:
             out += self._final_gesture(g)
         return out
