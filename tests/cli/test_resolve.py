@@ -168,3 +168,20 @@ def test_resolve_skeleton_recording_one_line_per_gesture(tmp_path):
     g = lines[0]
     assert {"person", "arm", "onset", "end", "ray", "decision", "target", "candidates", "question"} <= set(g)
     assert g["target"] == "a" and g["arm"] == "right"
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["evaluate", "/no/such/dataset"],
+        ["resolve", "--joints", "/no/such.json", "--targets", "/no/such.csv"],
+        ["resolve", "--bogus-option"],
+        ["segment"],
+    ],
+)
+def test_usage_errors_are_messages_not_tracebacks(args, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    err = capsys.readouterr().err
+    assert exc.value.code in (1, 2)  # 2: Typer's usage errors; 1: the library's "no such file"
+    assert "Traceback" not in err and err.strip()
