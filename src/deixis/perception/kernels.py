@@ -27,91 +27,126 @@ PLANE = -2
 EXCLUDED = -3
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+#: Fast-math without reassociation, for the kernels whose results must not depend on how the loops are
+#: vectorized: expressions are evaluated in the order written (multiply-adds may still be fused, the
+#: same way in scalar and vector code), and sums accumulate in pixel order. The expression orders below
+#: are the ones the earlier, scalar kernels compiled to, so the clouds, plane moments and segment
+#: statistics are bit-for-bit those of the scalar versions.
+_ORDERED = {"contract", "nsz", "arcp"}
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
+def _cloud_row(drow, fi, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa):  # type: ignore[no-untyped-def]
+    """One image row: float64 camera coordinates into ``xb``, ``yb``, ``zb`` (NaN where invalid) and
+    their float32 roundings into the rows of ``soa`` (3, width); ``fi = i - cy``. Returns the valid
+    count. Branch-free, so it vectorizes."""
+    nan = np.nan
+    n_valid = 0
+    for j in range(drow.shape[0]):
+        z = scale * drow[j]
+        ok = z >= min_depth and z <= max_depth
+        x = (z * (j - cx)) * inv_fx
+        y = (fi * z) * inv_fy
+        x = x if ok else nan
+        y = y if ok else nan
+        z = z if ok else nan
+        xb[j] = x
+        yb[j] = y
+        zb[j] = z
+        soa[0, j] = np.float32(x)
+        soa[1, j] = np.float32(y)
+        soa[2, j] = np.float32(z)
+        n_valid += 1 if ok else 0
+    return n_valid
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
+def _interleave_row(soa, orow):  # type: ignore[no-untyped-def]
+    """``orow`` (3 * width,) = the columns of ``soa`` (3, width) one after another (a plain loop: the
+    vectorizer turns a strided store of computed values into slow scatters, not this copy)."""
+    for j in range(soa.shape[1]):
+        orow[3 * j] = soa[0, j]
+        orow[3 * j + 1] = soa[1, j]
+        orow[3 * j + 2] = soa[2, j]
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
 def depth_to_cloud(depth, scale, fx, fy, cx, cy, min_depth, max_depth, out):  # type: ignore[no-untyped-def]
     """Fill ``out`` (h*w, 3) float32 from ``depth`` (h, w) times ``scale``; returns the valid count."""
     h, w = depth.shape
     inv_fx = 1.0 / fx
     inv_fy = 1.0 / fy
-    nan = np.float32(np.nan)
+    flat_depth = depth.reshape(-1)
+    flat_out = out.reshape(-1)
+    xb = np.empty(w)
+    yb = np.empty(w)
+    zb = np.empty(w)
+    soa = np.empty((3, w), dtype=np.float32)
     n_valid = 0
     for i in range(h):
-        y_factor = (i - cy) * inv_fy
-        row = i * w
-        for j in range(w):
-            z = depth[i, j] * scale
-            k = row + j
-            if z >= min_depth and z <= max_depth:
-                out[k, 0] = z * (j - cx) * inv_fx
-                out[k, 1] = z * y_factor
-                out[k, 2] = z
-                n_valid += 1
-            else:
-                out[k, 0] = nan
-                out[k, 1] = nan
-                out[k, 2] = nan
+        drow = flat_depth[i * w : (i + 1) * w]
+        n_valid += _cloud_row(drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa)
+        _interleave_row(soa, flat_out[3 * i * w : 3 * (i + 1) * w])
     return n_valid
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+@numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
+def _moments_row(xb, yb, zb, plane, threshold, ref, inlier, acc):  # type: ignore[no-untyped-def]
+    """Add the row's points within ``threshold`` of ``plane`` to the running moments ``acc`` (10,)
+    about ``ref`` (see :func:`plane_moments`), in pixel order; ``inlier`` is scratch (width,)."""
+    n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
+    w = xb.shape[0]
+    for j in range(w):  # vectorized: the inlier test
+        dist = ((zb[j] * n2 + d) + yb[j] * n1) + xb[j] * n0
+        inlier[j] = abs(dist) <= threshold  # False for NaN
+    r0, r1, r2 = ref[0], ref[1], ref[2]
+    c, sx, sy, sz = acc[0], acc[1], acc[2], acc[3]
+    sxx, sxy, sxz, syy, syz, szz = acc[4], acc[5], acc[6], acc[7], acc[8], acc[9]
+    for j in range(w):  # sequential: the sums
+        if inlier[j]:
+            x = xb[j] - r0
+            y = yb[j] - r1
+            z = zb[j] - r2
+            c += 1.0
+            sx += x
+            sy += y
+            sz += z
+            sxx += x * x
+            sxy += x * y
+            sxz += x * z
+            syy += y * y
+            syz += y * z
+            szz += z * z
+    acc[0], acc[1], acc[2], acc[3] = c, sx, sy, sz
+    acc[4], acc[5], acc[6], acc[7], acc[8], acc[9] = sxx, sxy, sxz, syy, syz, szz
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
 def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
     depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments
 ):
-    """:func:`depth_to_cloud` and :func:`plane_moments` in one sweep (the tracked-plane fast path)."""
+    """:func:`depth_to_cloud` and the plane moments of :func:`plane_moments` (of the float64 points,
+    before their rounding to float32) in one sweep: the tracked-plane fast path."""
     h, w = depth.shape
     inv_fx = 1.0 / fx
     inv_fy = 1.0 / fy
-    n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
-    r0, r1, r2 = ref[0], ref[1], ref[2]
-    nan = np.float32(np.nan)
+    flat_depth = depth.reshape(-1)
+    flat_out = out.reshape(-1)
+    xb = np.empty(w)
+    yb = np.empty(w)
+    zb = np.empty(w)
+    inlier = np.empty(w, dtype=np.bool_)
+    soa = np.empty((3, w), dtype=np.float32)
+    acc = np.zeros(10)
     n_valid = 0
-    c = 0.0
-    sx = sy = sz = 0.0
-    sxx = sxy = sxz = syy = syz = szz = 0.0
     for i in range(h):
-        y_factor = (i - cy) * inv_fy
-        row = i * w
-        for j in range(w):
-            z = depth[i, j] * scale
-            k = row + j
-            if z >= min_depth and z <= max_depth:
-                x = z * (j - cx) * inv_fx
-                y = z * y_factor
-                out[k, 0] = x
-                out[k, 1] = y
-                out[k, 2] = z
-                n_valid += 1
-                dist = n0 * x + n1 * y + n2 * z + d
-                if abs(dist) <= threshold:
-                    x -= r0
-                    y -= r1
-                    zz = z - r2
-                    c += 1.0
-                    sx += x
-                    sy += y
-                    sz += zz
-                    sxx += x * x
-                    sxy += x * y
-                    sxz += x * zz
-                    syy += y * y
-                    syz += y * zz
-                    szz += zz * zz
-            else:
-                out[k, 0] = nan
-                out[k, 1] = nan
-                out[k, 2] = nan
-    moments[0] = c
-    moments[1] = sx
-    moments[2] = sy
-    moments[3] = sz
-    moments[4] = sxx
-    moments[5] = sxy
-    moments[6] = sxz
-    moments[7] = syy
-    moments[8] = syz
-    moments[9] = szz
+        drow = flat_depth[i * w : (i + 1) * w]
+        n_valid += _cloud_row(drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa)
+        _interleave_row(soa, flat_out[3 * i * w : 3 * (i + 1) * w])
+        _moments_row(xb, yb, zb, plane, threshold, ref, inlier, acc)
+    moments[:10] = acc
     moments[10] = n_valid
-    return int(c)
+    return int(acc[0])
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
