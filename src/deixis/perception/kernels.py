@@ -292,116 +292,150 @@ def label_runs(  # type: ignore[no-untyped-def]
 
     Run-based: joined pixels of one row form a *run* (``run_start`` flat index, ``run_len``); runs are
     numbered in scan order and their number written to ``labels`` (negative codes, module docstring,
-    for the other pixels). A run is merged with each run above that it touches through a joined
-    vertical pair, in a union-find forest over runs in ``parent`` (always ``parent[r] <= r``: unions
-    keep the smaller root); consecutive pixels touching the same run above skip the union. Per run it
-    accumulates the coordinate sums and the bounds of ``(u, v, h)``, where ``u``, ``v`` are the first
-    two rows of ``frame`` applied to ``p`` (the in-plane axes; see :func:`merge_runs`). Pixels higher
-    than ``stats_height`` still join components and raise their top, but skip the sums and in-plane
-    bounds (``run_low`` counts the pixels that do): their component is too tall to be an object
-    anyway, and a person, a sofa and a wall are most of a living-room frame. Run arrays need room
-    for every run (at most one per pixel). Returns ``(n_runs, n_object_pixels)``.
+    for the other pixels). A run is merged with each run of the row above that it touches through a
+    joined vertical pair, in a union-find forest over runs in ``parent`` (always ``parent[r] <= r``:
+    unions keep the smaller root). Per run it accumulates the coordinate sums and the bounds of
+    ``(u, v, h)``, where ``u``, ``v`` are the first two rows of ``frame`` applied to ``p`` (the
+    in-plane axes; see :func:`merge_runs`). Pixels higher than ``stats_height`` still join components
+    and raise their top, but skip the sums and in-plane bounds (``run_low`` counts the pixels that
+    do): their component is too tall to be an object anyway, and a person, a sofa and a wall are most
+    of a living-room frame. Run arrays need room for every run (at most one per pixel). Returns
+    ``(n_runs, n_object_pixels)``.
+
+    Each row is done in three steps: branch-free (vectorized) loops compute every pixel's
+    coordinates, height, in-plane position, label code and its joins to the left and upper
+    neighbours into row buffers; a scan cuts the row into runs and sums each run's pixels in order;
+    and each run is joined to the runs above it that overlap it, one test per overlapping pair of runs
+    (the first joined pixel pair), not per pixel. Indices inside a row are unsigned, so numba drops its
+    negative-index wraparound from the inner loops.
     """
     n = points.shape[0]
     height = n // width
+    flat = points.reshape(-1)
     n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
     f00, f01, f02 = frame[0, 0], frame[0, 1], frame[0, 2]
     f10, f11, f12 = frame[1, 0], frame[1, 1], frame[1, 2]
     low = max(inlier_threshold, min_height)
     inf = np.inf
+    xyz = np.empty((2, 3, width))  # this row's and the previous row's coordinates, alternating
+    hq = np.empty((3, width))  # height, u, v
+    joins = np.zeros((2, width), dtype=np.bool_)  # joined to the left, to the pixel above
     n_runs = 0
     n_pix = 0
+    prev_first = 0  # the first run of the row above
     for i in range(height):
         row = i * width
-        cur = -1
-        last_up = -1
-        cnt = 0
-        nlow = 0
-        s0 = s1 = s2 = 0.0
-        l0 = l1 = l2 = inf
-        h0 = h1 = h2 = -inf
-        for j in range(width + 1):
-            obj = False
-            joined = False
-            k = row + j
-            x = y = z = hgt = 0.0
-            if j < width:
-                x = points[k, 0]
-                y = points[k, 1]
-                z = points[k, 2]
-                if z != z:
-                    labels[k] = -1
-                else:
-                    hgt = n0 * x + n1 * y + n2 * z + d
-                    if abs(hgt) <= inlier_threshold:
-                        labels[k] = -2
-                    elif hgt <= low or hgt > max_height:
-                        labels[k] = -3
-                    else:
-                        obj = True
-            tol = jump_abs + jump_quad * z * z
-            tol2 = tol * tol
-            if obj and cur >= 0:
-                dx = x - points[k - 1, 0]
-                dy = y - points[k - 1, 1]
-                dz = z - points[k - 1, 2]
-                joined = dx * dx + dy * dy + dz * dz < tol2
-            if cur >= 0 and not joined:  # the current run ends: store its statistics
-                run_len[cur] = cnt
-                run_low[cur] = nlow
-                run_sum[cur, 0] = s0
-                run_sum[cur, 1] = s1
-                run_sum[cur, 2] = s2
-                run_lo[cur, 0] = l0
-                run_lo[cur, 1] = l1
-                run_lo[cur, 2] = l2
-                run_hi[cur, 0] = h0
-                run_hi[cur, 1] = h1
-                run_hi[cur, 2] = h2
-                cur = -1
-            if not obj:
+        p = flat[3 * row : 3 * (row + width)]
+        lab = labels[row : row + width]
+        cur = xyz[i & 1]
+        xb, yb, zb = cur[0], cur[1], cur[2]
+        hb, qu, qv = hq[0], hq[1], hq[2]
+        for j in range(width):
+            x = np.float64(p[3 * j])
+            y = np.float64(p[3 * j + 1])
+            z = np.float64(p[3 * j + 2])
+            xb[j] = x
+            yb[j] = y
+            zb[j] = z
+            hgt = ((x * n0 + d) + y * n1) + z * n2
+            hb[j] = hgt
+            qu[j] = (y * f01 + x * f00) + z * f02
+            qv[j] = (y * f11 + x * f10) + z * f12
+            code = np.int32(-3)
+            if abs(hgt) <= inlier_threshold:
+                code = np.int32(-2)
+            if z != z:
+                code = np.int32(-1)
+            if hgt > low and hgt <= max_height:
+                code = np.int32(0)
+            lab[j] = code
+        left = joins[0]
+        for j in range(1, width):
+            z = zb[j]
+            tol = (z * z) * jump_quad + jump_abs
+            dx = xb[j] - xb[j - 1]
+            dy = yb[j] - yb[j - 1]
+            dz = z - zb[j - 1]
+            left[j] = (dy * dy + dx * dx) + dz * dz < tol * tol
+        above = joins[1]
+        if i > 0:
+            prev = xyz[(i + 1) & 1]
+            xp, yp, zp = prev[0], prev[1], prev[2]
+            for j in range(width):
+                z = zb[j]
+                tol = (z * z) * jump_quad + jump_abs
+                dx = xb[j] - xp[j]
+                dy = yb[j] - yp[j]
+                dz = z - zp[j]
+                above[j] = (dy * dy + dx * dx) + dz * dz < tol * tol
+        first = n_runs
+        up = prev_first
+        row_up = row - width
+        j = 0
+        while j < width:
+            if lab[np.uintp(j)] < 0:
+                j += 1
                 continue
-            if cur < 0:
-                cur = n_runs
-                n_runs += 1
-                parent[cur] = cur
-                run_start[cur] = k
-                last_up = -1
-                cnt = 0
-                nlow = 0
-                s0 = s1 = s2 = 0.0
-                l0 = l1 = l2 = inf
-                h0 = h1 = h2 = -inf
-            labels[k] = cur
-            n_pix += 1
-            cnt += 1
-            h2 = max(h2, hgt)
-            if hgt <= stats_height:
-                nlow += 1
-                s0 += x
-                s1 += y
-                s2 += z
-                q0 = f00 * x + f01 * y + f02 * z
-                q1 = f10 * x + f11 * y + f12 * z
-                l0 = min(l0, q0)
-                h0 = max(h0, q0)
-                l1 = min(l1, q1)
-                h1 = max(h1, q1)
-                l2 = min(l2, hgt)
-            if i > 0:
-                u = labels[k - width]
-                if u >= 0 and u != last_up:
-                    dx = x - points[k - width, 0]
-                    dy = y - points[k - width, 1]
-                    dz = z - points[k - width, 2]
-                    if dx * dx + dy * dy + dz * dz < tol2:
-                        last_up = u
+            a = j
+            j += 1
+            while j < width and lab[np.uintp(j)] >= 0 and left[np.uintp(j)]:
+                j += 1
+            r = n_runs
+            n_runs += 1
+            parent[r] = r
+            run_start[r] = row + a
+            run_len[r] = j - a
+            n_pix += j - a
+            cnt = 0
+            s0 = s1 = s2 = 0.0
+            l0 = l1 = l2 = inf
+            h0 = h1 = h2 = -inf
+            for t in range(a, j):
+                ut = np.uintp(t)
+                lab[ut] = r
+                hgt = hb[ut]
+                h2 = max(h2, hgt)
+                if hgt <= stats_height:
+                    cnt += 1
+                    s0 += xb[ut]
+                    s1 += yb[ut]
+                    s2 += zb[ut]
+                    q0 = qu[ut]
+                    q1 = qv[ut]
+                    l0 = min(l0, q0)
+                    h0 = max(h0, q0)
+                    l1 = min(l1, q1)
+                    h1 = max(h1, q1)
+                    l2 = min(l2, hgt)
+            run_low[r] = cnt
+            run_sum[r, 0] = s0
+            run_sum[r, 1] = s1
+            run_sum[r, 2] = s2
+            run_lo[r, 0] = l0
+            run_lo[r, 1] = l1
+            run_lo[r, 2] = l2
+            run_hi[r, 0] = h0
+            run_hi[r, 1] = h1
+            run_hi[r, 2] = h2
+            # The runs above that overlap [a, j): skip those that end before a, then test each.
+            while up < first and run_start[up] - row_up + run_len[up] <= a:
+                up += 1
+            u = up
+            while u < first:
+                u0 = run_start[u] - row_up
+                if u0 >= j:
+                    break
+                for t in range(max(u0, a), min(u0 + run_len[u], j)):
+                    if above[np.uintp(t)]:
                         ra = _find(parent, u)
-                        rb = _find(parent, cur)
+                        rb = _find(parent, r)
                         if ra < rb:
                             parent[rb] = ra
                         elif rb < ra:
                             parent[ra] = rb
+                        break
+                u += 1
+        prev_first = first
     return n_runs, n_pix
 
 
