@@ -478,9 +478,9 @@ def merge_runs(  # type: ignore[no-untyped-def]
             run_comp[r] = n_comp
             n_comp += 1
         else:
-            root = parent[p]
+            root = parent[np.uintp(p)]
             parent[r] = root
-            run_comp[r] = run_comp[root]
+            run_comp[r] = run_comp[np.uintp(root)]
     for c in range(n_comp):
         counts[c] = 0
         counts_low[c] = 0
@@ -491,25 +491,29 @@ def merge_runs(  # type: ignore[no-untyped-def]
         bbox[c, 2] = bbox[c, 3] = -1
     shift0 = frame[0, 0] * origin[0] + frame[0, 1] * origin[1] + frame[0, 2] * origin[2]
     shift1 = frame[1, 0] * origin[0] + frame[1, 1] * origin[1] + frame[1, 2] * origin[2]
+    i = 0
+    row = 0
     for r in range(n_runs):
-        c = run_comp[r]
-        counts[c] += run_len[r]
-        counts_low[c] += run_low[r]
+        comp = np.uintp(run_comp[r])
+        counts[comp] += run_len[r]
+        counts_low[comp] += run_low[r]
         for a in range(3):
-            sums[c, a] += run_sum[r, a]
-        lo[c, 0] = min(lo[c, 0], run_lo[r, 0] - shift0)
-        hi[c, 0] = max(hi[c, 0], run_hi[r, 0] - shift0)
-        lo[c, 1] = min(lo[c, 1], run_lo[r, 1] - shift1)
-        hi[c, 1] = max(hi[c, 1], run_hi[r, 1] - shift1)
-        lo[c, 2] = min(lo[c, 2], run_lo[r, 2])
-        hi[c, 2] = max(hi[c, 2], run_hi[r, 2])
+            sums[comp, a] += run_sum[r, a]
+        lo[comp, 0] = min(lo[comp, 0], run_lo[r, 0] - shift0)
+        hi[comp, 0] = max(hi[comp, 0], run_hi[r, 0] - shift0)
+        lo[comp, 1] = min(lo[comp, 1], run_lo[r, 1] - shift1)
+        hi[comp, 1] = max(hi[comp, 1], run_hi[r, 1] - shift1)
+        lo[comp, 2] = min(lo[comp, 2], run_lo[r, 2])
+        hi[comp, 2] = max(hi[comp, 2], run_hi[r, 2])
         k = run_start[r]
-        i = k // width
-        j = k - i * width
-        bbox[c, 0] = min(bbox[c, 0], j)
-        bbox[c, 1] = min(bbox[c, 1], i)
-        bbox[c, 2] = max(bbox[c, 2], j + run_len[r] - 1)
-        bbox[c, 3] = max(bbox[c, 3], i)
+        if k < row or k - row >= width:  # a new row (runs come in scan order): divide only then
+            i = k // width
+            row = i * width
+        j = k - row
+        bbox[comp, 0] = min(bbox[comp, 0], j)
+        bbox[comp, 1] = min(bbox[comp, 1], i)
+        bbox[comp, 2] = max(bbox[comp, 2], j + run_len[r] - 1)
+        bbox[comp, 3] = max(bbox[comp, 3], i)
     return n_comp
 
 

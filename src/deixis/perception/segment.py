@@ -188,14 +188,17 @@ def _size_flags(
 def _merge_groups(
     lo: NDArray[np.float64], hi: NDArray[np.float64], members: NDArray[np.int64]
 ) -> list[NDArray[np.int64]]:
-    """Groups of ``members`` whose in-plane boxes overlap (transitively); a few dozen at most, so a
-    pairwise test and a small union-find (scipy's sparse graph costs more than the whole frame)."""
+    """Groups of ``members`` whose in-plane boxes overlap (transitively), ordered by their first
+    member; a few dozen at most, so a pairwise test and a small union-find (scipy's sparse graph costs
+    more than the whole frame)."""
     n = members.size
-    if n <= 1:
+    if n > 1:
+        lo_m, hi_m = lo[members], hi[members]
+        ou = np.minimum(hi_m[:, None, 0], hi_m[None, :, 0]) - np.maximum(lo_m[:, None, 0], lo_m[None, :, 0])
+        ov = np.minimum(hi_m[:, None, 1], hi_m[None, :, 1]) - np.maximum(lo_m[:, None, 1], lo_m[None, :, 1])
+        pairs = np.nonzero(np.triu((ou > 0) & (ov > 0), 1))
+    if n <= 1 or pairs[0].size == 0:  # the usual case: every fragment on its own
         return [members[i : i + 1] for i in range(n)]
-    lo_m, hi_m = lo[members], hi[members]
-    ou = np.minimum(hi_m[:, None, 0], hi_m[None, :, 0]) - np.maximum(lo_m[:, None, 0], lo_m[None, :, 0])
-    ov = np.minimum(hi_m[:, None, 1], hi_m[None, :, 1]) - np.maximum(lo_m[:, None, 1], lo_m[None, :, 1])
     root = list(range(n))
 
     def find(x: int) -> int:
@@ -204,8 +207,8 @@ def _merge_groups(
             x = root[x]
         return x
 
-    for a, b in zip(*np.nonzero(np.triu((ou > 0) & (ov > 0), 1)), strict=True):
-        ra, rb = find(int(a)), find(int(b))
+    for a, b in zip(pairs[0].tolist(), pairs[1].tolist(), strict=True):
+        ra, rb = find(a), find(b)
         if ra != rb:
             root[max(ra, rb)] = min(ra, rb)
     groups: dict[int, list[int]] = {}
@@ -223,49 +226,51 @@ def _select(
     config: SegmentConfig,
     low: float,
 ) -> _Selection:
-    """Apply the object rules of the module docstring to per-component statistics."""
+    """Apply the object rules of the module docstring to per-component statistics.
+
+    Every frame pays for this, so it sticks to a handful of whole-array numpy operations: groups of one
+    component (nearly all of them) take their component's statistics by one fancy index, and only
+    merged groups are reduced one by one.
+    """
     wide, tall, floating = _size_flags(lo, hi, config, low)
-    sized = ~wide & ~tall & ~floating
+    sized = ~(wide | tall | floating)
     big = counts >= config.min_points
     rejected: list[tuple[int, str]] = []
-    for c in np.flatnonzero(big & ~sized):
+    for c in np.flatnonzero(big & ~sized).tolist():
         why = [
             w
             for w, flag in (("too large", wide[c]), ("too tall", tall[c]), ("not on the plane", floating[c]))
             if flag
         ]
-        rejected.append((int(c), ", ".join(why)))
+        rejected.append((c, ", ".join(why)))
     if config.merge_fragments:
-        fragments = np.flatnonzero(sized & (counts >= max(1, config.min_points // 2)))
-        groups = _merge_groups(lo, hi, fragments)
-        merged = {int(c) for g in groups if g.size > 1 for c in g}
-        groups += [
-            np.array([c]) for c in np.flatnonzero(sized & big) if int(c) not in merged and c not in fragments
-        ]
+        # Every object-sized component is a fragment (min_points // 2 <= min_points), so the groups of
+        # overlapping fragments cover them all.
+        groups = _merge_groups(lo, hi, np.flatnonzero(sized & (counts >= max(1, config.min_points // 2))))
     else:
         groups = [np.array([c]) for c in np.flatnonzero(sized & big)]
-    n = len(groups)
-    g_counts = np.array([counts[g].sum() for g in groups], dtype=np.int64)
-    g_sums = np.array([sums[g].sum(axis=0) for g in groups]).reshape(n, 3)
-    g_lo = np.array([lo[g].min(axis=0) for g in groups]).reshape(n, 3)
-    g_hi = np.array([hi[g].max(axis=0) for g in groups]).reshape(n, 3)
-    g_box = None
-    if bbox is not None:
-        g_box = np.array(
-            [np.r_[bbox[g, :2].min(axis=0), bbox[g, 2:].max(axis=0)] for g in groups], dtype=np.int64
-        ).reshape(n, 4)
+    first = np.array([g[0] for g in groups], dtype=np.int64)
+    g_counts, g_sums, g_lo, g_hi = counts[first], sums[first], lo[first], hi[first]
+    g_box = None if bbox is None else bbox[first]
+    for i, g in enumerate(groups):
+        if g.size > 1:
+            g_counts[i] = counts[g].sum()
+            g_sums[i] = sums[g].sum(axis=0)
+            g_lo[i] = lo[g].min(axis=0)
+            g_hi[i] = hi[g].max(axis=0)
+            if g_box is not None and bbox is not None:
+                g_box[i, :2] = bbox[g, :2].min(axis=0)
+                g_box[i, 2:] = bbox[g, 2:].max(axis=0)
     wide, tall, floating = _size_flags(g_lo, g_hi, config, low)
     prominent = g_hi[:, 2] >= low + config.min_prominence
-    ok = (g_counts >= config.min_points) & ~wide & ~tall & ~floating & prominent
-    for i in np.flatnonzero((g_counts >= config.min_points) & (wide | tall | floating)):
+    enough = g_counts >= config.min_points
+    for i in np.flatnonzero(enough & (wide | tall | floating)).tolist():
         rejected.append((int(groups[i][0]), "merged fragments too large"))
-    keep = np.flatnonzero(ok)
+    keep = np.flatnonzero(enough & ~(wide | tall | floating) & prominent)
     order = keep[np.argsort(g_sums[keep, 0] / g_counts[keep], kind="stable")]
-    n_small = int(np.count_nonzero(counts < config.min_points)) + int(
-        np.count_nonzero(~prominent & (g_counts >= config.min_points))
-    )
+    n_small = int(np.count_nonzero(counts < config.min_points)) + int(np.count_nonzero(~prominent & enough))
     return _Selection(
-        [groups[i] for i in order],
+        [groups[i] for i in order.tolist()],
         g_counts[order],
         g_sums[order],
         g_lo[order],
