@@ -93,20 +93,28 @@ def depth_to_cloud(depth, scale, fx, fy, cx, cy, min_depth, max_depth, out):  # 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
 def _moments_row(xb, yb, zb, plane, threshold, ref, inlier, acc):  # type: ignore[no-untyped-def]
     """Add the row's points within ``threshold`` of ``plane`` to the running moments ``acc`` (10,)
-    about ``ref`` (see :func:`plane_moments`), in pixel order; ``inlier`` is scratch (width,)."""
+    about ``ref`` (see :func:`plane_moments`), in pixel order. Vectorized: the inlier test and the
+    points about ``ref``, written over ``xb``, ``yb``, ``zb``; sequential: the sums. ``inlier`` is
+    scratch (width,)."""
     n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
-    w = xb.shape[0]
-    for j in range(w):  # vectorized: the inlier test
-        dist = ((zb[j] * n2 + d) + yb[j] * n1) + xb[j] * n0
-        inlier[j] = abs(dist) <= threshold  # False for NaN
     r0, r1, r2 = ref[0], ref[1], ref[2]
+    w = xb.shape[0]
+    for j in range(w):
+        x = xb[j]
+        y = yb[j]
+        z = zb[j]
+        dist = ((z * n2 + d) + y * n1) + x * n0
+        inlier[j] = abs(dist) <= threshold  # False for NaN
+        xb[j] = x - r0
+        yb[j] = y - r1
+        zb[j] = z - r2
     c, sx, sy, sz = acc[0], acc[1], acc[2], acc[3]
     sxx, sxy, sxz, syy, syz, szz = acc[4], acc[5], acc[6], acc[7], acc[8], acc[9]
-    for j in range(w):  # sequential: the sums
+    for j in range(w):
         if inlier[j]:
-            x = xb[j] - r0
-            y = yb[j] - r1
-            z = zb[j] - r2
+            x = xb[j]
+            y = yb[j]
+            z = zb[j]
             c += 1.0
             sx += x
             sy += y
@@ -349,15 +357,17 @@ def label_runs(  # type: ignore[no-untyped-def]
             if hgt > low and hgt <= max_height:
                 code = np.int32(0)
             lab[j] = code
-        left = joins[0]
+        # Joins: ``left[j]`` (object pixels j - 1 and j continue one run) and ``above[j]`` (pixel j
+        # and the one above are close; whether both are object pixels is up to the runs above).
+        left, above = joins[0], joins[1]
         for j in range(1, width):
             z = zb[j]
             tol = (z * z) * jump_quad + jump_abs
             dx = xb[j] - xb[j - 1]
             dy = yb[j] - yb[j - 1]
             dz = z - zb[j - 1]
-            left[j] = (dy * dy + dx * dx) + dz * dz < tol * tol
-        above = joins[1]
+            both = lab[j] >= 0 and lab[j - 1] >= 0
+            left[j] = both and (dy * dy + dx * dx) + dz * dz < tol * tol
         if i > 0:
             prev = xyz[(i + 1) & 1]
             xp, yp, zp = prev[0], prev[1], prev[2]
@@ -378,7 +388,7 @@ def label_runs(  # type: ignore[no-untyped-def]
                 continue
             a = j
             j += 1
-            while j < width and lab[np.uintp(j)] >= 0 and left[np.uintp(j)]:
+            while j < width and left[np.uintp(j)]:
                 j += 1
             r = n_runs
             n_runs += 1
