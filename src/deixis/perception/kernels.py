@@ -545,3 +545,169 @@ def gather_runs(points, n_runs, run_comp, run_start, run_len, remap, offsets, ou
             out_points[f + t, 2] = points[k0 + t, 2]
             out_index[f + t] = k0 + t
         fill[o] = f + run_len[r]
+
+
+#: Bits of the shape flags of :func:`select_objects`.
+TOO_LARGE = 1
+TOO_TALL = 2
+FLOATING = 4
+
+
+@numba.njit(cache=True, nogil=True)
+def _shape_flags(lo, hi, max_extent, max_object_height, max_bottom):  # type: ignore[no-untyped-def]
+    """Bits ``TOO_LARGE | TOO_TALL | FLOATING`` of one in-plane box ``lo``/``hi`` (3,)."""
+    f = 0
+    if max(hi[0] - lo[0], hi[1] - lo[1]) > max_extent:
+        f |= TOO_LARGE
+    if hi[2] > max_object_height:
+        f |= TOO_TALL
+    if lo[2] > max_bottom:
+        f |= FLOATING
+    return f
+
+
+@numba.njit(cache=True, nogil=True)
+def select_objects(  # type: ignore[no-untyped-def]
+    counts,
+    sums,
+    lo,
+    hi,
+    bbox,
+    min_points,
+    min_fragment,
+    max_extent,
+    max_object_height,
+    max_bottom,
+    min_top,
+    merge,
+):
+    """The object rules of :mod:`deixis.perception.segment` on per-component statistics, in one call.
+
+    Components (``counts``, ``sums``, bounds ``lo``/``hi`` of ``(u, v, h)``, pixel ``bbox``; give a
+    ``(0, 4)`` ``bbox`` for none) are grouped: with ``merge``, the components within the size limits
+    with at least ``min_fragment`` points, joined where their in-plane boxes overlap (transitively);
+    otherwise each component within the limits with at least ``min_points``. Groups are numbered by
+    their first component and merged in component order (sums added in that order). A group is an
+    object when it has ``min_points``, its merged box is within the limits and its top reaches
+    ``min_top``; objects are ordered by centroid ``x`` (stable). Plain IEEE arithmetic throughout.
+
+    Returns ``(flags, object_of, counts, sums, lo, hi, bbox, too_large, n_small)``: the shape bits
+    of each component, each component's object (``-1`` for none), the objects' merged statistics,
+    the first components of the groups with ``min_points`` whose merged box breaks the limits, and
+    the count of the components and groups dropped silently (fewer than ``min_points`` points, or
+    not prominent).
+    """
+    k = counts.shape[0]
+    has_box = bbox.shape[0] == k and k > 0
+    flags = np.zeros(k, dtype=np.int64)
+    for c in range(k):
+        flags[c] = _shape_flags(lo[c], hi[c], max_extent, max_object_height, max_bottom)
+    # Candidates, then groups over them (a union-find with the smaller root; few candidates).
+    cand = np.empty(k, dtype=np.int64)
+    n_cand = 0
+    for c in range(k):
+        if flags[c] == 0 and counts[c] >= (min_fragment if merge else min_points):
+            cand[n_cand] = c
+            n_cand += 1
+    root = np.arange(n_cand)
+    if merge:
+        for a in range(n_cand):
+            ca = cand[a]
+            for b in range(a + 1, n_cand):
+                cb = cand[b]
+                ou = min(hi[ca, 0], hi[cb, 0]) - max(lo[ca, 0], lo[cb, 0])
+                ov = min(hi[ca, 1], hi[cb, 1]) - max(lo[ca, 1], lo[cb, 1])
+                if ou > 0 and ov > 0:
+                    ra = a
+                    while root[ra] != ra:
+                        ra = root[ra]
+                    rb = b
+                    while root[rb] != rb:
+                        rb = root[rb]
+                    if ra < rb:
+                        root[rb] = ra
+                    elif rb < ra:
+                        root[ra] = rb
+    group = np.empty(n_cand, dtype=np.int64)
+    n_groups = 0
+    for a in range(n_cand):  # roots come before their members: groups in order of first component
+        r = a
+        while root[r] != r:
+            r = root[r]
+        if r == a:
+            group[a] = n_groups
+            n_groups += 1
+        else:
+            group[a] = group[r]
+    g_first = np.full(n_groups, -1, dtype=np.int64)
+    g_counts = np.zeros(n_groups, dtype=np.int64)
+    g_sums = np.zeros((n_groups, 3))
+    g_lo = np.empty((n_groups, 3))
+    g_hi = np.empty((n_groups, 3))
+    g_box = np.empty((n_groups, 4), dtype=np.int64)
+    for a in range(n_cand):
+        g = group[a]
+        c = cand[a]
+        if g_first[g] < 0:
+            g_first[g] = c
+            g_counts[g] = counts[c]
+            for t in range(3):
+                g_sums[g, t] = sums[c, t]
+                g_lo[g, t] = lo[c, t]
+                g_hi[g, t] = hi[c, t]
+            if has_box:
+                for t in range(4):
+                    g_box[g, t] = bbox[c, t]
+        else:
+            g_counts[g] += counts[c]
+            for t in range(3):
+                g_sums[g, t] += sums[c, t]
+                g_lo[g, t] = min(g_lo[g, t], lo[c, t])
+                g_hi[g, t] = max(g_hi[g, t], hi[c, t])
+            if has_box:
+                g_box[g, 0] = min(g_box[g, 0], bbox[c, 0])
+                g_box[g, 1] = min(g_box[g, 1], bbox[c, 1])
+                g_box[g, 2] = max(g_box[g, 2], bbox[c, 2])
+                g_box[g, 3] = max(g_box[g, 3], bbox[c, 3])
+    n_small = 0
+    for c in range(k):
+        if counts[c] < min_points:
+            n_small += 1
+    keep = np.empty(n_groups, dtype=np.int64)
+    n_keep = 0
+    too_large = np.empty(n_groups, dtype=np.int64)
+    n_large = 0
+    for g in range(n_groups):
+        if g_counts[g] < min_points:
+            continue
+        if _shape_flags(g_lo[g], g_hi[g], max_extent, max_object_height, max_bottom) != 0:
+            too_large[n_large] = g_first[g]
+            n_large += 1
+        elif g_hi[g, 2] >= min_top:
+            keep[n_keep] = g
+            n_keep += 1
+        if not g_hi[g, 2] >= min_top:
+            n_small += 1
+    keep = keep[:n_keep]
+    x = np.empty(n_keep)
+    for o in range(n_keep):
+        x[o] = g_sums[keep[o], 0] / g_counts[keep[o]]
+    order = keep[np.argsort(x, kind="mergesort")]
+    rank = np.full(n_groups, -1, dtype=np.int64)
+    for o in range(n_keep):
+        rank[order[o]] = o
+    object_of = np.full(k, -1, dtype=np.int64)
+    for a in range(n_cand):
+        object_of[cand[a]] = rank[group[a]]
+    o_box = g_box[order] if has_box else np.zeros((0, 4), dtype=np.int64)
+    return (
+        flags,
+        object_of,
+        g_counts[order],
+        g_sums[order],
+        g_lo[order],
+        g_hi[order],
+        o_box,
+        too_large[:n_large],
+        n_small,
+    )

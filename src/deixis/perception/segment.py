@@ -163,9 +163,10 @@ class _Buffers:
 
 @dataclass
 class _Selection:
-    """Objects chosen from component statistics: per object the member components and merged stats."""
+    """Objects chosen from component statistics: each component's object (``-1``: none), the objects'
+    merged statistics, the rejected components/groups with the reason, and the silently dropped."""
 
-    groups: list[NDArray[np.int64]]
+    object_of: NDArray[np.int64]
     counts: NDArray[np.int64]
     sums: NDArray[np.float64]
     lo: NDArray[np.float64]
@@ -173,48 +174,6 @@ class _Selection:
     bbox: NDArray[np.int64] | None
     rejected: list[tuple[int, str]]
     n_small: int
-
-
-def _size_flags(
-    lo: NDArray[np.float64], hi: NDArray[np.float64], config: SegmentConfig, low: float
-) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
-    ext = hi - lo
-    wide = np.maximum(ext[:, 0], ext[:, 1]) > config.max_extent
-    tall = hi[:, 2] > config.max_object_height
-    floating = lo[:, 2] > low + config.max_gap
-    return wide, tall, floating
-
-
-def _merge_groups(
-    lo: NDArray[np.float64], hi: NDArray[np.float64], members: NDArray[np.int64]
-) -> list[NDArray[np.int64]]:
-    """Groups of ``members`` whose in-plane boxes overlap (transitively), ordered by their first
-    member; a few dozen at most, so a pairwise test and a small union-find (scipy's sparse graph costs
-    more than the whole frame)."""
-    n = members.size
-    if n > 1:
-        lo_m, hi_m = lo[members], hi[members]
-        ou = np.minimum(hi_m[:, None, 0], hi_m[None, :, 0]) - np.maximum(lo_m[:, None, 0], lo_m[None, :, 0])
-        ov = np.minimum(hi_m[:, None, 1], hi_m[None, :, 1]) - np.maximum(lo_m[:, None, 1], lo_m[None, :, 1])
-        pairs = np.nonzero(np.triu((ou > 0) & (ov > 0), 1))
-    if n <= 1 or pairs[0].size == 0:  # the usual case: every fragment on its own
-        return [members[i : i + 1] for i in range(n)]
-    root = list(range(n))
-
-    def find(x: int) -> int:
-        while root[x] != x:
-            root[x] = root[root[x]]
-            x = root[x]
-        return x
-
-    for a, b in zip(pairs[0].tolist(), pairs[1].tolist(), strict=True):
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            root[max(ra, rb)] = min(ra, rb)
-    groups: dict[int, list[int]] = {}
-    for i in range(n):
-        groups.setdefault(find(i), []).append(i)
-    return [members[np.array(g)] for g in groups.values()]
 
 
 def _select(
@@ -226,58 +185,27 @@ def _select(
     config: SegmentConfig,
     low: float,
 ) -> _Selection:
-    """Apply the object rules of the module docstring to per-component statistics.
+    """Apply the object rules of the module docstring to per-component statistics (one numba call,
+    :func:`deixis.perception.kernels.select_objects`: every frame pays for this)."""
+    from deixis.perception import kernels
 
-    Every frame pays for this, so it sticks to a handful of whole-array numpy operations: groups of one
-    component (nearly all of them) take their component's statistics by one fancy index, and only
-    merged groups are reduced one by one.
-    """
-    wide, tall, floating = _size_flags(lo, hi, config, low)
-    sized = ~(wide | tall | floating)
-    big = counts >= config.min_points
-    rejected: list[tuple[int, str]] = []
-    for c in np.flatnonzero(big & ~sized).tolist():
-        why = [
-            w
-            for w, flag in (("too large", wide[c]), ("too tall", tall[c]), ("not on the plane", floating[c]))
-            if flag
-        ]
-        rejected.append((c, ", ".join(why)))
-    if config.merge_fragments:
-        # Every object-sized component is a fragment (min_points // 2 <= min_points), so the groups of
-        # overlapping fragments cover them all.
-        groups = _merge_groups(lo, hi, np.flatnonzero(sized & (counts >= max(1, config.min_points // 2))))
-    else:
-        groups = [np.array([c]) for c in np.flatnonzero(sized & big)]
-    first = np.array([g[0] for g in groups], dtype=np.int64)
-    g_counts, g_sums, g_lo, g_hi = counts[first], sums[first], lo[first], hi[first]
-    g_box = None if bbox is None else bbox[first]
-    for i, g in enumerate(groups):
-        if g.size > 1:
-            g_counts[i] = counts[g].sum()
-            g_sums[i] = sums[g].sum(axis=0)
-            g_lo[i] = lo[g].min(axis=0)
-            g_hi[i] = hi[g].max(axis=0)
-            if g_box is not None and bbox is not None:
-                g_box[i, :2] = bbox[g, :2].min(axis=0)
-                g_box[i, 2:] = bbox[g, 2:].max(axis=0)
-    wide, tall, floating = _size_flags(g_lo, g_hi, config, low)
-    prominent = g_hi[:, 2] >= low + config.min_prominence
-    enough = g_counts >= config.min_points
-    for i in np.flatnonzero(enough & (wide | tall | floating)).tolist():
-        rejected.append((int(groups[i][0]), "merged fragments too large"))
-    keep = np.flatnonzero(enough & ~(wide | tall | floating) & prominent)
-    order = keep[np.argsort(g_sums[keep, 0] / g_counts[keep], kind="stable")]
-    n_small = int(np.count_nonzero(counts < config.min_points)) + int(np.count_nonzero(~prominent & enough))
+    flags, object_of, g_counts, g_sums, g_lo, g_hi, g_box, too_large, n_small = kernels.select_objects(
+        counts, sums, lo, hi, np.zeros((0, 4), dtype=np.int64) if bbox is None else bbox,
+        config.min_points, max(1, config.min_points // 2), config.max_extent, config.max_object_height,
+        low + config.max_gap, low + config.min_prominence, config.merge_fragments,
+    )  # fmt: skip
+    reasons = (
+        (kernels.TOO_LARGE, "too large"),
+        (kernels.TOO_TALL, "too tall"),
+        (kernels.FLOATING, "not on the plane"),
+    )
+    rejected = [
+        (c, ", ".join(why for bit, why in reasons if flags[c] & bit))
+        for c in np.flatnonzero((flags != 0) & (counts >= config.min_points)).tolist()
+    ]
+    rejected += [(c, "merged fragments too large") for c in too_large.tolist()]
     return _Selection(
-        [groups[i] for i in order.tolist()],
-        g_counts[order],
-        g_sums[order],
-        g_lo[order],
-        g_hi[order],
-        None if g_box is None else g_box[order],
-        rejected,
-        n_small,
+        object_of, g_counts, g_sums, g_lo, g_hi, None if bbox is None else g_box, rejected, int(n_small)
     )
 
 
@@ -311,10 +239,8 @@ def _segment_flat(
     counts, lo, hi, sums, bbox = b.counts[:k], b.lo[:k], b.hi[:k], b.sums[:k], b.bbox[:k]
     low_counts = b.counts_low[:k]
     sel = _select(counts, sums, lo, hi, bbox, config, max(thr, config.min_height))
-    remap = np.full(max(k, 1), -1, dtype=np.int64)
-    for o, g in enumerate(sel.groups):
-        remap[g] = o
-    offsets = np.zeros(len(sel.groups) + 1, dtype=np.int64)
+    remap = sel.object_of if k else np.full(1, -1, dtype=np.int64)
+    offsets = np.zeros(sel.counts.shape[0] + 1, dtype=np.int64)
     np.cumsum(sel.counts, out=offsets[1:])
     total = int(offsets[-1])
     points = np.empty((total, 3), dtype=np.float32)
@@ -621,8 +547,8 @@ def segment_points(
     sums = np.zeros((n_clusters, 3))
     np.add.at(sums, labels[sel], pts[cand][sel])
     chosen = _select(counts, sums, lo, hi, None, config, low)
-    cluster_of = labels
-    groups = [cand[np.isin(cluster_of, g)] for g in chosen.groups]
+    object_of = np.where(labels >= 0, chosen.object_of[np.maximum(labels, 0)], -1) if n_clusters else labels
+    groups = [cand[object_of == o] for o in range(chosen.counts.shape[0])]
     idx = np.concatenate(groups) if groups else np.zeros(0, dtype=np.int64)
     offsets = np.concatenate([[0], np.cumsum([g.size for g in groups])]).astype(np.int64)
     rejected = _rejected(chosen, counts, counts, sums, lo, hi, None)
