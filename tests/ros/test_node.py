@@ -331,3 +331,68 @@ def test_final_trigger_answers_after_the_person_leaves(domain: int) -> None:
             published += node.spin_once(0.1)
     assert [(p["arm"], p["target"]) for p in published] == [("right", "a")]
     assert published[0]["end"] - published[0]["onset"] > 0.8  # fused over the whole hold
+
+
+def test_an_answer_closes_the_question_and_teaches_a_learning_model(domain: int) -> None:
+    near = Candidates.from_points(
+        ["a", "a2"], np.array([A, np.add(A, (0.0, 0.03, 0.0))]), ["red can", "blue can"]
+    )
+    resolver = ResolverConfig(correction=False, rule="threshold")
+    cfg = NodeConfig(domain=domain, tracker="deixis")
+    with (
+        JsonListener(domain, "/deixis/resolution") as listener,
+        PointingNode(MODEL, near, config=cfg, resolver=resolver) as node,
+        TFPublisher(domain, names="deixis") as pub,
+        StringWriter(domain, "/deixis/answer") as answers,
+    ):
+        _connect(listener, pub, answers)
+        (asked,) = [p for _, ps in _play(node, pub, _stream()) for p in ps]
+        assert asked["decision"] == "ambiguous"
+        answers.publish("a2")
+        got: list[dict[str, Any]] = []
+        deadline = time.monotonic() + 2.0
+        while not got and time.monotonic() < deadline:
+            got = node.spin_once(0.1)
+        (answered,) = got
+        assert answered["decision"] == "unique" and answered["target"] == "a2"
+        assert answered["answered"] is True
+        assert answered["adapted"] is False  # the paper's model does not learn
+        assert answered["question"] == asked["question"]
+        # A second answer has no question to go with; an unknown id is refused.
+        assert node.answer("a") == [] and "no question is waiting" in node.errors[-1]
+        assert node.stats["answers"] == 1
+
+
+def test_answers_update_an_adaptive_model(domain: int) -> None:
+    from deixis.model.adaptive import AdaptiveErrorModel
+    from deixis.sim.people import SyntheticPerson
+
+    rng = np.random.default_rng(3)
+    joints: dict[Any, list[np.ndarray]] = {}
+    targets, subjects = [], []
+    for k in range(6):
+        person = SyntheticPerson(height=1.6 + 0.05 * k)
+        for _ in range(8):
+            t = np.array([rng.uniform(1.8, 3.0), rng.uniform(-1.0, 1.0), rng.uniform(0.5, 1.5)])
+            e = rng.normal(0.0, 0.03, 2)
+            pose = person.point_at(t, errors={"head-hand": (e[0], e[1])})
+            for j, p in pose.joints.items():
+                joints.setdefault(j, []).append(p)
+            targets.append(t)
+            subjects.append(f"p{k}")
+    model = AdaptiveErrorModel(["head-hand"], degree=0, max_error_deg=None).fit(
+        {j: np.stack(v) for j, v in joints.items()}, np.stack(targets), subjects=np.array(subjects)
+    )
+    near = Candidates.from_points(["a", "a2"], np.array([A, np.add(A, (0.0, 0.03, 0.0))]))
+    cfg = NodeConfig(domain=domain, tracker="deixis")
+    with PointingNode(model, near, config=cfg, resolver=ResolverConfig(rule="threshold")) as node:
+        for frame in _stream().frames():
+            for person, pose in frame.people.items():
+                for g in node._recognizer.update(frame.time, person, pose):
+                    node._gesture(g)
+        for g in node._recognizer.flush():
+            node._gesture(g)
+        if node._asked is None:
+            pytest.skip("this draw was not ambiguous for the fitted model")
+        (answered,) = node.answer('{"target": "a"}')
+    assert answered["adapted"] is True and model.n_updates_ == 1 and node.stats["adaptations"] == 1

@@ -294,6 +294,7 @@ class NodeConfig:
     question_topic: str | None = "/deixis/question"
     request_topic: str | None = "/deixis/request"
     objects_topic: str | None = "/deixis/objects"
+    answer_topic: str | None = "/deixis/answer"
     listen: Listen = "always"
     trigger: Trigger = "fired"
     tracker: str = "openni"
@@ -328,6 +329,7 @@ class NodeConfig:
             "question": self.question_topic,
             "request": self.request_topic,
             "objects": self.objects_topic,
+            "answer": self.answer_topic,
         }
         return {k: v for k, v in roles.items() if v is not None}
 
@@ -415,10 +417,13 @@ class PointingNode:
                 "requests",
                 "timeouts",
                 "objects_updates",
+                "answers",
+                "adaptations",
                 "bad_messages",
             ),
             0,
         )
+        self._asked: tuple[PointingGesture, dict[str, Any]] | None = None
         #: The last problems with received messages (newest last).
         self.errors: deque[str] = deque(maxlen=20)
 
@@ -444,6 +449,7 @@ class PointingNode:
 
         self._request_reader = reader("request")
         self._objects_reader = reader("objects")
+        self._answer_reader = reader("answer")
         self._resolution_writer = writer("resolution")
         self._question_writer = writer("question")
         self._string = String
@@ -452,7 +458,7 @@ class PointingNode:
         self._waitset.attach(self._guard)
         any_state = core.SampleState.Any | core.ViewState.Any | core.InstanceState.Any
         self._conditions = []
-        for r in (self._tf_reader, self._request_reader, self._objects_reader):
+        for r in (self._tf_reader, self._request_reader, self._objects_reader, self._answer_reader):
             if r is not None:
                 cond = core.ReadCondition(r, any_state)
                 self._waitset.attach(cond)
@@ -544,6 +550,11 @@ class PointingNode:
                     n += 1
                     if hasattr(sample, "data"):
                         self._objects_in(str(sample.data))
+            if self._answer_reader is not None:
+                for sample in self._answer_reader.take(N=TOPIC_DEPTH):
+                    n += 1
+                    if hasattr(sample, "data"):
+                        published += self.answer(str(sample.data))
             for sample in self._tf_reader.take(N=TF_DEPTH):
                 n += 1
                 if hasattr(sample, "transforms"):
@@ -704,6 +715,43 @@ class PointingNode:
             return []
         return self._gesture(g)
 
+    def answer(self, text: str) -> list[dict[str, Any]]:
+        """The person answered the last question: ``text`` is the chosen candidate's id (or JSON
+        ``{"target": id}``). Publishes that gesture's resolution again as ``unique`` with
+        ``"answered": true``, and, when the model can learn from a labelled gesture (it has
+        ``update(pose, target, arm=)``, as :class:`~deixis.model.adaptive.AdaptiveErrorModel` does),
+        teaches it the person's pointing (``"adapted"``). Returns what was published."""
+        choice = text.strip()
+        if choice.startswith("{"):
+            try:
+                data = json.loads(choice)
+                choice = str(data["target"]).strip()
+            except (ValueError, KeyError, TypeError):
+                self._error(f'answer: expected a candidate id or {{"target": id}}, got {text[:60]!r}')
+                return []
+        pending = self._asked
+        if pending is None:
+            self._error(f"answer {choice!r}: no question is waiting for an answer")
+            return []
+        gesture, payload = pending
+        positions = {c["id"]: c.get("position") for c in payload.get("candidates", [])}
+        if choice not in positions:
+            self._error(f"answer {choice!r}: not one of the candidates asked about ({', '.join(positions)})")
+            return []
+        self._asked = None
+        adapted = False
+        update = getattr(self.model, "update", None)
+        if callable(update) and positions[choice] is not None:
+            adapted = bool(update(gesture.pose, np.asarray(positions[choice]), arm=gesture.arm))
+            self.stats["adaptations"] += int(adapted)
+        self.stats["answers"] += 1
+        answered = {**payload, "decision": "unique", "target": choice, "answered": True, "adapted": adapted}
+        text_out = json.dumps(answered, allow_nan=False)
+        self._resolution_writer.write(self._string(data=text_out))
+        if self._on_publish is not None:
+            self._on_publish("resolution", answered)
+        return [answered]
+
     def _gesture(self, g: PointingGesture) -> list[dict[str, Any]]:
         from deixis.gesture.pipeline import resolve_gesture
 
@@ -722,6 +770,8 @@ class PointingNode:
             payload = resolve_gesture(g, self.model, self._candidates, config=self.resolver).to_dict()
         if request is not None:
             payload["request"] = request
+        if payload.get("decision") == "ambiguous":
+            self._asked = (g, payload)
         return self._publish(payload)
 
     def _publish(self, payload: dict[str, Any]) -> list[dict[str, Any]]:
