@@ -156,4 +156,9 @@ def test_bad_node_config(changes: dict[str, object], match: str) -> None:
 
 def test_node_config_topics() -> None:
     cfg = NodeConfig(question_topic=None, objects_topic=None)
-    assert cfg.topics() == {"tf": "/tf", "resolution": "/deixis/resolution", "request": "/deixis/request"}
+    assert cfg.topics() == {
+        "tf": "/tf",
+        "resolution": "/deixis/resolution",
+        "request": "/deixis/request",
+        "answer": "/deixis/answer",
+    }
