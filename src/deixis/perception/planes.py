@@ -19,6 +19,7 @@ camera, up is ``(0, -1, 0)``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,18 +118,29 @@ def _oriented(normal: NDArray[np.float64], offset: float) -> Plane:
 
 def plane_from_moments(moments: NDArray[np.float64], ref: NDArray[np.float64]) -> tuple[Plane, float]:
     """Least-squares plane (and rms distance) from ``[n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz]``
-    accumulated about ``ref``."""
-    n = moments[0]
+    accumulated about ``ref``.
+
+    Runs once per tracked frame, after the kernels have swept the caches: the covariance is built from
+    Python floats (the same IEEE operations as the array expression ``S / n - outer(mean, mean)``) so
+    that only the eigen-decomposition is a numpy call.
+    """
+    n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz = moments[:10].tolist()
     if n < 3:
         raise GeometryError(f"need at least 3 points to fit a plane, got {int(n)}")
-    mean = moments[1:4] / n
-    sxx, sxy, sxz, syy, syz, szz = moments[4:10] / n
-    cov = np.array([[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]]) - np.outer(mean, mean)
+    mx, my, mz = sx / n, sy / n, sz / n
+    cov = np.array(
+        [
+            [sxx / n - mx * mx, sxy / n - mx * my, sxz / n - mx * mz],
+            [sxy / n - my * mx, syy / n - my * my, syz / n - my * mz],
+            [sxz / n - mz * mx, syz / n - mz * my, szz / n - mz * mz],
+        ]
+    )
     evals, evecs = np.linalg.eigh(cov)
     normal = evecs[:, 0]
     if not np.all(np.isfinite(normal)) or evals[1] <= 1e-14:
         raise GeometryError("the points are collinear or coincide: no plane through them")
-    centroid = ref + mean
+    r0, r1, r2 = ref.tolist()
+    centroid = np.array([r0 + mx, r1 + my, r2 + mz])
     plane = _oriented(normal, -float(normal @ centroid))
     return plane, float(np.sqrt(max(evals[0], 0.0)))
 
@@ -289,7 +301,6 @@ class PlaneTracker:
         """Like :meth:`update`, given the inlier ``moments`` of the current plane (accumulated about
         ``ref``, see :func:`deixis.perception.kernels.plane_moments`) already computed for ``points``
         (the fused depth-to-cloud fast path); falls back to RANSAC on ``points``."""
-        flat = _flat(points)
         if self._last is not None and moments[0] >= 3:
             try:
                 plane, rms = plane_from_moments(moments, ref)
@@ -299,13 +310,13 @@ class PlaneTracker:
                 fit = self._judge(plane, int(moments[0]), rms, int(moments[10]))
                 if fit is not None:
                     return fit
-        return self._reestimate(flat)
+        return self._reestimate(_flat(points))
 
     def _judge(self, plane: Plane, n_in: int, rms: float, n_valid: int) -> PlaneFit | None:
         last = self._last
         assert last is not None
         support = n_in / n_valid if n_valid else 0.0
-        turn = float(np.arccos(np.clip(plane.normal @ last.plane.normal, -1.0, 1.0)))
+        turn = math.acos(min(max(float(plane.normal @ last.plane.normal), -1.0), 1.0))
         shift = abs(plane.offset - last.plane.offset)
         if (
             support >= self.keep * self._reference_support
