@@ -122,7 +122,8 @@ def _reference_select(
 
     def bits(lo_: np.ndarray, hi_: np.ndarray) -> int:
         ext = hi_ - lo_
-        return int(max(ext[0], ext[1]) > max_extent) + 2 * int(hi_[2] > max_height) + 4 * int(lo_[2] > max_bottom)
+        wide = int(max(ext[0], ext[1]) > max_extent)
+        return wide + 2 * int(hi_[2] > max_height) + 4 * int(lo_[2] > max_bottom)
 
     k = len(counts)
     shape = [bits(lo[c], hi[c]) for c in range(k)]
