@@ -84,6 +84,43 @@ def reference_front_end(
     return [np.flatnonzero(labels == k) for k in np.flatnonzero(sizes >= min_points)]
 
 
+def _stages(segmenter: Any, depth: Any, repeat: int) -> dict[str, float | str]:
+    """Median milliseconds of the tracked front end's two pixel sweeps, each timed alone on the same
+    frame: ``cloud_ms`` (depth -> cloud + the tracked plane's moments) and ``label_ms`` (the labelling
+    and the merge of runs into components). The rest of a frame (the plane refit, the object rules,
+    building the Scene) is mostly Python and numpy, which run slower inside the pipeline than alone,
+    from caches the sweeps have just emptied, so it is not reported as a difference."""
+    from deixis.perception import kernels
+    from deixis.perception.objects import plane_frame
+
+    k, cfg, b = segmenter.intrinsics, segmenter.config, segmenter._buffers
+    plane = segmenter.tracker.plane
+    flat = segmenter.cloud.reshape(-1, 3)
+    p4 = np.array([*plane.normal, plane.offset])
+    ref = -plane.offset * plane.normal
+    moments = np.zeros(11)
+    rows, origin = plane_frame(plane)
+    thr = cfg.plane.threshold
+
+    def cloud() -> None:
+        kernels.depth_to_cloud_moments(
+            depth, 0.001, k.fx, k.fy, k.cx, k.cy, cfg.min_depth, cfg.max_depth, p4, thr, ref, flat, moments
+        )
+
+    def label() -> None:
+        n_runs, _ = kernels.label_runs(
+            flat, k.width, p4, rows, thr, cfg.min_height, cfg.max_height, cfg.jump_abs, cfg.jump_quad,
+            b.labels, b.parent, b.run_start, b.run_len, b.run_low, b.run_sum, b.run_lo, b.run_hi,
+            cfg.max_object_height,
+        )  # fmt: skip
+        kernels.merge_runs(
+            n_runs, k.width, b.parent, b.run_comp, b.run_start, b.run_len, b.run_low, b.run_sum,
+            b.run_lo, b.run_hi, rows, origin, b.counts, b.counts_low, b.sums, b.lo, b.hi, b.bbox,
+        )  # fmt: skip
+
+    return {"cloud_ms": time_call(cloud, repeat) * 1e3, "label_ms": time_call(label, repeat) * 1e3}
+
+
 def _front_end(
     depth: Any, intrinsics: Any, config: Any, ctx: BenchContext, names: tuple[str, str], what: str
 ) -> dict[str, BenchResult]:
@@ -94,6 +131,7 @@ def _front_end(
     fresh = SceneSegmenter(intrinsics, config, track=False, rng=ctx.seed)
     scene = fresh.segment(depth)
     t_tracked = time_call(lambda: tracked.segment(depth), ctx.repeat)
+    stages = _stages(tracked, depth, ctx.repeat) if np.issubdtype(depth.dtype, np.integer) else {}
     t_fresh = time_call(lambda: fresh.segment(depth), ctx.repeat)
     ref_repeat = 1 if ctx.quick else max(1, ctx.repeat // 10)
     t_ref = time_call(
@@ -108,7 +146,7 @@ def _front_end(
             t_tracked,
             t_ref,
             reference,
-            {**common, "budget_ms": 3.0},
+            {**common, "budget_ms": 3.0, **stages},
         ),
         "reestimated": BenchResult(
             names[1],

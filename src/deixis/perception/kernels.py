@@ -310,12 +310,13 @@ def label_runs(  # type: ignore[no-untyped-def]
     of a living-room frame. Run arrays need room for every run (at most one per pixel). Returns
     ``(n_runs, n_object_pixels)``.
 
-    Each row is done in three steps: branch-free (vectorized) loops compute every pixel's
-    coordinates, height, in-plane position, label code and its joins to the left and upper
-    neighbours into row buffers; a scan cuts the row into runs and sums each run's pixels in order;
-    and each run is joined to the runs above it that overlap it, one test per overlapping pair of runs
-    (the first joined pixel pair), not per pixel. Indices inside a row are unsigned, so numba drops its
-    negative-index wraparound from the inner loops.
+    Each row is done in steps: a branch-free (vectorized) loop computes every pixel's coordinates,
+    height and label code into row buffers; rows without object pixels stop there; between the first
+    and the last object pixel, branch-free loops find the joins to the left and upper neighbours; a
+    scan cuts the row into runs and sums each run's pixels in order (computing the in-plane position
+    of those pixels only); and each run is joined to the runs above it that overlap it, one test per
+    overlapping pair of runs (the first joined pixel pair), not per pixel. Indices inside a row are
+    unsigned, so numba drops its negative-index wraparound from the inner loops.
     """
     n = points.shape[0]
     height = n // width
@@ -326,8 +327,9 @@ def label_runs(  # type: ignore[no-untyped-def]
     low = max(inlier_threshold, min_height)
     inf = np.inf
     xyz = np.empty((2, 3, width))  # this row's and the previous row's coordinates, alternating
-    hq = np.empty((3, width))  # height, u, v
-    joins = np.zeros((2, width), dtype=np.bool_)  # joined to the left, to the pixel above
+    hb = np.empty(width)  # heights
+    left_all = np.zeros(width, dtype=np.bool_)  # joined to the left
+    above_all = np.zeros(width, dtype=np.bool_)  # joined to the pixel above
     n_runs = 0
     n_pix = 0
     prev_first = 0  # the first run of the row above
@@ -337,7 +339,6 @@ def label_runs(  # type: ignore[no-untyped-def]
         lab = labels[row : row + width]
         cur = xyz[i & 1]
         xb, yb, zb = cur[0], cur[1], cur[2]
-        hb, qu, qv = hq[0], hq[1], hq[2]
         for j in range(width):
             x = np.float64(p[3 * j])
             y = np.float64(p[3 * j + 1])
@@ -347,8 +348,6 @@ def label_runs(  # type: ignore[no-untyped-def]
             zb[j] = z
             hgt = ((x * n0 + d) + y * n1) + z * n2
             hb[j] = hgt
-            qu[j] = (y * f01 + x * f00) + z * f02
-            qv[j] = (y * f11 + x * f10) + z * f12
             code = np.int32(-3)
             if abs(hgt) <= inlier_threshold:
                 code = np.int32(-2)
@@ -357,38 +356,55 @@ def label_runs(  # type: ignore[no-untyped-def]
             if hgt > low and hgt <= max_height:
                 code = np.int32(0)
             lab[j] = code
-        # Joins: ``left[j]`` (object pixels j - 1 and j continue one run) and ``above[j]`` (pixel j
-        # and the one above are close; whether both are object pixels is up to the runs above).
-        left, above = joins[0], joins[1]
-        for j in range(1, width):
-            z = zb[j]
+        start = width  # the row's object pixels lie in [start, end)
+        for j in range(width):
+            if lab[j] >= 0:
+                start = j
+                break
+        end = 0
+        for j in range(width - 1, start - 1, -1):
+            if lab[j] >= 0:
+                end = j + 1
+                break
+        if end == 0:  # no object pixel in this row (most rows of a tabletop frame)
+            prev_first = n_runs
+            continue
+        # Joins over [start, end): ``left`` (object pixels j - 1 and j continue one run) and ``above``
+        # (pixel j and the one above are close; whether both are object pixels is up to the runs).
+        xs, ys, zs = xb[start:end], yb[start:end], zb[start:end]
+        left, above = left_all[start:end], above_all[start:end]
+        ls = lab[start:end]
+        left[0] = False
+        for j in range(1, end - start):
+            z = zs[j]
             tol = (z * z) * jump_quad + jump_abs
-            dx = xb[j] - xb[j - 1]
-            dy = yb[j] - yb[j - 1]
-            dz = z - zb[j - 1]
-            both = lab[j] >= 0 and lab[j - 1] >= 0
+            dx = xs[j] - xs[j - 1]
+            dy = ys[j] - ys[j - 1]
+            dz = z - zs[j - 1]
+            both = ls[j] >= 0 and ls[j - 1] >= 0
             left[j] = both and (dy * dy + dx * dx) + dz * dz < tol * tol
         if i > 0:
             prev = xyz[(i + 1) & 1]
-            xp, yp, zp = prev[0], prev[1], prev[2]
-            for j in range(width):
-                z = zb[j]
+            xp, yp, zp = prev[0][start:end], prev[1][start:end], prev[2][start:end]
+            for j in range(end - start):
+                z = zs[j]
                 tol = (z * z) * jump_quad + jump_abs
-                dx = xb[j] - xp[j]
-                dy = yb[j] - yp[j]
+                dx = xs[j] - xp[j]
+                dy = ys[j] - yp[j]
                 dz = z - zp[j]
                 above[j] = (dy * dy + dx * dx) + dz * dz < tol * tol
+        left, above = left_all, above_all
         first = n_runs
         up = prev_first
         row_up = row - width
-        j = 0
-        while j < width:
+        j = start
+        while j < end:
             if lab[np.uintp(j)] < 0:
                 j += 1
                 continue
             a = j
             j += 1
-            while j < width and left[np.uintp(j)]:
+            while j < end and left[np.uintp(j)]:
                 j += 1
             r = n_runs
             n_runs += 1
@@ -407,11 +423,14 @@ def label_runs(  # type: ignore[no-untyped-def]
                 h2 = max(h2, hgt)
                 if hgt <= stats_height:
                     cnt += 1
-                    s0 += xb[ut]
-                    s1 += yb[ut]
-                    s2 += zb[ut]
-                    q0 = qu[ut]
-                    q1 = qv[ut]
+                    x = xb[ut]
+                    y = yb[ut]
+                    z = zb[ut]
+                    s0 += x
+                    s1 += y
+                    s2 += z
+                    q0 = (y * f01 + x * f00) + z * f02
+                    q1 = (y * f11 + x * f10) + z * f12
                     l0 = min(l0, q0)
                     h0 = max(h0, q0)
                     l1 = min(l1, q1)
