@@ -10,8 +10,9 @@ a least-squares refit, then Euclidean clustering of the points above the plane w
 0.4 s per frame here) is not a dependency and is not run.
 
 With ``../shared/data/rgbd-pointing`` present, ``perception.real_*`` time the MIT RealSense frame 0,
-whose seated person, sofa and wall leave about 230k of the 307k pixels above the floor (the worst
-case for the labelling sweep). ``perception.groundtruth`` reports the corner-to-3D accuracy.
+whose seated person, sofa and wall leave 212k of the 307k pixels above the floor band (the worst
+case for the labelling sweep; ``object_pixels``). ``perception.groundtruth`` reports the
+corner-to-3D accuracy.
 """
 
 from __future__ import annotations
@@ -87,9 +88,10 @@ def reference_front_end(
 def _stages(segmenter: Any, depth: Any, repeat: int) -> dict[str, float | str]:
     """Median milliseconds of the tracked front end's two pixel sweeps, each timed alone on the same
     frame: ``cloud_ms`` (depth -> cloud + the tracked plane's moments) and ``label_ms`` (the labelling
-    and the merge of runs into components). The rest of a frame (the plane refit, the object rules,
-    building the Scene) is mostly Python and numpy, which run slower inside the pipeline than alone,
-    from caches the sweeps have just emptied, so it is not reported as a difference."""
+    and the merge of runs into components), and the frame's ``object_pixels`` (above the plane band,
+    below ``max_height``: what the labelling has to join). The rest of a frame (the plane refit, the
+    object rules, building the Scene) is mostly Python and numpy, which run slower inside the pipeline
+    than alone, from caches the sweeps have just emptied, so it is not reported as a difference."""
     from deixis.perception import kernels
     from deixis.perception.objects import plane_frame
 
@@ -107,8 +109,8 @@ def _stages(segmenter: Any, depth: Any, repeat: int) -> dict[str, float | str]:
             depth, 0.001, k.fx, k.fy, k.cx, k.cy, cfg.min_depth, cfg.max_depth, p4, thr, ref, flat, moments
         )
 
-    def label() -> None:
-        n_runs, _ = kernels.label_runs(
+    def label() -> int:
+        n_runs, n_pix = kernels.label_runs(
             flat, k.width, p4, rows, thr, cfg.min_height, cfg.max_height, cfg.jump_abs, cfg.jump_quad,
             b.labels, b.parent, b.run_start, b.run_len, b.run_low, b.run_sum, b.run_lo, b.run_hi,
             cfg.max_object_height,
@@ -117,8 +119,13 @@ def _stages(segmenter: Any, depth: Any, repeat: int) -> dict[str, float | str]:
             n_runs, k.width, b.parent, b.run_comp, b.run_start, b.run_len, b.run_low, b.run_sum,
             b.run_lo, b.run_hi, rows, origin, b.counts, b.counts_low, b.sums, b.lo, b.hi, b.bbox,
         )  # fmt: skip
+        return int(n_pix)
 
-    return {"cloud_ms": time_call(cloud, repeat) * 1e3, "label_ms": time_call(label, repeat) * 1e3}
+    return {
+        "cloud_ms": time_call(cloud, repeat) * 1e3,
+        "label_ms": time_call(label, repeat) * 1e3,
+        "object_pixels": float(label()),
+    }
 
 
 def _front_end(
