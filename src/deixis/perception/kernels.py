@@ -8,7 +8,10 @@ implementation details of :mod:`deixis.perception.cloud`, :mod:`deixis.perceptio
 
 Label codes written by :func:`label_runs` (``labels`` array, one per pixel): ``>= 0`` the pixel's
 run, ``-1`` invalid depth, ``-2`` plane inlier, ``-3`` excluded (below the plane, too low or too high
-above it).
+above it). :func:`select_objects` applies the object rules to the components' statistics.
+
+Speed (see ``docs/PERCEPTION.md``): the sweeps go row by row, with branch-free loops that numba
+vectorizes into row buffers, and the sequential parts (run scans, sums in pixel order) reading those.
 """
 
 from __future__ import annotations
@@ -27,11 +30,13 @@ PLANE = -2
 EXCLUDED = -3
 
 
-#: Fast-math without reassociation, for the kernels whose results must not depend on how the loops are
-#: vectorized: expressions are evaluated in the order written (multiply-adds may still be fused, the
-#: same way in scalar and vector code), and sums accumulate in pixel order. The expression orders below
-#: are the ones the earlier, scalar kernels compiled to, so the clouds, plane moments and segment
-#: statistics are bit-for-bit those of the scalar versions.
+#: Fast-math without reassociation, for the cloud kernels, whose results must not depend on how their
+#: loops are vectorized: expressions are evaluated in the order written (multiply-adds may still be
+#: fused, the same way in scalar and vector code) and sums accumulate in pixel order. The orders
+#: written are the ones the earlier scalar kernels compiled to, so clouds and plane moments are bit for
+#: bit theirs (on integer depth). :func:`label_runs` keeps ``_FAST``: compiled with it, its row loops
+#: reproduce the earlier kernel's heights, in-plane positions and sums exactly (checked on the 76 real
+#: frames), and its sums are sequential loops that the vectorizer leaves alone.
 _ORDERED = {"contract", "nsz", "arcp"}
 
 
