@@ -103,11 +103,9 @@ def register(app: typer.Typer) -> None:
         json_out: Annotated[bool, typer.Option("--json", help="Print JSON (one line per gesture).")] = False,
     ) -> None:
         """Resolve one pointing posture (--joints) or every gesture in a recording (--skeleton)."""
-        from deixis.cli.common import echo_json, parse_vector
+        from deixis.cli.common import echo_json, model_for, parse_vector
         from deixis.errors import InputError
-        from deixis.geometry.rays import RaySpec
         from deixis.model.angular import AngularErrorModel
-        from deixis.model.base import load_model
         from deixis.resolve.decide import ResolverConfig, resolve
         from deixis.resolve.io import read_joints_json, read_object_cloud, read_targets_csv
 
@@ -115,16 +113,7 @@ def register(app: typer.Typer) -> None:
             raise InputError("give exactly one of --joints (one posture) or --skeleton (a recording)")
         if (targets is None) == (objects is None):
             raise InputError("give exactly one of --targets (point targets) or --objects (a labelled cloud)")
-        if model is None:
-            spec = RaySpec.parse(ray or "elbow-hand")
-            if spec.name not in ("elbow-hand", "head-hand"):
-                raise InputError(f"no preset for ray {spec.name!r}: pass --model with a fitted model JSON")
-            model = "NI-Elbow-Hand" if spec.name == "elbow-hand" else "NI-Head-Hand"
-        pm = load_model(model, metric="paper" if paper_metric else None)
-        if ray is not None and RaySpec.parse(ray).name not in pm.rays:
-            raise InputError(
-                f"model {model!r} reads the {', '.join(pm.rays)} ray, not {RaySpec.parse(ray).name}"
-            )
+        pm = model_for(ray, model, metric="paper" if paper_metric else None)
         if isinstance(pm, AngularErrorModel) and frame != pm.frame:
             pm = AngularErrorModel.from_dict({**pm.to_dict(), "frame": frame})
         config = ResolverConfig(d_thresh=d_thresh, rule=rule, ratio=ratio, correction=not no_correction)  # type: ignore[arg-type]

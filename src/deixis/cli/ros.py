@@ -123,27 +123,16 @@ def register(app: typer.Typer) -> None:
         """Resolve live pointing gestures from skeleton TF; publish them on /deixis/resolution."""
         from rich.console import Console
 
-        from deixis.cli.common import echo_json, parse_vector
+        from deixis.cli.common import echo_json, model_for, parse_vector
         from deixis.errors import InputError
-        from deixis.geometry.rays import RaySpec
         from deixis.gesture.recognizer import GestureConfig
-        from deixis.model.base import load_model
         from deixis.resolve.decide import ResolverConfig
         from deixis.resolve.io import read_object_cloud, read_targets_csv
         from deixis.ros.node import NodeConfig, PointingNode
 
         if targets is not None and objects is not None:
             raise InputError("give at most one of --targets and --objects (or neither, for /deixis/objects)")
-        if model is None:
-            spec = RaySpec.parse(ray or "elbow-hand")
-            if spec.name not in ("elbow-hand", "head-hand"):
-                raise InputError(f"no preset for ray {spec.name!r}: pass --model with a fitted model JSON")
-            model = "NI-Elbow-Hand" if spec.name == "elbow-hand" else "NI-Head-Hand"
-        pm = load_model(model)
-        if ray is not None and RaySpec.parse(ray).name not in pm.rays:
-            raise InputError(
-                f"model {model!r} reads the {', '.join(pm.rays)} ray, not {RaySpec.parse(ray).name}"
-            )
+        pm = model_for(ray, model)
         cands = None
         if targets is not None:
             cands = read_targets_csv(targets)

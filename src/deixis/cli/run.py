@@ -32,8 +32,8 @@ def register(app: typer.Typer) -> None:
             ),
         ] = None,
         ray: Annotated[
-            str, typer.Option(help="elbow-hand or head-hand (for the default preset model).")
-        ] = "elbow-hand",
+            str | None, typer.Option(help="Ray: elbow-hand (default) or head-hand; picks the preset model.")
+        ] = None,
         model: Annotated[str | None, typer.Option(help="Preset or model JSON (default: NI-<ray>).")] = None,
         sensor: Annotated[str, typer.Option(help="Segmentation preset: kinect or realsense.")] = "kinect",
         fps: Annotated[float, typer.Option(help="Frame rate of a folder without times.csv.")] = 30.0,
@@ -71,10 +71,9 @@ def register(app: typer.Typer) -> None:
         from rich.console import Console
         from rich.progress import Progress
 
-        from deixis.cli.common import echo_json
+        from deixis.cli.common import echo_json, model_for
         from deixis.errors import InputError
         from deixis.gesture.recognizer import GestureConfig
-        from deixis.model.base import load_model
         from deixis.perception.intrinsics import load_intrinsics
         from deixis.perception.segment import preset
         from deixis.pose.mediapipe import default_model_path
@@ -85,9 +84,7 @@ def register(app: typer.Typer) -> None:
         path = pose_model or default_model_path()
         if path is None:
             raise InputError("no pose model: pass --pose-model PATH (a MediaPipe pose_landmarker .task file)")
-        if ray not in ("elbow-hand", "head-hand") and model is None:
-            raise InputError(f"no preset for ray {ray!r}: pass --model with a fitted model JSON")
-        pm = load_model(model or ("NI-Elbow-Hand" if ray == "elbow-hand" else "NI-Head-Hand"))
+        pm = model_for(ray, model)
         config = ResolverConfig(d_thresh=d_thresh, rule=rule, ratio=ratio)  # type: ignore[arg-type]
         src = open_rgbd(
             source,

@@ -185,6 +185,10 @@ class MediaPipePose:
     ) -> None:
         self.close()
 
-    def __del__(self) -> None:  # close quietly if the caller forgot (MediaPipe's own __del__ is noisy)
-        with contextlib.suppress(Exception):
+    def __del__(self) -> None:
+        # Close quietly if the caller forgot (MediaPipe's own __del__ is noisy). Plain try/except, not
+        # contextlib.suppress: at interpreter shutdown module globals may already be gone.
+        try:  # noqa: SIM105
             self.close()
+        except Exception:
+            pass
