@@ -44,6 +44,8 @@ def targets(tmp_path: Path) -> Path:
     return path
 
 
+# Waits below are "until it happens" with generous limits: a loaded CI machine can take seconds to start
+# a DDS participant, and a passing test never waits the whole limit.
 @contextmanager
 def _background(fn: Callable[[], object]) -> Iterator[None]:
     errors: list[BaseException] = []
@@ -59,7 +61,7 @@ def _background(fn: Callable[[], object]) -> Iterator[None]:
     try:
         yield
     finally:
-        thread.join(10.0)
+        thread.join(60.0)
         assert not thread.is_alive()
         if errors:
             raise errors[0]
@@ -68,11 +70,11 @@ def _background(fn: Callable[[], object]) -> Iterator[None]:
 def test_run_prints_the_resolution(domain: int, targets: Path) -> None:
     def player() -> None:
         with TFPublisher(domain) as pub:
-            assert pub.wait_for_subscribers(5.0)
+            assert pub.wait_for_subscribers(30.0)
             play_stream(_stream(), pub, speed=4.0)
 
     args = ["ros", "run", "--targets", str(targets), "--ray", "head-hand", "--no-correction"]
-    args += ["--domain", str(domain), "--duration", "5.0", "--count", "1", "--json"]
+    args += ["--domain", str(domain), "--duration", "30", "--count", "1", "--json"]
     with _background(player):
         result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
@@ -94,7 +96,7 @@ def test_play_feeds_a_node(domain: int, tmp_path: Path) -> None:
     published: list[dict[str, object]] = []
 
     def spin() -> None:
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 30.0
         while not published and time.monotonic() < deadline:
             published.extend(node.spin_once(0.1))
 
@@ -110,12 +112,12 @@ def test_echo_prints_what_is_published(domain: int) -> None:
 
     def talker() -> None:
         with StringWriter(domain, "/deixis/resolution") as w:
-            assert w.wait_for_subscribers(5.0)
+            assert w.wait_for_subscribers(30.0)
             w.publish(payload)
 
     with _background(talker):
         result = runner.invoke(
-            app, ["ros", "echo", "--domain", str(domain), "--count", "1", "--json", "--duration", "5"]
+            app, ["ros", "echo", "--domain", str(domain), "--count", "1", "--json", "--duration", "30"]
         )
     assert result.exit_code == 0, result.output
     assert json.loads(result.output) == payload
@@ -125,7 +127,7 @@ def test_request_reaches_the_node(domain: int) -> None:
     node = PointingNode(load_model("NI-Elbow-Hand"), config=NodeConfig(domain=domain))
 
     def spin() -> None:
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 30.0
         while not node.window_open and time.monotonic() < deadline:
             node.spin_once(0.1)
 

@@ -80,12 +80,12 @@ def _connect(*ends: Any) -> None:
     drops what is sent before that)."""
     for end in ends:
         if isinstance(end, JsonListener):
-            assert end.wait_for_publishers(2.0)
+            assert end.wait_for_publishers(15.0)
         else:
-            assert end.wait_for_subscribers(2.0)
+            assert end.wait_for_subscribers(15.0)
 
 
-def _received(listener: JsonListener, n: int, timeout: float = 2.0) -> list[tuple[str, Any]]:
+def _received(listener: JsonListener, n: int, timeout: float = 15.0) -> list[tuple[str, Any]]:
     out: list[tuple[str, Any]] = []
     deadline = time.monotonic() + timeout
     while len(out) < n and time.monotonic() < deadline:
@@ -285,7 +285,7 @@ def test_late_and_foreign_transforms_are_skipped(domain: int) -> None:
 def test_spin_stops_from_another_thread_and_close_is_clean(domain: int) -> None:
     node = _node(domain)
     with JsonListener(domain) as listener:
-        assert listener.wait_for_publishers(2.0)
+        assert listener.wait_for_publishers(15.0)
         timer = threading.Timer(0.2, node.stop)
         timer.start()
         t0 = time.monotonic()
@@ -350,7 +350,7 @@ def test_an_answer_closes_the_question_and_teaches_a_learning_model(domain: int)
         assert asked["decision"] == "ambiguous"
         answers.publish("a2")
         got: list[dict[str, Any]] = []
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + 15.0
         while not got and time.monotonic() < deadline:
             got = node.spin_once(0.1)
         (answered,) = got
