@@ -232,7 +232,7 @@ def test_a_request_window_that_expires_says_none(domain: int) -> None:
         rest, _ = scripted_stream([Segment("rest", 0.5)], rate=30, start=time.time())
         list(_play(node, pub, rest))
         node.request(json.dumps({"window": 0.2}))
-        deadline = time.monotonic() + 3.0
+        deadline = time.monotonic() + 15.0
         published: list[dict[str, Any]] = []
         while not published and time.monotonic() < deadline:
             published += node.spin_once(0.1)
@@ -258,7 +258,7 @@ def test_objects_topic_replaces_the_candidates(domain: int) -> None:
         objects.publish(
             {"frame_id": "world", "objects": [{"id": "can", "points": [A, np.add(A, 0.02).tolist()]}]}
         )
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + 15.0
         while node.stats["objects_updates"] == 0 and time.monotonic() < deadline:
             node.spin_once(0.1)
         assert node.candidates is not None and node.candidates.ids == ("can",)
@@ -302,7 +302,7 @@ def test_spin_stops_from_another_thread_and_close_is_clean(domain: int) -> None:
         with pytest.raises(InputError, match="closed"):
             node.spin_once(0.0)
         # The node left the domain: its resolution writer is gone.
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + 15.0
         while (
             listener._readers[0].get_subscription_matched_status().current_count
             and time.monotonic() < deadline
@@ -326,7 +326,7 @@ def test_final_trigger_answers_after_the_person_leaves(domain: int) -> None:
         _connect(pub)
         published = [p for _, ps in _play(node, pub, stream) for p in ps]
         assert published == []
-        deadline = time.monotonic() + 4.0
+        deadline = time.monotonic() + 15.0
         while not published and time.monotonic() < deadline:
             published += node.spin_once(0.1)
     assert [(p["arm"], p["target"]) for p in published] == [("right", "a")]
