@@ -43,6 +43,7 @@ from deixis.model.directional import (
     _array,
     _check_fit_inputs,
     body_frames,
+    check_ray_params,
     direction_features,
     joints_of_pose,
     n_features,
@@ -117,15 +118,7 @@ class AdaptiveErrorModel(BatchDistances):
         self.max_error_deg = max_error_deg
 
     def _check_params(self) -> None:
-        if not self.rays_param:
-            raise InputError("an adaptive model needs at least one ray")
-        names = [RaySpec.parse(r).name for r in self.rays_param]
-        if len(set(names)) != len(names):
-            raise InputError(f"rays must be distinct, got {names}")
-        if not isinstance(self.degree, int) or not 0 <= self.degree <= 4:
-            raise InputError(f"degree must be an integer in 0..4, got {self.degree!r}")
-        if not 0 <= self.shrinkage <= 1:
-            raise InputError(f"shrinkage must be in [0, 1], got {self.shrinkage}")
+        check_ray_params("an adaptive model", self.rays_param, self.degree, 4, self.shrinkage)
         if not (np.isfinite(self.prior_scale) and self.prior_scale > 0):
             raise InputError(f"prior_scale must be positive, got {self.prior_scale}")
 

@@ -217,6 +217,22 @@ def _check_fit_inputs(
     return js, t
 
 
+def check_ray_params(
+    what: str, rays: Sequence[str], degree: object, max_degree: int, shrinkage: float
+) -> None:
+    """Validate what the multi-ray models share: at least one ray, all distinct, an integer degree in
+    ``0..max_degree`` and a shrinkage in [0, 1]. ``what`` names the model in the message."""
+    if not rays:
+        raise InputError(f"{what} needs at least one ray")
+    names = [RaySpec.parse(r).name for r in rays]
+    if len(set(names)) != len(names):
+        raise InputError(f"rays must be distinct, got {names}")
+    if not isinstance(degree, int) or not 0 <= degree <= max_degree:
+        raise InputError(f"degree must be an integer in 0..{max_degree}, got {degree!r}")
+    if not 0 <= shrinkage <= 1:
+        raise InputError(f"shrinkage must be in [0, 1], got {shrinkage}")
+
+
 class BatchDistances:
     """The resolver's ``distances(pose, points)`` for models that score batches of trials.
 

@@ -37,6 +37,7 @@ from deixis.model.directional import (
     _array,
     _check_fit_inputs,
     body_frames,
+    check_ray_params,
     direction_features,
     n_features,
     ray_angles,
@@ -95,15 +96,7 @@ class FusedErrorModel(BatchDistances):
         self.max_error_deg = max_error_deg
 
     def _check_params(self) -> None:
-        if not self.rays_param:
-            raise InputError("a fused model needs at least one ray")
-        names = [RaySpec.parse(r).name for r in self.rays_param]
-        if len(set(names)) != len(names):
-            raise InputError(f"rays must be distinct, got {names}")
-        if not isinstance(self.degree, int) or not 0 <= self.degree <= 6:
-            raise InputError(f"degree must be an integer in 0..6, got {self.degree!r}")
-        if not 0 <= self.shrinkage <= 1:
-            raise InputError(f"shrinkage must be in [0, 1], got {self.shrinkage}")
+        check_ray_params("a fused model", self.rays_param, self.degree, 6, self.shrinkage)
 
     @property
     def rays(self) -> tuple[str, ...]:
