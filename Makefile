@@ -1,21 +1,34 @@
-# The project's two front-door commands. Both create .venv on a fresh machine and install into it.
+# The project's two front-door commands, `make demo` and `make test`. Both create .venv on a fresh
+# machine and install into it exactly what uv.lock pins (versions and hashes), so a fresh clone next
+# month gets what CI tested today. uv itself comes from PyPI, pinned by hash in requirements/uv.txt,
+# into .tools/ (apart from .venv, which `uv sync` keeps exactly to the lock).
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+TOOLS := .tools
+UV := $(TOOLS)/bin/uv
+FUZZ_N ?= 10000
 
-.PHONY: demo test install install-dev lint typecheck pytest bench clean
+# uv: never download a Python (use $(PYTHON)); the project's environment is $(VENV).
+export UV_PYTHON_DOWNLOADS := never
+export UV_PROJECT_ENVIRONMENT := $(VENV)
 
-$(BIN)/python:
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
+.PHONY: demo test install install-dev lint typecheck pytest fuzz bench lock test-latest clean
 
-# Stamp files so that a second `make` does not reinstall unless pyproject.toml changed.
-$(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[all]'
+$(UV): requirements/uv.txt
+	$(PYTHON) -m venv $(TOOLS)
+	$(TOOLS)/bin/python -m pip install --quiet --disable-pip-version-check --require-hashes --no-deps \
+		-r requirements/uv.txt
 	touch $@
 
-$(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[all,dev]'
+# Stamp files so that a second `make` does not reinstall unless the lock or pyproject.toml changed.
+# --locked refuses a uv.lock that no longer matches pyproject.toml (run `make lock`).
+$(VENV)/.installed: uv.lock pyproject.toml | $(UV)
+	$(UV) sync --locked --all-extras --no-dev --python $(PYTHON) --quiet
+	touch $@
+
+$(VENV)/.installed-dev: uv.lock pyproject.toml | $(UV)
+	$(UV) sync --locked --all-extras --python $(PYTHON) --quiet
 	touch $(VENV)/.installed $@
 
 install: $(VENV)/.installed
@@ -25,8 +38,8 @@ demo: install
 	$(BIN)/deixis demo
 
 lint: install-dev
-	$(BIN)/ruff check src tests
-	$(BIN)/ruff format --check src tests
+	$(BIN)/ruff check src tests scripts
+	$(BIN)/ruff format --check src tests scripts
 
 typecheck: install-dev
 	$(BIN)/mypy
@@ -36,8 +49,26 @@ pytest: install-dev
 
 test: lint typecheck pytest
 
+# A seeded campaign of mutated inputs through every reader; prints the counts (docs/FORMATS.md).
+fuzz: install-dev
+	$(BIN)/python scripts/fuzz_readers.py --n $(FUZZ_N)
+
 bench: install
 	$(BIN)/deixis bench
 
+# Regenerate uv.lock at the newest releases pyproject.toml's bounds allow. Commit the result.
+lock: $(UV)
+	$(UV) lock --upgrade --python $(PYTHON)
+
+# The newest allowed releases, not the lock, in a separate environment: catches upstream changes early
+# (not part of CI, which tests the lock).
+test-latest: $(UV)
+	rm -rf .venv-latest
+	$(UV) venv .venv-latest --python $(PYTHON) --quiet
+	$(UV) pip install --python .venv-latest/bin/python --upgrade --quiet -e '.[all]' --group dev
+	.venv-latest/bin/ruff check src tests scripts
+	.venv-latest/bin/mypy
+	.venv-latest/bin/python -m pytest
+
 clean:
-	rm -rf $(VENV) demo-output .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(TOOLS) .venv-latest demo-output .pytest_cache .mypy_cache .ruff_cache

@@ -58,6 +58,7 @@ class RerunLogger:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._tmp = self.path.with_name(f".{self.path.name}.tmp")
         self.intrinsics = intrinsics
+        self._logged_objects: set[str] = set()
         self._rec: Any = rr.RecordingStream(app_id)
         self._rec.save(str(self._tmp))
         k = intrinsics
@@ -84,7 +85,12 @@ class RerunLogger:
         asked = set(res.ambiguous_ids) if res is not None else set()
         if result.scene is not None:
             boxes, labels, colours = [], [], []
-            rec.log("scene/objects", rr.Clear(recursive=True))
+            # Objects of earlier frames that this frame no longer has are cleared one by one (flat
+            # clears: Rerun deprecated recursive ones in 0.45 and will remove them).
+            current = {obj.id for obj in result.scene.objects}
+            for gone in sorted(self._logged_objects - current):
+                rec.log(f"scene/objects/{gone}", rr.Clear(recursive=False))
+            self._logged_objects = current
             for obj in result.scene.objects:
                 colour = _GREEN if obj.id in chosen else _AMBER if obj.id in asked else _GREY
                 rec.log(f"scene/objects/{obj.id}", rr.Points3D(obj.points, colors=colour, radii=0.003))
