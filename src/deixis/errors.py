@@ -15,6 +15,7 @@ __all__ = [
     "InputError",
     "MissingDependencyError",
     "NotFittedError",
+    "OutputError",
 ]
 
 
@@ -43,3 +44,10 @@ class NotFittedError(DeixisError, ValueError, AttributeError):
 
 class MissingDependencyError(DeixisError, ImportError):
     """An optional dependency is needed for this feature; the message names the extra to install."""
+
+
+class OutputError(InputError):
+    """An output path cannot be written: a folder where a file goes, no permission, one of the inputs.
+
+    The message starts with the option (where known) and the path.
+    """

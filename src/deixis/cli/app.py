@@ -1,22 +1,25 @@
 """The ``deixis`` command: a Typer app assembled from one module per command group.
 
-Each module in :data:`COMMAND_MODULES` defines ``register(app)``; modules import their heavy
-dependencies inside the command functions, so ``deixis --help`` stays fast. A :class:`DeixisError`
-raised by the library becomes one line on stderr and exit code 1, never a traceback.
+Each module in :data:`COMMAND_MODULES` defines ``register(app)`` (a missing one fails loudly); modules
+import their heavy dependencies inside the command functions, so ``deixis --help`` stays fast. A
+:class:`DeixisError` raised by the library becomes one line on stderr and exit code 1, never a traceback.
 """
 
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
+import threading
+from typing import NoReturn
 
 import typer
 
 from deixis.errors import DeixisError
 
-__all__ = ["COMMAND_MODULES", "app", "main"]
+__all__ = ["COMMAND_MODULES", "Terminated", "app", "main", "one_line"]
 
-#: Command-group modules, in help order. A module not (yet) present is skipped.
+#: Command-group modules, in help order. Each must exist: a missing one is a broken install.
 COMMAND_MODULES = (
     "deixis.cli.resolve",
     "deixis.cli.gestures",
@@ -44,37 +47,72 @@ app = typer.Typer(
 
 def _register_all() -> None:
     for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as err:
-            if err.name == name:
-                continue
-            raise
-        module.register(app)
+        importlib.import_module(name).register(app)
 
 
 _register_all()
 
 
+class Terminated(BaseException):
+    """Raised in the main thread when the process receives SIGTERM, so that ``with`` blocks and
+    ``finally`` clauses run (temporary files are removed) before the process exits with 143."""
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated
+
+
+#: Exit codes: 0 success, 1 an error in the input or the data, 2 a usage error (an unknown option, a
+#: missing argument), 130 interrupted (SIGINT, Ctrl-C), 143 terminated (SIGTERM).
+EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
+
+_MAX_MESSAGE = 600
+
+
+def one_line(text: str) -> str:
+    """``text`` as one line: whitespace runs (newlines included) collapsed, cut to a readable length."""
+    flat = " ".join(str(text).split())
+    return flat if len(flat) <= _MAX_MESSAGE else flat[: _MAX_MESSAGE - 1] + "…"
+
+
+def _fail(message: str, code: int) -> NoReturn:
+    sys.stdout.flush()
+    typer.echo(f"deixis: {message}", err=True)
+    sys.exit(code)
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the console script: run the app, turning library errors into one line."""
+    """Entry point of the console script: run the app; every failure ends in one line and an exit code.
+
+    A :class:`DeixisError` exits 1, a usage error 2 (``deixis: error: ... (see 'deixis CMD --help')``),
+    Ctrl-C 130 and SIGTERM 143, after the temporary files of any output being written are removed.
+    """
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main_thread else None
     try:
-        app(args=argv, standalone_mode=False)
+        rv = app(args=argv, standalone_mode=False)
     except DeixisError as err:
-        typer.echo(f"deixis: error: {err}", err=True)
-        sys.exit(1)
+        _fail(f"error: {one_line(str(err))}", EXIT_ERROR)
     except typer.Exit as err:
         sys.exit(err.exit_code)
-    except typer.Abort:
-        typer.echo("deixis: aborted", err=True)
-        sys.exit(130)
-    except KeyboardInterrupt:
-        sys.exit(130)
+    except (typer.Abort, KeyboardInterrupt):
+        _fail("interrupted", EXIT_INTERRUPTED)
+    except Terminated:
+        _fail("terminated", EXIT_TERMINATED)
     except Exception as err:
         # Usage errors (a missing option, a path that does not exist): Typer's click exceptions, which
         # recent Typer releases vendor under their own module, so recognise them by what they offer.
-        show, code = getattr(err, "show", None), getattr(err, "exit_code", None)
-        if callable(show) and isinstance(code, int):
-            show()
-            sys.exit(code)
+        format_message, code = getattr(err, "format_message", None), getattr(err, "exit_code", None)
+        if callable(format_message) and isinstance(code, int):
+            ctx = getattr(err, "ctx", None)
+            where = getattr(ctx, "command_path", None)
+            hint = f" (see '{where} --help')" if where else ""
+            _fail(f"error: {one_line(format_message())}{hint}", code)
         raise
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    # Typer returns the code of a KeyboardInterrupt it caught itself (130) instead of raising it.
+    if rv == EXIT_INTERRUPTED:
+        _fail("interrupted", EXIT_INTERRUPTED)
+    sys.exit(rv if isinstance(rv, int) else EXIT_OK)
