@@ -76,14 +76,14 @@ def register(app: typer.Typer) -> None:
         from deixis.gesture.recognizer import GestureConfig
         from deixis.perception.intrinsics import load_intrinsics
         from deixis.perception.segment import preset
-        from deixis.pose.mediapipe import default_model_path
+        from deixis.pose.mediapipe import default_model_path, missing_model_message
         from deixis.resolve.decide import ResolverConfig
         from deixis.rgbd.pipeline import RGBDPipeline
         from deixis.rgbd.sources import open_rgbd
 
         path = pose_model or default_model_path()
         if path is None:
-            raise InputError("no pose model: pass --pose-model PATH (a MediaPipe pose_landmarker .task file)")
+            raise InputError(missing_model_message("--pose-model"))
         pm = model_for(ray, model)
         config = ResolverConfig(d_thresh=d_thresh, rule=rule, ratio=ratio)  # type: ignore[arg-type]
         src = open_rgbd(

@@ -9,7 +9,7 @@ frames, and returns the stream together with the true pointing holds (onset, end
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +33,9 @@ class Segment:
     posture: str = "standing"
     target: tuple[float, float, float] | None = None
     arm: str = "right"
+    #: For ``"point"``: the (theta, psi) error in radians of each ray, as
+    #: :meth:`~deixis.sim.people.SyntheticPerson.point_at` takes it (None: exact rays).
+    errors: Mapping[str, tuple[float, float]] | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("rest", "point", "move"):
@@ -56,7 +59,7 @@ class TrueHold:
 
 def _pose_of(person: SyntheticPerson, seg: Segment) -> Pose:
     if seg.kind == "point":
-        return person.point_at(np.asarray(seg.target, dtype=np.float64), arm=seg.arm)
+        return person.point_at(np.asarray(seg.target, dtype=np.float64), arm=seg.arm, errors=seg.errors)
     return person.rest_pose(seg.posture)
 
 

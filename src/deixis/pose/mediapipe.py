@@ -22,7 +22,17 @@ from numpy.typing import NDArray
 
 from deixis.errors import DataFormatError, InputError, MissingDependencyError
 
-__all__ = ["LANDMARK_NAMES", "Landmarks2D", "MediaPipePose", "default_model_path", "quiet_native_stderr"]
+__all__ = [
+    "LANDMARK_NAMES",
+    "OFFICIAL_MODEL_BYTES",
+    "OFFICIAL_MODEL_SHA256",
+    "OFFICIAL_MODEL_URL",
+    "Landmarks2D",
+    "MediaPipePose",
+    "default_model_path",
+    "missing_model_message",
+    "quiet_native_stderr",
+]
 
 #: MediaPipe Pose's 33 landmarks, in index order.
 LANDMARK_NAMES = (
@@ -59,6 +69,25 @@ def quiet_native_stderr() -> Iterator[None]:
     finally:
         os.dup2(saved, fd)
         os.close(saved)
+
+
+#: Google's official pose model (MediaPipe Pose Landmarker "full", float16, version 1): where to download it,
+#: and its SHA-256 and size, to check the download (``sha256sum pose_landmarker_full.task``).
+OFFICIAL_MODEL_URL = (
+    "https://storage.googleapis.com/mediapipe-models/pose_landmarker/pose_landmarker_full/float16/1/"
+    "pose_landmarker_full.task"
+)
+OFFICIAL_MODEL_SHA256 = "5134a3aad27a58b93da0088d431f366da362b44e3ccfbe3462b3827a839011b1"
+OFFICIAL_MODEL_BYTES = 9_398_198
+
+
+def missing_model_message(option: str = "--pose-model") -> str:
+    """What to tell a user who has no pose model: where to get one and where deixis looks for it."""
+    return (
+        f"no pose model: download Google's {OFFICIAL_MODEL_URL} (SHA-256 {OFFICIAL_MODEL_SHA256}) and pass "
+        f"{option} PATH, set DEIXIS_POSE_MODEL, or save it as ~/.cache/deixis/pose_landmarker_full.task; "
+        "deixis never downloads models"
+    )
 
 
 def default_model_path() -> Path | None:
@@ -110,12 +139,9 @@ class MediaPipePose:
     ) -> None:
         path = Path(model_path) if model_path is not None else default_model_path()
         if path is None:
-            raise InputError(
-                "no pose model: pass the path of a MediaPipe pose_landmarker .task file "
-                "(or set DEIXIS_POSE_MODEL); deixis never downloads models"
-            )
+            raise InputError(missing_model_message("model_path"))
         if not path.is_file():
-            raise DataFormatError(f"{path}: no such pose model file")
+            raise DataFormatError(f"{path}: no such pose model file ({missing_model_message()})")
         try:
             from mediapipe.tasks.python import BaseOptions, vision
         except ImportError as err:
