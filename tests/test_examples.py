@@ -16,10 +16,13 @@ SCRIPT = EXAMPLES.parent / "scripts" / "make_examples.py"
 
 
 def _run(args, capsys):
-    with pytest.raises(SystemExit) as exit_info:
+    try:
         main(args)
+        code = 0
+    except SystemExit as exit_info:
+        code = exit_info.code
     out = capsys.readouterr()
-    return exit_info.value.code, out.out, out.err
+    return code, out.out, out.err
 
 
 def test_examples_are_what_the_script_makes(tmp_path):

@@ -115,4 +115,5 @@ def main(argv: list[str] | None = None) -> None:
     # Typer returns the code of a KeyboardInterrupt it caught itself (130) instead of raising it.
     if rv == EXIT_INTERRUPTED:
         _fail("interrupted", EXIT_INTERRUPTED)
-    sys.exit(rv if isinstance(rv, int) else EXIT_OK)
+    if isinstance(rv, int) and rv != EXIT_OK:
+        sys.exit(rv)
