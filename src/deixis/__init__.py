@@ -23,7 +23,8 @@ from deixis.skeleton import Joint, Pose
 from deixis.skeleton.readers import read_skeleton, write_skeleton
 from deixis.skeleton.stream import SkeletonStream
 
-__version__ = "0.1.0"
+#: The package version: the one place it is written (pyproject.toml reads it from here).
+__version__ = "0.2.0.dev0"
 
 __all__ = [
     "AngularErrorModel",

@@ -11,7 +11,7 @@ import importlib
 import signal
 import sys
 import threading
-from typing import NoReturn
+from typing import Annotated, NoReturn
 
 import typer
 
@@ -48,6 +48,24 @@ app = typer.Typer(
 def _register_all() -> None:
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(app)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from deixis import __version__
+
+        typer.echo(f"deixis {__version__}")
+        raise typer.Exit
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", help="Print the version and exit.", is_eager=True, callback=_print_version),
+    ] = False,
+) -> None:
+    """Which object is a person pointing at, and when is it ambiguous? (Cosgun et al. 2015, today.)"""
 
 
 _register_all()
