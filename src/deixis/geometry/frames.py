@@ -32,7 +32,9 @@ def _gravity(direction: NDArray[np.float64], up: NDArray[np.float64]) -> NDArray
         ref = np.zeros(3)
         ref[int(np.argmin(np.abs(up)))] = 1.0
         ref = ref - np.dot(ref, up) * up
-        fallback = np.broadcast_to(ref / np.linalg.norm(ref), x.shape)
+        # Made orthogonal to each (nearly vertical) z: a ray 1e-8 rad off vertical is still "vertical".
+        fallback = ref - np.sum(ref * z, axis=-1, keepdims=True) * z
+        fallback = fallback / np.linalg.norm(fallback, axis=-1, keepdims=True)
         x = np.where(vertical, fallback, x / np.where(norm < 1e-12, 1.0, norm))
     else:
         x = x / norm
