@@ -22,7 +22,8 @@ from deixis.gesture.synthetic import pointing_script, scripted_stream
 from deixis.model.base import load_model
 from deixis.resolve.candidates import Candidates
 from deixis.resolve.decide import ResolverConfig
-from deixis.ros.node import NodeConfig, PointingNode, StringWriter, TFPublisher, play_stream
+from deixis.ros.node import NodeConfig, PointingNode
+from deixis.ros.tools import StringWriter, TFPublisher, play_stream
 from deixis.skeleton.readers import write_skeleton
 from deixis.skeleton.stream import SkeletonStream
 

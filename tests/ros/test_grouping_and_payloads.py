@@ -11,7 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from deixis.errors import InputError
-from deixis.ros.node import NodeConfig, candidates_from_json
+from deixis.ros.node import NodeConfig
+from deixis.ros.session import candidates_from_json
 from deixis.skeleton.joints import Joint
 from deixis.skeleton.readers.rosbag import TFFrameGrouper, tf_joint_name, tf_skeleton_joint
 from deixis.skeleton.trackers import get_tracker
@@ -116,12 +117,12 @@ def test_objects_json() -> None:
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("not json", "not JSON"),
+        ("not json", "invalid JSON"),
         ("[1, 2]", "JSON object"),
         ('{"things": []}', "unknown key"),
         ('{"targets": {"id": 1}}', "must be a list"),
         ('{"targets": [{"position": [1, 2, 3]}]}', r"targets\[0\]"),
-        ('{"targets": [{"id": "a", "position": [1, 2]}]}', "shape"),
+        ('{"targets": [{"id": "a", "position": [1, 2]}]}', "3 per point"),
         ('{"objects": [{"id": "a", "points": [[1, 2, "x"]]}]}', "numbers"),
         ('{"targets": [{"id": "a", "position": [1, 2, NaN]}]}', "finite"),
         (

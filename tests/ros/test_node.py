@@ -7,9 +7,11 @@ tests need no sleeps and no threads (except the one that checks :meth:`PointingN
 from __future__ import annotations
 
 import json
+import math
+import struct
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -22,7 +24,10 @@ from deixis.gesture.synthetic import Segment, pointing_script, scripted_stream
 from deixis.model.base import load_model
 from deixis.resolve.candidates import Candidates
 from deixis.resolve.decide import ResolverConfig
-from deixis.ros.node import JsonListener, NodeConfig, PointingNode, StringWriter, TFPublisher, play_stream
+from deixis.ros.dds import ros_qos, wait_matched
+from deixis.ros.messages import dds_topic
+from deixis.ros.node import NodeConfig, PointingNode
+from deixis.ros.tools import JsonListener, StringWriter, TFPublisher, play_stream
 from deixis.skeleton.stream import SkeletonStream
 
 A = (2.0, 0.8, 0.8)
@@ -262,7 +267,7 @@ def test_objects_topic_replaces_the_candidates(domain: int) -> None:
         while node.stats["objects_updates"] == 0 and time.monotonic() < deadline:
             node.spin_once(0.1)
         assert node.candidates is not None and node.candidates.ids == ("can",)
-        assert node.stats["bad_messages"] == 1 and "not JSON" in node.errors[-1]
+        assert node.stats["bad_messages"] == 1 and "invalid JSON" in node.errors[-1]
         (second,) = [p for _, ps in _play(node, pub, _stream(start=stream.end + 0.5)) for p in ps]
     assert (second["decision"], second["target"]) == ("unique", "can")
 
@@ -303,12 +308,9 @@ def test_spin_stops_from_another_thread_and_close_is_clean(domain: int) -> None:
             node.spin_once(0.0)
         # The node left the domain: its resolution writer is gone.
         deadline = time.monotonic() + 15.0
-        while (
-            listener._readers[0].get_subscription_matched_status().current_count
-            and time.monotonic() < deadline
-        ):
+        while listener.matched()["/deixis/resolution"] and time.monotonic() < deadline:
             listener.receive(0.05)
-        assert listener._readers[0].get_subscription_matched_status().current_count == 0
+        assert listener.matched() == {"/deixis/resolution": 0}
 
 
 def test_replay_keeps_only_stamps_ros_can_carry(domain: int) -> None:
@@ -363,36 +365,120 @@ def test_an_answer_closes_the_question_and_teaches_a_learning_model(domain: int)
         assert node.stats["answers"] == 1
 
 
-def test_answers_update_an_adaptive_model(domain: int) -> None:
-    from deixis.model.adaptive import AdaptiveErrorModel
-    from deixis.sim.people import SyntheticPerson
+# -- no message stops the node (issue 8); each class is also tested on the session, without DDS -------
 
-    rng = np.random.default_rng(3)
-    joints: dict[Any, list[np.ndarray]] = {}
-    targets, subjects = [], []
-    for k in range(6):
-        person = SyntheticPerson(height=1.6 + 0.05 * k)
-        for _ in range(8):
-            t = np.array([rng.uniform(1.8, 3.0), rng.uniform(-1.0, 1.0), rng.uniform(0.5, 1.5)])
-            e = rng.normal(0.0, 0.03, 2)
-            pose = person.point_at(t, errors={"head-hand": (e[0], e[1])})
-            for j, p in pose.joints.items():
-                joints.setdefault(j, []).append(p)
-            targets.append(t)
-            subjects.append(f"p{k}")
-    model = AdaptiveErrorModel(["head-hand"], degree=0, max_error_deg=None).fit(
-        {j: np.stack(v) for j, v in joints.items()}, np.stack(targets), subjects=np.array(subjects)
+
+def _raw_writer(domain: int, topic: str, idl_type: Any, depth: int) -> tuple[Any, Any]:
+    """A participant and a writer of ``idl_type`` on ``topic``: a foreign node's publisher."""
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.topic import Topic
+
+    participant = DomainParticipant(domain)
+    qos = ros_qos(depth)
+    writer = DataWriter(participant, Topic(participant, dds_topic(topic), idl_type, qos=qos), qos=qos)
+    assert wait_matched(
+        writer, lambda: int(writer.get_publication_matched_status().current_count), participant, 15.0
     )
-    near = Candidates.from_points(["a", "a2"], np.array([A, np.add(A, (0.0, 0.03, 0.0))]))
-    cfg = NodeConfig(domain=domain, tracker="deixis")
-    with PointingNode(model, near, config=cfg, resolver=ResolverConfig(rule="threshold")) as node:
-        for frame in _stream().frames():
-            for person, pose in frame.people.items():
-                for g in node._recognizer.update(frame.time, person, pose):
-                    node._gesture(g)
-        for g in node._recognizer.flush():
-            node._gesture(g)
-        if node._asked is None:
-            pytest.skip("this draw was not ambiguous for the fitted model")
-        (answered,) = node.answer('{"target": "a"}')
-    assert answered["adapted"] is True and model.n_updates_ == 1 and node.stats["adaptations"] == 1
+    return participant, writer
+
+
+def _write_bytes(writer: Any, idl_type: Any, cdr: bytes) -> None:
+    """Write ``cdr`` as the sample's serialised form, whatever it holds (cyclonedds sends what
+    ``serialize`` returns)."""
+    sample = idl_type()
+    sample.serialize = lambda use_version_2=None: cdr  # type: ignore[method-assign]
+    writer.write(sample)
+
+
+def _cdr_string(data: bytes) -> bytes:
+    """``std_msgs/String`` as plain little-endian CDR, with ``data`` taken as its bytes."""
+    return b"\x00\x01\x00\x00" + struct.pack("<I", len(data) + 1) + data + b"\x00"
+
+
+def test_no_message_stops_the_node(domain: int) -> None:
+    from deixis.ros.messages import String, TFMessage
+
+    stream = _stream()
+    early = next(iter(_stream(start=stream.start - 5.0).frames()))
+    deep = "[" * 100_000 + "]" * 100_000
+    huge = "1" + "0" * 400
+    warnings: list[str] = []
+
+    def on_publish(role: str, payload: Any) -> None:
+        if role == "error":
+            warnings.append(payload)
+
+    cfg = NodeConfig(domain=domain, tracker="deixis", max_objects_bytes=300_000)
+    with (
+        PointingNode(MODEL, CANDS, config=cfg, resolver=RESOLVER, on_publish=on_publish) as node,
+        TFPublisher(domain, names="deixis") as pub,
+        StringWriter(domain, "/deixis/objects") as objects,
+        StringWriter(domain, "/deixis/request") as request,
+        StringWriter(domain, "/deixis/answer") as answer,
+    ):
+        _connect(pub, objects, request, answer)
+        raw = {
+            role: _raw_writer(domain, f"/deixis/{role}", String, 10)
+            for role in ("objects", "request", "answer")
+        }
+        _, raw_tf = _raw_writer(domain, "/tf", TFMessage, 100)
+
+        def until(done: Callable[[], bool]) -> None:
+            deadline = time.monotonic() + 15.0
+            while not done() and time.monotonic() < deadline:
+                node.spin_once(0.1)
+            assert done(), (node.stats, node.rejected)
+
+        # Objects in another frame before any TF: held until the first skeleton transform.
+        objects.publish({"frame_id": "map", "targets": [{"id": "z", "position": [9.0, 9.0, 9.0]}]})
+        until(lambda: node.stats["objects_held"] == 1)
+
+        objects.publish(f'{{"targets": [{{"id": "a", "position": [{huge}, 0, 0]}}]}}')
+        objects.publish(f'{{"targets": {deep}}}')
+        objects.publish(" " * 300_001)
+        objects.publish('{"targets": [{"id": {"x": 1}, "position": [1, 2, 3]}]}')
+        _write_bytes(raw["objects"][1], String, _cdr_string(b'{"targets": "\xff\xfe [bold]"}'))
+        request.publish('{"window": ' + deep[:30_000] + "}")
+        request.publish(f'{{"window": {huge}}}')
+        request.publish("x" * 70_000)
+        _write_bytes(raw["request"][1], String, _cdr_string(b"\xc3\x28"))
+        answer.publish('{"target": ' + deep[:30_000] + "}")
+        answer.publish("a")  # no question is waiting
+        answer.publish('{"target": true}')
+        _write_bytes(raw["answer"][1], String, _cdr_string(b"\xed\xa0\x80"))  # an encoded surrogate
+        for field, value in (
+            ("translation.x", math.nan),
+            ("rotation.w", math.inf),
+            ("rotation.w", 0.0),
+            ("translation.z", 1e300),
+        ):
+            (msg,) = pub.messages(early.time, early.people, "world")
+            tf = msg.transforms[0]
+            part, axis = field.split(".")
+            setattr(getattr(tf.transform, part), axis, value)
+            raw_tf.write(TFMessage(transforms=[tf]))
+        # A child frame that is not UTF-8. (Cyclone's C layer itself refuses CDR that is truncated or
+        # inconsistent, on writing and on receiving; what it passes on is well-formed but for the text.)
+        whole = pub.messages(early.time, early.people, "world")[0].serialize()
+        assert whole.count(b"head_1") == 1
+        _write_bytes(raw_tf, TFMessage, whole.replace(b"head_1", b"\xffead_1"))
+        until(lambda: node.stats["bad_messages"] == 18)
+        assert node.frame is None  # no valid skeleton transform yet
+
+        published = [p for _, ps in _play(node, pub, stream) for p in ps]
+    assert [(p["person"], p["arm"], p["decision"], p["target"]) for p in published] == [
+        ("1", "right", "unique", "a")
+    ]
+    assert "request" not in published[0]
+    assert node.candidates is CANDS and node.frame == "world"
+    assert node.rejected == {
+        "objects": {"bad JSON": 2, "too large": 1, "invalid": 1, "undecodable": 1, "other frame": 1},
+        "request": {"bad JSON": 2, "too large": 1, "undecodable": 1},
+        "answer": {"bad JSON": 1, "no question": 1, "invalid": 1, "undecodable": 1},
+        "tf": {"non-finite": 2, "bad rotation": 1, "out of range": 1, "undecodable": 1},
+    }
+    assert node.stats["bad_messages"] == 19
+    # One warning per topic and reason (rate-limited), each one short line.
+    assert len(warnings) == sum(len(reasons) for reasons in node.rejected.values()) == 16
+    assert all(len(w) <= 400 and "\n" not in w for w in warnings)

@@ -43,7 +43,7 @@ def _script(n_gestures: int) -> Any:
 
 def _bare_hop(domain: int, text: str, n: int) -> float:
     """Median seconds of one String write -> read in this process."""
-    from deixis.ros.node import JsonListener, StringWriter
+    from deixis.ros.tools import JsonListener, StringWriter
 
     times: list[float] = []
     with (
@@ -64,7 +64,8 @@ def _bare_hop(domain: int, text: str, n: int) -> float:
 def _frame_costs(domain: int, stream: Any, model: Any, cands: Any, resolver: Any) -> tuple[float, float]:
     """Seconds the node spends on an ordinary frame (median) and on the frames that fire (median),
     publishing and spinning in turn in one thread, so no other thread takes the interpreter."""
-    from deixis.ros.node import NodeConfig, PointingNode, TFPublisher
+    from deixis.ros.node import NodeConfig, PointingNode
+    from deixis.ros.tools import TFPublisher
 
     ordinary: list[float] = []
     firing: list[float] = []
@@ -95,7 +96,8 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
     from deixis.model.base import load_model
     from deixis.resolve.candidates import Candidates
     from deixis.resolve.decide import ResolverConfig
-    from deixis.ros.node import JsonListener, NodeConfig, PointingNode, TFPublisher, play_stream
+    from deixis.ros.node import NodeConfig, PointingNode
+    from deixis.ros.tools import JsonListener, TFPublisher, play_stream
 
     domain = random.SystemRandom().randint(100, 200)
     # Stamped like a live sensor (play_stream restamps anyway; _frame_costs publishes these stamps).

@@ -207,7 +207,7 @@ def register(app: typer.Typer) -> None:
 
         from deixis.cli.common import echo_json
         from deixis.errors import InputError
-        from deixis.ros.node import JsonListener
+        from deixis.ros.tools import JsonListener
 
         if count is not None and count < 1:
             raise InputError(f"--count must be at least 1, got {count}")
@@ -261,7 +261,7 @@ def register(app: typer.Typer) -> None:
         from rich.console import Console
 
         from deixis.errors import InputError
-        from deixis.ros.node import TFPublisher, play_stream
+        from deixis.ros.tools import TFPublisher, play_stream
         from deixis.skeleton.readers import read_skeleton
 
         if names not in ("openni", "deixis"):
@@ -288,7 +288,7 @@ def register(app: typer.Typer) -> None:
         import json
 
         from deixis.errors import DeixisError, InputError
-        from deixis.ros.node import StringWriter
+        from deixis.ros.tools import StringWriter
 
         text = payload
         if window is not None:

@@ -1,0 +1,332 @@
+"""Replay and command-line helpers around the node: a recording as live TF, String topics in and out.
+
+:class:`TFPublisher` and :func:`play_stream` publish skeleton frames as ``openni_tracker`` does (one
+TF child frame ``<joint>_<person>`` per joint), so a node can be tested without a robot;
+:class:`StringWriter` sends requests, objects and answers; :class:`JsonListener` receives the
+resolutions. ``deixis ros play / request / echo`` are these, and the tests and the benchmark use them.
+Everything needs ``cyclonedds`` (the ``ros`` extra), imported when used.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from deixis.errors import DataFormatError, InputError
+from deixis.parsing import loads_json
+from deixis.ros.dds import (
+    TF_DEPTH,
+    TOPIC_DEPTH,
+    Undecodable,
+    dds,
+    ns_from_seconds,
+    participant,
+    ros_qos,
+    take_samples,
+    wait_matched,
+)
+from deixis.skeleton.joints import Joint, parse_joint
+from deixis.skeleton.pose import Pose
+from deixis.skeleton.readers.rosbag import tf_joint_name
+from deixis.skeleton.stream import SkeletonStream
+
+__all__ = ["JsonListener", "StringWriter", "TFPublisher", "play_stream"]
+
+#: Nesting limit of what :class:`JsonListener` parses (deeper text is handed on as text).
+_LISTEN_DEPTH = 64
+
+
+class TFPublisher:
+    """Publishes skeleton frames as TF, named as ``openni_tracker`` names them (``<joint>_<person>``).
+
+    Parameters
+    ----------
+    domain : int
+        DDS domain (``ROS_DOMAIN_ID``).
+    topic : str
+        ROS 2 topic (default ``/tf``).
+    names : "openni" or "deixis"
+        ``openni``: openni_tracker's 15 joints with NITE's mirrored sides when ``mirrored``;
+        ``deixis``: every joint under its deixis name (read it with ``tracker="deixis"``).
+    """
+
+    def __init__(
+        self,
+        domain: int = 0,
+        topic: str = "/tf",
+        *,
+        names: Literal["openni", "deixis"] = "openni",
+        mirrored: bool = True,
+    ) -> None:
+        from deixis.ros.messages import TFMessage, dds_topic
+
+        if names not in ("openni", "deixis"):
+            raise InputError(f"names must be 'openni' or 'deixis', got {names!r}")
+        m = dds()
+        self.names: Literal["openni", "deixis"] = names
+        self.mirrored = mirrored
+        self._participant = participant(domain)
+        qos = ros_qos(TF_DEPTH)
+        topic_obj = m.topic.Topic(self._participant, dds_topic(topic), TFMessage, qos=qos)
+        self._writer = m.pub.DataWriter(self._participant, topic_obj, qos=qos)
+
+    def wait_for_subscribers(self, timeout: float = 1.0) -> bool:
+        """Block until a TF reader matched (or ``timeout`` s); True if so."""
+        w = self._writer
+        return wait_matched(
+            w, lambda: int(w.get_publication_matched_status().current_count), self._participant, timeout
+        )
+
+    def messages(
+        self,
+        time_s: float,
+        people: Mapping[str, Pose | Mapping[Joint | str, ArrayLike]],
+        frame: str,
+        *,
+        per_joint: bool = False,
+        joint_spacing: float = 1e-4,
+    ) -> list[Any]:
+        """The TFMessages of one frame: one per joint (``per_joint``, stamps ``joint_spacing`` apart,
+        as openni_tracker sends them) or one with every transform."""
+        from deixis.ros.messages import Header, TFMessage, Transform, TransformStamped, Vector3, time_from_ns
+
+        out: list[Any] = []
+        batch: list[Any] = []
+        for person, pose in people.items():
+            if not str(person).isdigit():
+                raise InputError(
+                    f"person id {person!r} is not a whole number; TF frames are named <joint>_<id>"
+                )
+            joints = pose.joints if isinstance(pose, Pose) else pose
+            k = 0
+            for key, xyz in joints.items():
+                joint = key if isinstance(key, Joint) else parse_joint(str(key))
+                p = np.asarray(xyz, dtype=np.float64)
+                if p.shape != (3,) or not np.all(np.isfinite(p)):
+                    continue
+                name = tf_joint_name(joint, self.names, self.mirrored)
+                if name is None:
+                    continue
+                t = time_s + (k * joint_spacing if per_joint else 0.0)
+                k += 1
+                tf = TransformStamped(
+                    header=Header(stamp=time_from_ns(round(t * 1e9)), frame_id=frame),
+                    child_frame_id=f"{name}_{person}",
+                    transform=Transform(translation=Vector3(float(p[0]), float(p[1]), float(p[2]))),
+                )
+                if per_joint:
+                    out.append(TFMessage(transforms=[tf]))
+                else:
+                    batch.append(tf)
+        if batch:
+            out.append(TFMessage(transforms=batch))
+        return out
+
+    def publish(
+        self,
+        time_s: float,
+        people: Mapping[str, Pose | Mapping[Joint | str, ArrayLike]],
+        frame: str,
+        *,
+        per_joint: bool = False,
+        joint_spacing: float = 1e-4,
+    ) -> int:
+        """Publish one frame (see :meth:`messages`); returns the number of messages written."""
+        msgs = self.messages(time_s, people, frame, per_joint=per_joint, joint_spacing=joint_spacing)
+        for m in msgs:
+            self._writer.write(m)
+        return len(msgs)
+
+    def close(self) -> None:
+        """Leave the domain."""
+        self._writer = None
+        self._participant = None
+
+    def __enter__(self) -> TFPublisher:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def play_stream(
+    stream: SkeletonStream,
+    publisher: TFPublisher,
+    *,
+    speed: float = 1.0,
+    restamp: bool = True,
+    per_joint: bool = False,
+    stop: threading.Event | None = None,
+    on_frame: Callable[[float, int], None] | None = None,
+) -> int:
+    """Publish ``stream`` as TF at its original rate (times ``speed``); returns the messages sent.
+
+    ``restamp`` shifts the stamps so that the first frame is stamped now (a live sensor's clock);
+    otherwise the recording's stamps are kept. Person ids that are not whole numbers become 1, 2...
+    in track order. ``stop`` ends the replay early; ``on_frame(stamp, messages)`` is called after
+    each frame is sent. Sleeps between frames (``Event.wait``), never spins.
+    """
+    if not (np.isfinite(speed) and speed > 0):
+        raise InputError(f"speed must be a positive number, got {speed!r}")
+    if not stream.n_samples:
+        raise InputError(f"{stream.source}: the recording has no skeleton frames")
+    if not restamp and not stream.start > 0:
+        raise InputError(
+            f"{stream.source}: the recording's stamps start at {stream.start!r} s; ROS reads a zero stamp "
+            f"as 'no stamp' and has no negative times: restamp it (the default)"
+        )
+    ids = {p: p if p.isdigit() else str(i + 1) for i, p in enumerate(stream.people)}
+    if len(set(ids.values())) != len(ids):
+        ids = {p: str(i + 1) for i, p in enumerate(stream.people)}
+    event = stop if stop is not None else threading.Event()
+    t_first = stream.start
+    offset = (time.time() - t_first) if restamp else 0.0
+    wall0 = time.monotonic()
+    sent = 0
+    for frame in stream.frames():
+        due = wall0 + (frame.time - t_first) / speed
+        delay = due - time.monotonic()
+        if delay > 0 and event.wait(delay):
+            break
+        if event.is_set():
+            break
+        stamp = frame.time + offset
+        n = publisher.publish(
+            stamp, {ids[p]: pose for p, pose in frame.people.items()}, stream.frame, per_joint=per_joint
+        )
+        sent += n
+        if on_frame is not None:
+            on_frame(stamp, n)
+    return sent
+
+
+class StringWriter:
+    """A ``std_msgs/msg/String`` publisher (requests, objects) with ROS 2's default QoS."""
+
+    def __init__(self, domain: int, topic: str) -> None:
+        from deixis.ros.messages import String, dds_topic
+
+        m = dds()
+        self._participant = participant(domain)
+        qos = ros_qos(TOPIC_DEPTH)
+        self._string = String
+        self._writer = m.pub.DataWriter(
+            self._participant, m.topic.Topic(self._participant, dds_topic(topic), String, qos=qos), qos=qos
+        )
+
+    def wait_for_subscribers(self, timeout: float = 1.0) -> bool:
+        """Block until a reader matched (or ``timeout`` s); True if so (volatile topics drop earlier data)."""
+        w = self._writer
+        return wait_matched(
+            w, lambda: int(w.get_publication_matched_status().current_count), self._participant, timeout
+        )
+
+    def publish(self, text: str | Mapping[str, Any]) -> None:
+        """Publish ``text`` (a mapping is sent as JSON)."""
+        data = text if isinstance(text, str) else json.dumps(dict(text), allow_nan=False)
+        self._writer.write(self._string(data=data))
+
+    def close(self) -> None:
+        """Leave the domain."""
+        self._writer = None
+        self._participant = None
+
+    def __enter__(self) -> StringWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class JsonListener:
+    """Receives ``std_msgs/msg/String`` messages on one or more topics (e.g. the resolutions).
+
+    :meth:`receive` blocks in a WaitSet until something arrives (or the timeout) and returns
+    ``(topic, payload)`` pairs: the JSON object, or ``{"data": text}`` for text that is not one (or
+    nests deeper than 64 levels), or ``{"undecodable": reason}`` for a sample that does not decode.
+    """
+
+    def __init__(self, domain: int, topics: str | Iterable[str] = "/deixis/resolution") -> None:
+        from deixis.ros.messages import String, dds_topic
+
+        m = dds()
+        core = m.core
+        self.topics = (topics,) if isinstance(topics, str) else tuple(topics)
+        if not self.topics:
+            raise InputError("listen to at least one topic")
+        self._participant = participant(domain)
+        qos = ros_qos(TOPIC_DEPTH)
+        self._readers = [
+            m.sub.DataReader(
+                self._participant, m.topic.Topic(self._participant, dds_topic(t), String, qos=qos), qos=qos
+            )
+            for t in self.topics
+        ]
+        self._waitset = core.WaitSet(self._participant)
+        mask = core.SampleState.Any | core.ViewState.Any | core.InstanceState.Any
+        self._conditions = [core.ReadCondition(r, mask) for r in self._readers]
+        for c in self._conditions:
+            self._waitset.attach(c)
+
+    def wait_for_publishers(self, timeout: float = 1.0) -> bool:
+        """Block until every topic has a matched writer (or ``timeout`` s); True if so."""
+        deadline = time.monotonic() + timeout
+        for r in self._readers:
+
+            def count(r: Any = r) -> int:
+                return int(r.get_subscription_matched_status().current_count)
+
+            if not wait_matched(r, count, self._participant, max(0.0, deadline - time.monotonic())):
+                return False
+        return True
+
+    def receive(self, timeout: float = 1.0) -> list[tuple[str, Any]]:
+        """Wait up to ``timeout`` s for messages; returns every ``(topic, payload)`` received."""
+        out = self._take()
+        if out or timeout <= 0:
+            return out
+        self._waitset.wait(ns_from_seconds(timeout))
+        return self._take()
+
+    def matched(self) -> dict[str, int]:
+        """Topic -> the number of writers matched to it now."""
+        return {
+            t: int(r.get_subscription_matched_status().current_count)
+            for t, r in zip(self.topics, self._readers, strict=True)
+        }
+
+    def _take(self) -> list[tuple[str, Any]]:
+        out: list[tuple[str, Any]] = []
+        for topic, r in zip(self.topics, self._readers, strict=True):
+            for sample in take_samples(r, TOPIC_DEPTH):
+                if isinstance(sample, Undecodable):
+                    out.append((topic, {"undecodable": sample.detail}))
+                    continue
+                text = str(sample.data)
+                try:
+                    payload = loads_json(text, source=topic, max_depth=_LISTEN_DEPTH)
+                except DataFormatError:
+                    payload = None
+                out.append((topic, payload if isinstance(payload, dict) else {"data": text}))
+        return out
+
+    def close(self) -> None:
+        """Leave the domain."""
+        for c in self._conditions:
+            self._waitset.detach(c)
+        self._conditions = []
+        self._readers = []
+        self._waitset = None
+        self._participant = None
+
+    def __enter__(self) -> JsonListener:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
