@@ -152,3 +152,37 @@ def test_run_refuses_two_candidate_sources(targets: Path, capsys: pytest.Capture
         main(["ros", "run", "--targets", str(targets), "--objects", str(targets), "--duration", "0"])
     assert exc.value.code == 1
     assert "at most one of --targets and --objects" in capsys.readouterr().err
+
+
+def test_run_prints_network_text_as_it_is_and_keeps_running(domain: int, targets: Path) -> None:
+    # Rich markup in a rejected message and in a candidate id: printed literally, never interpreted
+    # (an unmatched closing tag would make rich raise), and a 200k-character payload gives one short line.
+    long_key = "[red]" * 40_000
+
+    def talker() -> None:
+        with StringWriter(domain, "/deixis/objects") as objects, TFPublisher(domain) as pub:
+            assert objects.wait_for_subscribers(30.0) and pub.wait_for_subscribers(30.0)
+            objects.publish("{" + f'"{long_key}": 1, "[/bold]": 2' + "}")
+            objects.publish({"targets": [{"id": "[/bold]", "position": list(A)}]})
+            # In-process delivery is immediate, and the node takes objects before TF in each round.
+            play_stream(_stream(), pub, speed=4.0)
+
+    args = ["ros", "run", "--targets", str(targets), "--ray", "head-hand", "--no-correction"]
+    args += ["--domain", str(domain), "--duration", "30", "--count", "1"]
+    with _background(talker):
+        result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    (warning,) = [line for line in result.stderr.splitlines() if line.startswith("warning:")]
+    assert "unknown key(s)" in warning and "'[/bold]'" in warning and "[red][red]" in warning
+    assert len(warning) < 400
+    (resolution,) = [line for line in result.stdout.splitlines() if "person 1" in line]
+    assert resolution.endswith("unique -> [/bold]")
+    assert "1 inputs rejected (objects: invalid 1)" in result.stderr
+
+
+def test_run_has_no_short_option_for_objects(targets: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # -o is for outputs across deixis; --objects is an input.
+    with pytest.raises(SystemExit) as exc:
+        main(["ros", "run", "-o", str(targets), "--duration", "0"])
+    assert exc.value.code == 2
+    assert "-o" in capsys.readouterr().err

@@ -8,6 +8,7 @@ skeleton as TF at its original rate; ``deixis ros request`` sends the paper's re
 
 from __future__ import annotations
 
+import math
 from datetime import datetime
 from pathlib import Path
 from typing import Annotated, Any
@@ -20,27 +21,44 @@ _DOMAIN_HELP = "DDS domain id (ROS_DOMAIN_ID)."
 
 
 def _describe(payload: dict[str, Any]) -> str:
-    """One line for a resolution (rich markup)."""
+    """One line for a resolution (rich markup; every value from the payload is escaped, so ids and
+    labels from the network print as they are and cannot break the markup)."""
+    from rich.markup import escape
+
+    def text(value: Any) -> str:
+        return escape(str(value))
+
     decision = str(payload.get("decision"))
     colour = {"unique": "green", "ambiguous": "yellow", "none": "red"}.get(decision, "white")
-    if payload.get("person") is not None:
-        fired = float(payload["fired"])
+    fired = payload.get("fired")
+    if payload.get("person") is not None and isinstance(fired, int | float) and math.isfinite(fired):
         when = (  # wall-clock stamps as a time of day, recording clocks as seconds
-            datetime.fromtimestamp(fired).strftime("%H:%M:%S.%f")[:-4] if fired > 1e9 else f"{fired:.2f} s"
+            datetime.fromtimestamp(fired).strftime("%H:%M:%S.%f")[:-4]
+            if 1e9 < fired < 1e11
+            else f"{fired:.2f} s"
         )
-        who = f"person {payload['person']} {payload['arm']} arm at {when}"
+        who = f"person {text(payload['person'])} {text(payload.get('arm'))} arm at {when}"
     else:
         who = "request"
-    line = f"{who}: [{colour}]{decision}[/{colour}]"
+    line = f"{who}: [{colour}]{text(decision)}[/{colour}]"
+    ambiguous = payload.get("ambiguous")
     if payload.get("target"):
-        line += f" -> [bold]{payload['target']}[/bold]"
-    elif payload.get("ambiguous"):
-        line += f" among {', '.join(map(str, payload['ambiguous']))}"
+        line += f" -> [bold]{text(payload['target'])}[/bold]"
+    elif isinstance(ambiguous, list) and ambiguous:
+        line += f" among {text(', '.join(map(str, ambiguous)))}"
     if payload.get("note"):
-        line += f" ({payload['note']})"
+        line += f" ({text(payload['note'])})"
     if payload.get("question"):
-        line += f'\n  [bold yellow]"{payload["question"]}"[/bold yellow]'
+        line += f'\n  [bold yellow]"{text(payload["question"])}"[/bold yellow]'
     return line
+
+
+def _rejections(rejected: dict[str, dict[str, int]]) -> str:
+    """``tf: non-finite 3; objects: bad JSON 1`` (plain text)."""
+    return "; ".join(
+        f"{topic}: " + ", ".join(f"{reason} {n}" for reason, n in sorted(reasons.items()))
+        for topic, reasons in rejected.items()
+    )
 
 
 def register(app: typer.Typer) -> None:
@@ -59,7 +77,7 @@ def register(app: typer.Typer) -> None:
         objects: Annotated[
             Path | None,
             typer.Option(
-                "--objects", "-o", help="Object cloud with per-point ids (.npz, .ply, .pcd).", dir_okay=False
+                "--objects", help="Object cloud with per-point ids (.npz, .ply, .pcd).", dir_okay=False
             ),
         ] = None,
         model: Annotated[
@@ -122,6 +140,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Resolve live pointing gestures from skeleton TF; publish them on /deixis/resolution."""
         from rich.console import Console
+        from rich.markup import escape
 
         from deixis.cli.common import echo_json, model_for, parse_vector
         from deixis.errors import InputError
@@ -168,8 +187,8 @@ def register(app: typer.Typer) -> None:
                 published += 1
                 if count is not None and published >= count:
                     node.stop()
-            elif role == "error":
-                err.print(f"[yellow]warning:[/yellow] {payload}")
+            elif role == "error":  # one clipped line from the node; escaped: it quotes network text
+                err.print(f"[yellow]warning:[/yellow] {escape(str(payload))}", soft_wrap=True)
 
         with PointingNode(
             pm, cands, config=config, gesture=gesture, resolver=resolver, on_publish=on_publish
@@ -188,6 +207,8 @@ def register(app: typer.Typer) -> None:
                     f"{s['tf_messages']} TF messages, {s['frames']} frames, {s['gestures']} gestures, "
                     f"{s['resolutions']} published"
                 )
+                if node.rejected:
+                    err.print(f"{s['bad_messages']} inputs rejected ({escape(_rejections(node.rejected))})")
 
     @ros_app.command("echo")
     def echo_cmd(
@@ -204,6 +225,7 @@ def register(app: typer.Typer) -> None:
         import time
 
         from rich.console import Console
+        from rich.markup import escape
 
         from deixis.cli.common import echo_json
         from deixis.errors import InputError
@@ -226,7 +248,7 @@ def register(app: typer.Typer) -> None:
                     elif "decision" in payload:
                         out.print(_describe(payload))
                     else:
-                        out.print(f"{name}: {payload.get('data', payload)}")
+                        out.print(f"{escape(name)}: {escape(str(payload.get('data', payload)))}")
                     seen += 1
                     if count is not None and seen >= count:
                         break
