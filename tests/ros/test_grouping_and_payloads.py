@@ -130,6 +130,16 @@ def test_objects_json() -> None:
             "more than once",
         ),
         ('{"frame_id": "map", "targets": []}', "skeleton's sensor frame"),
+        ('{"frame_id": 7, "targets": []}', "frame_id: expected a string"),
+        ('{"targets": [{"id": {"x": 1}, "position": [1, 2, 3]}]}', r"targets\[0\]: id: expected a string"),
+        ('{"targets": [{"id": "", "position": [1, 2, 3]}]}', "1 to 256 characters"),
+        ('{"targets": [{"id": "a", "position": ["1", "2", "3"]}]}', "numbers"),
+        ('{"targets": [{"id": "a", "position": [true, 2, 3]}]}', "numbers"),
+        ('{"targets": [{"id": "a", "position": [1, 2, 3], "label": 5}]}', "label: expected a string"),
+        ('{"targets": [{"id": "a", "position": [1e300, 2, 3]}]}', "more than 1000 m"),
+        ('{"targets": [{"id": "a", "position": [1, 2, 3], "label": "\\udc00"}]}', "lone surrogate"),
+        ('{"targets": [[' + "[" * 20 + "]" * 20 + "]]}", "nested deeper than 8"),
+        ('{"targets": [{"id": "a", "position": [1' + "0" * 400 + ", 2, 3]}]}", "out of range"),
     ],
 )
 def test_bad_objects_json(text: str, match: str) -> None:

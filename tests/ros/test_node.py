@@ -387,7 +387,7 @@ def _write_bytes(writer: Any, idl_type: Any, cdr: bytes) -> None:
     """Write ``cdr`` as the sample's serialised form, whatever it holds (cyclonedds sends what
     ``serialize`` returns)."""
     sample = idl_type()
-    sample.serialize = lambda use_version_2=None: cdr  # type: ignore[method-assign]
+    sample.serialize = lambda use_version_2=None: cdr
     writer.write(sample)
 
 

@@ -7,6 +7,7 @@ check the session still answers it.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -151,8 +152,7 @@ def _tf_with(**bad: Any) -> TFReceived:
     for joint, xyz in _FRAME.people["1"].joints.items():
         s = _sample(_FRAME.time, "1", joint, (float(xyz[0]), float(xyz[1]), float(xyz[2])))
         if joint is Joint.RIGHT_HAND:
-            fields = {f: getattr(s, f) for f in TFSample.__slots__}
-            s = TFSample(**{**fields, **bad})
+            s = dataclasses.replace(s, **bad)
         samples.append(s)
     return TFReceived(tuple(samples))
 
