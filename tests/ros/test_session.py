@@ -539,3 +539,22 @@ def test_unknown_events_are_a_programming_error() -> None:
     session = _session(Clock())
     with pytest.raises(InputError, match="not a session input event"):
         session.handle("tf")  # type: ignore[arg-type]
+
+
+class _Refuses:
+    """The paper's model, with an ``update`` that refuses its input (as a model's own check would)."""
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(MODEL, name)
+
+    def update(self, pose: Any, target: Any, *, arm: str) -> bool:
+        raise InputError("this model refuses the pose")
+
+
+def test_a_deixis_error_from_deeper_down_rejects_the_input_and_the_session_goes_on() -> None:
+    clock = Clock()
+    session, _ = _asked(clock, _Refuses())
+    (warning,) = _warned(session.handle(AnswerReceived("a")))
+    assert (warning.topic, warning.reason) == ("answer", "invalid") and "refuses the pose" in warning.message
+    (again,) = _resolved(_play(session, clock, _stream(START + 10.0)))
+    assert again["decision"] == "ambiguous" and session.pending_question == again
