@@ -11,7 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from deixis.errors import InputError
-from deixis.ros.node import NodeConfig, candidates_from_json
+from deixis.ros.node import NodeConfig
+from deixis.ros.session import candidates_from_json
 from deixis.skeleton.joints import Joint
 from deixis.skeleton.readers.rosbag import TFFrameGrouper, tf_joint_name, tf_skeleton_joint
 from deixis.skeleton.trackers import get_tracker
@@ -116,12 +117,12 @@ def test_objects_json() -> None:
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("not json", "not JSON"),
+        ("not json", "invalid JSON"),
         ("[1, 2]", "JSON object"),
         ('{"things": []}', "unknown key"),
         ('{"targets": {"id": 1}}', "must be a list"),
         ('{"targets": [{"position": [1, 2, 3]}]}', r"targets\[0\]"),
-        ('{"targets": [{"id": "a", "position": [1, 2]}]}', "shape"),
+        ('{"targets": [{"id": "a", "position": [1, 2]}]}', "3 per point"),
         ('{"objects": [{"id": "a", "points": [[1, 2, "x"]]}]}', "numbers"),
         ('{"targets": [{"id": "a", "position": [1, 2, NaN]}]}', "finite"),
         (
@@ -129,6 +130,16 @@ def test_objects_json() -> None:
             "more than once",
         ),
         ('{"frame_id": "map", "targets": []}', "skeleton's sensor frame"),
+        ('{"frame_id": 7, "targets": []}', "frame_id: expected a string"),
+        ('{"targets": [{"id": {"x": 1}, "position": [1, 2, 3]}]}', r"targets\[0\]: id: expected a string"),
+        ('{"targets": [{"id": "", "position": [1, 2, 3]}]}', "1 to 256 characters"),
+        ('{"targets": [{"id": "a", "position": ["1", "2", "3"]}]}', "numbers"),
+        ('{"targets": [{"id": "a", "position": [true, 2, 3]}]}', "numbers"),
+        ('{"targets": [{"id": "a", "position": [1, 2, 3], "label": 5}]}', "label: expected a string"),
+        ('{"targets": [{"id": "a", "position": [1e300, 2, 3]}]}', "more than 1000 m"),
+        ('{"targets": [{"id": "a", "position": [1, 2, 3], "label": "\\udc00"}]}', "lone surrogate"),
+        ('{"targets": [[' + "[" * 20 + "]" * 20 + "]]}", "nested deeper than 8"),
+        ('{"targets": [{"id": "a", "position": [1' + "0" * 400 + ", 2, 3]}]}", "out of range"),
     ],
 )
 def test_bad_objects_json(text: str, match: str) -> None:
