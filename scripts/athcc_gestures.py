@@ -81,9 +81,9 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 
 def detect_all(data: Path, pids: list[int], config: Any) -> list[dict[str, Any]]:
     """Run the recogniser over every repetition of ``pids``; one record per repetition."""
-    from deixis.data.athcc import read_participants, read_targets, trajectory_ids
     from deixis.gesture.recognizer import GestureRecognizer
     from deixis.skeleton.readers import read_skeleton
+    from deixis.skeleton.readers.athcc import read_participants, read_targets, trajectory_ids
 
     parts = read_participants(data)
     targets = read_targets(data)

@@ -11,10 +11,14 @@ input gets the same clear :class:`~deixis.errors.DataFormatError` everywhere:
 - :func:`strict_float` parses one number as CSV and the command line write it: ``[+-]`` digits, an
   optional fraction and exponent, or ``nan``/``inf``. Python's ``float`` also takes ``0_277414``
   (277414) and full-width digits; a coordinate written that way is a typo, not 277 km.
+- :func:`csv_rows` splits CSV text into records numbered by the line they start on, so a reader can
+  name the line of a bad cell; malformed CSV is an error naming the source and line.
 """
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 import os
@@ -27,6 +31,7 @@ from deixis.errors import DataFormatError
 __all__ = [
     "DEFAULT_MAX_BYTES",
     "DEFAULT_MAX_DEPTH",
+    "csv_rows",
     "json_depth",
     "loads_json",
     "read_json",
@@ -98,10 +103,11 @@ def _parse_int(text: str) -> int | float:
     if digits > _MAX_INT_DIGITS:
         raise _NumberRangeError(f"an integer of {digits} digits")
     value = int(text)
-    if abs(value) > 2**53:  # beyond exact float integers: keep as float if it fits, it is data anyway
-        f = float(value)
-        if math.isinf(f):
-            raise _NumberRangeError(f"an integer of {digits} digits")
+    if abs(value) > 2**53:  # beyond exact float integers: keep it if a float holds it, it is data anyway
+        try:
+            float(value)
+        except OverflowError:  # 309 digits can still exceed 1.8e308
+            raise _NumberRangeError(f"an integer of {digits} digits") from None
     return value
 
 
@@ -172,3 +178,30 @@ def read_json(
 ) -> Any:
     """:func:`read_text` then :func:`loads_json`, every error naming ``path``."""
     return loads_json(read_text(path, what=what, max_bytes=max_bytes), source=str(path), max_depth=max_depth)
+
+
+def csv_rows(text: str, *, source: str, comments: bool = False) -> list[tuple[int, list[str]]]:
+    """The records of CSV ``text`` as ``(line, cells)``, ``line`` being the 1-based line it starts on.
+
+    Records whose cells are all blank are dropped, and so are lines starting with ``#`` (after spaces)
+    when ``comments``. Malformed CSV (a field over the csv module's size limit, a stray quote at the end)
+    raises :class:`DataFormatError` naming ``source`` and the line.
+    """
+    numbered = [
+        (n, line)
+        for n, line in enumerate(io.StringIO(text, newline=""), start=1)
+        if not (comments and line.lstrip().startswith("#"))
+    ]
+    reader = csv.reader(line for _, line in numbered)
+    rows: list[tuple[int, list[str]]] = []
+    consumed = 0
+    try:
+        for cells in reader:
+            start = numbered[consumed][0]
+            consumed = reader.line_num
+            if any(c.strip() for c in cells):
+                rows.append((start, cells))
+    except csv.Error as err:
+        line = numbered[min(reader.line_num, len(numbered)) - 1][0] if numbered else 1
+        raise DataFormatError(f"{source}: line {line}: malformed CSV ({err})") from None
+    return rows

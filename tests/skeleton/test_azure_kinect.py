@@ -121,5 +121,5 @@ def test_truncated_json(tmp_path: Path) -> None:
     text = json.dumps(doc)
     path = tmp_path / "cut.json"
     path.write_text(text[: len(text) // 2])
-    with pytest.raises(DataFormatError, match="not valid JSON"):
+    with pytest.raises(DataFormatError, match="invalid JSON"):
         read_skeleton(path)

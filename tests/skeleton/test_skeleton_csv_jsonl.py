@@ -148,7 +148,7 @@ def test_bad_csv_files(tmp_path: Path, text: str, match: str) -> None:
         ),
         ('{"t": 0, "people": {"1": {"head": [0, 0]}}}\n', r"expected \[x, y, z\]"),
         ('{"t": "x", "people": {}}\n', "'t' must be"),
-        ('{"t": 0, "people": \n', "line 1: not valid JSON"),
+        ('{"t": 0, "people": \n', "line 1: invalid JSON"),
         ('{"format": "other"}\n', 'expected "format"'),
         ("[1, 2]\n", "expected a JSON object"),
     ],

@@ -2,8 +2,9 @@
 
 ATHCC (:func:`convert_athcc`)
     Real VR motion capture: 13 right-handed people, 27 targets on a 3 x 3 x 3 grid 1 m apart, 5
-    repetitions each. Markers become joints as in :mod:`deixis.data.athcc` (``hmd`` -> ``head``, the
-    elbow estimated from the forearm marker, frame converted to REP 103: x forward, y left, z up).
+    repetitions each. Markers become joints as in :mod:`deixis.skeleton.readers.athcc` (``hmd`` ->
+    ``head``, the elbow estimated from the forearm marker, frame converted to REP 103: x forward, y
+    left, z up).
     By default one row per trial: the endpoint posture, the sample when the participant pressed the
     "done" button. With ``hold=S`` every frame of the raw 50 Hz trajectory within ``S`` seconds before
     the endpoint is written instead (the hold phase of the gesture, as the paper's 30 frames per
@@ -13,7 +14,6 @@ ATHCC (:func:`convert_athcc`)
 
 from __future__ import annotations
 
-import csv
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from deixis.data import athcc
 from deixis.data.trials import TrialsDataset, TrialsMeta, write_trials
 from deixis.errors import DataFormatError, InputError
 from deixis.skeleton.joints import Joint
+from deixis.skeleton.readers import athcc
 
 __all__ = ["athcc_target_ids", "convert_athcc"]
 
@@ -55,20 +55,6 @@ def athcc_target_ids(points: NDArray[np.float64], decimals: int = 3) -> list[str
     for rank, i in enumerate(order):
         names[int(i)] = f"T{rank + 1:02d}"
     return names
-
-
-def _endpoint_times(root: Path) -> dict[tuple[int, int], float]:
-    path = root / "endpoints" / "collections.csv"
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            header = [h.strip().lower() for h in next(reader)]
-            ip, ic, it = header.index("pid"), header.index("cid"), header.index("time")
-            return {(int(r[ip]), int(r[ic])): float(r[it]) for r in reader if r}
-    except FileNotFoundError:
-        raise DataFormatError(f"{path}: no such file (is this an ATHCC dataset folder?)") from None
-    except (OSError, ValueError, IndexError, StopIteration) as err:
-        raise DataFormatError(f"{path}: cannot read pid/cid/time ({err})") from err
 
 
 def convert_athcc(
@@ -103,7 +89,8 @@ def convert_athcc(
         raise InputError(f"hold must be a positive number of seconds, got {hold}")
     if target_radius is not None and not (np.isfinite(target_radius) and target_radius > 0):
         raise InputError(f"target radius must be positive, got {target_radius}")
-    pid, cid, joints, targets = athcc.read_endpoints(root)
+    ends = athcc.read_endpoints(root)
+    pid, cid, joints, targets = ends.pid, ends.cid, ends.joints, ends.targets
     keep = np.ones(pid.shape[0], dtype=bool)
     if subjects is not None:
         keep = np.isin(pid, subjects)
@@ -116,7 +103,6 @@ def convert_athcc(
     target_points = {name: u for u, name in zip(unique, names, strict=True)}
     order = np.lexsort((cid, pid))
     order = order[keep[order]]
-    times = _endpoint_times(root)
     row_subject: list[str] = []
     row_trial: list[str] = []
     row_t: list[float] = []
@@ -126,7 +112,7 @@ def convert_athcc(
         for i in order:
             row_subject.append(str(int(pid[i])))
             row_trial.append(str(int(cid[i])))
-            row_t.append(times.get((int(pid[i]), int(cid[i])), 0.0))
+            row_t.append(float(ends.time[i]))
             row_target.append(lookup[tuple(np.round(targets[i], 6))])
         for j, p in joints.items():
             row_joints[j] = [p[order]]

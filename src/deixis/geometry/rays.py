@@ -10,10 +10,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import GeometryError, InputError
 
-__all__ = ["MIN_RAY_LENGTH", "NAMED_RAYS", "Ray", "RaySpec", "as_points", "unit"]
+__all__ = ["MAX_COORDINATE", "MIN_RAY_LENGTH", "NAMED_RAYS", "Ray", "RaySpec", "as_points", "unit"]
 
 #: Rays shorter than this (metres) are degenerate: the two joints coincide.
 MIN_RAY_LENGTH = 1e-3
+#: A coordinate larger than this (metres, in absolute value) is not a position: no sensor deixis reads
+#: sees 1000 km. Readers refuse such values where they enter, naming the file, row and column
+#: (``docs/FORMATS.md``); rays refuse them rather than lose the direction to overflow.
+MAX_COORDINATE = 1e6
 
 #: Named rays: name -> (from joint, to joint). Joint names are unsided aliases resolved per arm.
 NAMED_RAYS: dict[str, tuple[str, str]] = {
@@ -115,6 +119,12 @@ class Ray:
         b = as_points(end, f"{name} end")
         if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
             raise GeometryError(f"{name}: a joint position is NaN or infinite")
+        largest = float(max(np.max(np.abs(a)), np.max(np.abs(b))))
+        if largest > MAX_COORDINATE:
+            raise GeometryError(
+                f"{name}: a joint coordinate of {largest:.6g} m is beyond the ±{MAX_COORDINATE:,.0f} m "
+                f"a position may have"
+            )
         length = float(np.linalg.norm(b - a))
         if length < MIN_RAY_LENGTH:
             raise GeometryError(

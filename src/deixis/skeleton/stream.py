@@ -6,7 +6,8 @@ gesture recogniser (:mod:`deixis.gesture`) consumes. Bulk data stays shaped: eac
 sensor frame) with NaN where a joint was not tracked, and ``confidence`` of shape
 ``(n_frames, n_joints)`` in ``[0, 1]`` (0 where missing). A frame of the stream is one instant; a person
 absent from a frame simply has no sample at that time (people leave and come back). Times are seconds
-(float64; absolute stamps such as ROS times keep sub-microsecond resolution).
+(float64; absolute stamps such as ROS times keep sub-microsecond resolution), at most :data:`MAX_TIME`
+in absolute value.
 
 The sensor frame is named (``frame``, e.g. ``openni_depth_frame``) and its up direction is known (``up``,
 see :mod:`deixis.geometry` for the conventions), so poses taken from the stream carry it along.
@@ -16,6 +17,7 @@ Build streams with :class:`StreamBuilder` (row by row, as readers do) or :meth:`
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,9 +30,14 @@ from deixis.geometry.rays import unit
 from deixis.skeleton.joints import Joint, parse_joint
 from deixis.skeleton.pose import Pose
 
-__all__ = ["Frame", "SkeletonStream", "StreamBuilder", "Track"]
+__all__ = ["MAX_TIME", "Frame", "SkeletonStream", "StreamBuilder", "Track"]
 
 _DEFAULT_UP = (0.0, 0.0, 1.0)
+#: Times larger than this (seconds, in absolute value: about 317 years) are refused. Unix time is
+#: 1.7e9 s; a larger stamp is milliseconds or nanoseconds written as seconds, or garbage, and time
+#: differences of such numbers would overflow.
+MAX_TIME = 1e10
+_MAX_TIME_TEXT = f"±{MAX_TIME:.0e} s".replace("e+", "e")
 
 
 def _frozen(a: NDArray[Any]) -> NDArray[Any]:
@@ -77,6 +84,11 @@ class Track:
             )
         if not np.all(np.isfinite(t)):
             raise InputError(f"person {person!r}: times must be finite numbers")
+        if np.any(np.abs(t) > MAX_TIME):
+            i = int(np.flatnonzero(np.abs(t) > MAX_TIME)[0])
+            raise InputError(
+                f"person {person!r}: frame {i} is at {t[i]!r} s, beyond the {_MAX_TIME_TEXT} a time may be"
+            )
         if t.shape[0] > 1 and np.any(np.diff(t) <= 0):
             i = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
             raise InputError(
@@ -184,9 +196,9 @@ class SkeletonStream:
 
     def __post_init__(self) -> None:
         tracks = tuple(self.tracks)
-        ids = [t.person for t in tracks]
-        if len(set(ids)) != len(ids):
-            dup = next(i for i in ids if ids.count(i) > 1)
+        ids = Counter(t.person for t in tracks)
+        if len(ids) != len(tracks):
+            dup = next(i for i, count in ids.items() if count > 1)
             raise InputError(f"{self.source}: person {dup!r} has two tracks")
         up = unit(self.up, "up vector")
         if up.shape != (3,):
@@ -366,6 +378,8 @@ class StreamBuilder:
         t = float(time)
         if not np.isfinite(t):
             raise InputError(f"{prefix}time is not a finite number: {time!r}")
+        if abs(t) > MAX_TIME:
+            raise InputError(f"{prefix}time {t!r} s is beyond the {_MAX_TIME_TEXT} a time may be")
         person = str(person)
         frames = self._frames.setdefault(person, [])
         known = self._joints.setdefault(person, {})

@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import importlib
 import inspect
-import json
 import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from deixis.errors import DataFormatError, InputError
+from deixis.parsing import loads_json
 from deixis.skeleton.stream import SkeletonStream
 
 __all__ = ["FORMATS", "detect_format", "read_skeleton", "write_skeleton"]
@@ -42,15 +42,16 @@ _READERS = {
 }
 
 
-def _first_data_line(path: Path) -> str:
+def _first_data_line(path: Path, limit: int = 1 << 20) -> str:
+    """The first line that is neither blank nor a ``#`` comment (its first ``limit`` characters)."""
     try:
-        with path.open(encoding="utf-8", errors="replace") as fh:
-            for line in fh:
+        with path.open(encoding="utf-8-sig", errors="replace") as fh:
+            while line := fh.readline(limit):
                 s = line.strip()
                 if s and not s.startswith("#"):
                     return s
     except OSError as err:
-        raise DataFormatError(f"{path}: cannot read ({err})") from err
+        raise DataFormatError(f"{path}: cannot read ({err.strerror or err})") from err
     return ""
 
 
@@ -73,8 +74,8 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     if suffix == ".json":
         first = _first_data_line(p)
         try:
-            obj = json.loads(first)
-        except json.JSONDecodeError:
+            obj = loads_json(first, source=str(p))
+        except DataFormatError:  # not one JSON object per line: the Azure Kinect file's layout
             obj = None
         if isinstance(obj, dict) and obj.get("format") == "deixis.skeleton":
             return "jsonl"

@@ -20,6 +20,7 @@ stream's sensor frame and up direction (default ``world`` and ``0,0,1``).
 from __future__ import annotations
 
 import csv
+import io
 import os
 from pathlib import Path
 
@@ -27,8 +28,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from deixis.errors import DataFormatError, InputError
+from deixis.outputs import atomic_file
+from deixis.parsing import csv_rows, read_text, strict_float
 from deixis.skeleton.joints import Joint
-from deixis.skeleton.readers._common import atomic_text, tracks_from_rows
+from deixis.skeleton.readers._common import parse_up, short, tracks_from_rows
 from deixis.skeleton.stream import SkeletonStream
 from deixis.skeleton.trackers import TrackerMap, get_tracker
 
@@ -39,14 +42,63 @@ _TIME = ("t", "time", "timestamp")
 _AXES = {"x": 0, "y": 1, "z": 2}
 
 
+def _comments(text: str) -> dict[str, str]:
+    """The ``# key: value`` comment lines of ``text`` (keys lower case; a later line wins)."""
+    meta: dict[str, str] = {}
+    for line in io.StringIO(text, newline=""):
+        body = line.strip()
+        if body.startswith("#") and ":" in body:
+            key, value = body[1:].split(":", 1)
+            meta[key.strip().lower()] = value.strip()
+    return meta
+
+
 def _parse_up(text: str, path: Path) -> tuple[float, float, float]:
     try:
-        vals = [float(v) for v in text.replace(" ", "").split(",")]
+        values: list[object] = [strict_float(v) for v in text.split(",")]
     except ValueError:
-        vals = []
-    if len(vals) != 3 or not np.all(np.isfinite(vals)) or np.linalg.norm(vals) == 0:
-        raise DataFormatError(f"{path}: '# up:' must be three numbers like 0,0,1, got {text!r}")
-    return vals[0], vals[1], vals[2]
+        values = [text]
+    return parse_up(values, f"{path}: '# up:'")
+
+
+def _columns(
+    header: list[str], path: Path, line: int, tmap: TrackerMap, tracker: object, mirrored: bool | None
+) -> tuple[int, int | None, dict[Joint, list[int]]]:
+    """The time column, the person column (or None) and, per joint, its x, y, z and conf columns."""
+    lower = [h.lower() for h in header]
+    t_col = next((lower.index(n) for n in _TIME if n in lower), None)
+    if t_col is None:
+        raise DataFormatError(
+            f"{path}: line {line}: no time column (expected 't' first, got {short(header[:3])})"
+        )
+    person_col = lower.index("person") if "person" in lower else None
+    cols: dict[Joint, list[int]] = {}  # joint -> [col_x, col_y, col_z, col_conf or -1]
+    for c, name in enumerate(header):
+        if c in (t_col, person_col):
+            continue
+        base, sep, axis = name.rpartition("_")
+        axis = axis.lower()
+        if not sep or axis not in (*_AXES, "conf"):
+            raise DataFormatError(
+                f"{path}: column {c + 1} {short(name)}: expected '<joint>_x', '<joint>_y', '<joint>_z' or "
+                f"'<joint>_conf' (or a second time or person column?)"
+            )
+        joint = tmap.get(base, mirrored=mirrored)
+        if joint is None:
+            raise DataFormatError(
+                f"{path}: column {c + 1} {short(name)}: unknown joint {short(base)}"
+                + ("" if tracker is None else f" for tracker {tmap.name}")
+                + f" (known: {', '.join(tmap.names[:12])}, ...)"
+            )
+        slot = cols.setdefault(joint, [-1, -1, -1, -1])
+        k = 3 if axis == "conf" else _AXES[axis]
+        if slot[k] >= 0:
+            raise DataFormatError(f"{path}: column {c + 1} {short(name)}: joint {joint.value!r} given twice")
+        slot[k] = c
+    for joint, slot in cols.items():
+        if min(slot[:3]) < 0:
+            raise DataFormatError(f"{path}: joint {joint.value!r} needs all of _x, _y and _z columns")
+    return t_col, person_col, cols
 
 
 def read_csv(
@@ -62,7 +114,7 @@ def read_csv(
     Parameters
     ----------
     path : path
-        The file.
+        The file (UTF-8, a byte-order mark is fine).
     tracker : str or TrackerMap, optional
         Interpret joint names with this tracker's map (default: deixis' names).
     mirrored : bool, optional
@@ -72,71 +124,17 @@ def read_csv(
     """
     p = Path(path)
     tmap = get_tracker(tracker if tracker is not None else "deixis")
-    meta: dict[str, str] = {}
-    try:
-        with p.open(newline="", encoding="utf-8") as fh:
-            lines = [(i, line) for i, line in enumerate(fh, start=1)]
-    except FileNotFoundError:
-        raise DataFormatError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DataFormatError(f"{p}: cannot read ({err})") from err
-    data_lines: list[tuple[int, str]] = []
-    for i, line in lines:
-        stripped = line.strip()
-        if not stripped:
-            continue
-        if stripped.startswith("#"):
-            body = stripped[1:].strip()
-            if ":" in body:
-                key, value = body.split(":", 1)
-                meta[key.strip().lower()] = value.strip()
-            continue
-        data_lines.append((i, line))
-    if not data_lines:
+    text = read_text(p, what="skeleton CSV file")
+    meta = _comments(text)
+    records = csv_rows(text, source=str(p), comments=True)
+    if not records:
         raise DataFormatError(f"{p}: no header row (expected 't,person,<joint>_x,<joint>_y,<joint>_z,...')")
-    try:
-        parsed = list(csv.reader([ln for _, ln in data_lines]))
-    except csv.Error as err:
-        raise DataFormatError(f"{p}: malformed CSV ({err})") from err
-    header = [h.strip() for h in parsed[0]]
-    header_line = data_lines[0][0]
-    lower = [h.lower() for h in header]
-    t_col = next((lower.index(n) for n in _TIME if n in lower), None)
-    if t_col is None:
-        raise DataFormatError(
-            f"{p}: line {header_line}: no time column (expected 't' first, got {header[:3]})"
-        )
-    person_col = lower.index("person") if "person" in lower else None
-    # joint -> [col_x, col_y, col_z, col_conf or -1]
-    cols: dict[Joint, list[int]] = {}
-    for c, name in enumerate(header):
-        if c in (t_col, person_col):
-            continue
-        base, sep, axis = name.rpartition("_")
-        axis = axis.lower()
-        if not sep or axis not in (*_AXES, "conf"):
-            raise DataFormatError(
-                f"{p}: column {c + 1} {name!r}: expected '<joint>_x', '<joint>_y', '<joint>_z' or "
-                f"'<joint>_conf'"
-            )
-        joint = tmap.get(base, mirrored=mirrored)
-        if joint is None:
-            raise DataFormatError(
-                f"{p}: column {c + 1} {name!r}: unknown joint {base!r}"
-                + ("" if tracker is None else f" for tracker {tmap.name}")
-                + f" (known: {', '.join(tmap.names[:12])}, ...)"
-            )
-        slot = cols.setdefault(joint, [-1, -1, -1, -1])
-        k = 3 if axis == "conf" else _AXES[axis]
-        if slot[k] >= 0:
-            raise DataFormatError(f"{p}: column {c + 1} {name!r}: joint {joint.value!r} given twice")
-        slot[k] = c
-    for joint, slot in cols.items():
-        if min(slot[:3]) < 0:
-            raise DataFormatError(f"{p}: joint {joint.value!r} needs all of _x, _y and _z columns")
+    header_line, raw_header = records[0]
+    header = [h.strip() for h in raw_header]
+    t_col, person_col, cols = _columns(header, p, header_line, tmap, tracker, mirrored)
     joints = list(cols)
-    rows = parsed[1:]
-    row_lines = [ln for ln, _ in data_lines[1:]]
+    rows = records[1:]
+    row_lines = [ln for ln, _ in rows]
     n, m = len(rows), len(joints)
     times = np.empty(n)
     persons: list[str] = []
@@ -144,43 +142,43 @@ def read_csv(
     conf = np.ones((n, m))
     width = len(header)
 
-    def num(text: str, r: int, c: int) -> float:
+    def num(text: str, line: int, c: int) -> float:
         s = text.strip()
-        if not s or s.lower() == "nan":
+        if not s:
             return float("nan")
         try:
-            return float(s)
+            return strict_float(s)
         except ValueError:
             raise DataFormatError(
-                f"{p}: line {row_lines[r]}, column {c + 1} {header[c]!r}: not a number: {text!r}"
+                f"{p}: line {line}, column {c + 1} {short(header[c])}: not a number: {short(text)}"
             ) from None
 
-    for r, row in enumerate(rows):
+    for r, (line, row) in enumerate(rows):
         if len(row) != width:
             raise DataFormatError(
-                f"{p}: line {row_lines[r]}: expected {width} fields as in the header, got {len(row)}"
+                f"{p}: line {line}: expected {width} fields as in the header, got {len(row)}"
             )
-        times[r] = num(row[t_col], r, t_col)
+        times[r] = num(row[t_col], line, t_col)
         if not np.isfinite(times[r]):
-            raise DataFormatError(f"{p}: line {row_lines[r]}: missing or invalid time {row[t_col]!r}")
+            raise DataFormatError(f"{p}: line {line}: missing or invalid time {short(row[t_col])}")
         persons.append(row[person_col].strip() if person_col is not None else "0")
         for k, joint in enumerate(joints):
             cx, cy, cz, cc = cols[joint]
-            xyz = (num(row[cx], r, cx), num(row[cy], r, cy), num(row[cz], r, cz))
-            finite = np.isfinite(xyz)
-            if finite.any() and not finite.all():
+            xyz = (num(row[cx], line, cx), num(row[cy], line, cy), num(row[cz], line, cz))
+            missing = np.isnan(xyz)
+            if missing.any() and not missing.all():
                 raise DataFormatError(
-                    f"{p}: line {row_lines[r]}: joint {joint.value!r} has some but not all of x, y, z"
+                    f"{p}: line {line}: joint {joint.value!r} has some but not all of x, y, z"
                 )
             pos[r, k] = xyz
             if cc >= 0:
-                c_val = num(row[cc], r, cc)
-                if np.isfinite(c_val) and not 0.0 <= c_val <= 1.0:
+                c_val = num(row[cc], line, cc)
+                if not np.isnan(c_val) and not 0.0 <= c_val <= 1.0:
                     raise DataFormatError(
-                        f"{p}: line {row_lines[r]}, column {cc + 1} {header[cc]!r}: confidence must be "
+                        f"{p}: line {line}, column {cc + 1} {short(header[cc])}: confidence must be "
                         f"in [0, 1], got {c_val}"
                     )
-                conf[r, k] = c_val if np.isfinite(c_val) else 1.0
+                conf[r, k] = 1.0 if np.isnan(c_val) else c_val
     tracks, _ = tracks_from_rows(
         times, persons, joints, pos, conf, source=str(p), rows=row_lines, what="line"
     )
@@ -199,7 +197,7 @@ def read_csv(
 def write_csv(
     stream: SkeletonStream, path: str | os.PathLike[str], *, confidence: bool | None = None
 ) -> None:
-    """Write ``stream`` as deixis skeleton CSV, atomically (a temporary file renamed into place).
+    """Write ``stream`` as deixis skeleton CSV, atomically (:func:`deixis.outputs.atomic_file`).
 
     ``confidence`` writes ``<joint>_conf`` columns; by default only when some confidence is below 1.
     Values are written with full float precision, so reading gives back the same numbers.
@@ -216,7 +214,7 @@ def write_csv(
         if confidence:
             header.append(f"{j.value}_conf")
     entries = sorted((float(t.time[i]), k, i) for k, t in enumerate(stream.tracks) for i in range(len(t)))
-    with atomic_text(path) as fh:
+    with atomic_file(path) as fh:
         fh.write(f"# {MAGIC}\n# frame: {stream.frame}\n# up: {','.join(repr(float(v)) for v in stream.up)}\n")
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(header)

@@ -22,7 +22,9 @@ exporting) needs the type registered by hand for ROS 1, whose Noetic store lacks
 
 from __future__ import annotations
 
+import functools
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
 
@@ -30,8 +32,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from deixis.errors import DataFormatError, InputError, MissingDependencyError
+from deixis.geometry.rays import MAX_COORDINATE
 from deixis.skeleton.joints import Joint
-from deixis.skeleton.readers._common import tracks_from_rows
+from deixis.skeleton.readers._common import short, tracks_from_rows
 from deixis.skeleton.stream import SkeletonStream
 from deixis.skeleton.trackers import TrackerMap, get_tracker, parse_tf_frame, swap_side
 
@@ -39,6 +42,10 @@ __all__ = [
     "TF_TYPES",
     "GroupedFrame",
     "TFFrameGrouper",
+    "bag_errors",
+    "bag_messages",
+    "default_typestore",
+    "open_bag",
     "read_rosbag",
     "tf_joint_name",
     "tf_skeleton_joint",
@@ -160,6 +167,164 @@ def _rosbags() -> Any:
     return rosbags
 
 
+@functools.cache
+def default_typestore() -> Any:
+    """The ROS 2 Humble type store, for bags that carry no message definitions (made once)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+@functools.cache
+def bag_errors() -> tuple[type[Exception], ...]:
+    """What rosbags raises for a damaged or foreign bag.
+
+    Its own errors (``AnyReaderError`` wraps the ROS 1 and ROS 2 readers' ``ReaderError``, its type
+    parser's ``TypesysError`` and its deserialisers' ``SerdeError``), and what its parsers let through
+    from the standard library on damaged bytes: ``struct.error`` and ``IndexError`` (a record or message
+    shorter than its length fields say), ``UnicodeDecodeError`` (a name or string that is not UTF-8),
+    ``sqlite3.Error`` (a damaged ``.db3``), ``zlib``/``bz2``/``lzma``/``lz4``/``zstd`` decompression errors
+    (``OSError`` or ``ValueError`` subclasses for most), ``EOFError``, ``KeyError`` (a record naming a
+    connection or chunk that is not there) and ``OverflowError``. Every other exception is a bug and is
+    left alone.
+    """
+    import sqlite3
+    import struct
+    import zlib
+
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag1 import ReaderError as Reader1Error
+    from rosbags.rosbag2 import ReaderError as Reader2Error
+    from rosbags.serde import SerdeError
+    from rosbags.typesys import TypesysError
+
+    return (
+        AnyReaderError,
+        Reader1Error,
+        Reader2Error,
+        SerdeError,
+        TypesysError,
+        struct.error,
+        IndexError,
+        KeyError,
+        ValueError,  # UnicodeDecodeError, and numpy/int() on damaged fields
+        sqlite3.Error,
+        zlib.error,
+        OSError,
+        EOFError,
+        OverflowError,
+    )
+
+
+def open_bag(path: Path) -> Any:
+    """An open ``rosbags.highlevel.AnyReader`` on ``path``; a damaged bag is a :class:`DataFormatError`.
+
+    Close it with ``.close()``. Iterate with :func:`bag_messages`, so that damage found while reading
+    is reported the same way.
+    """
+    _rosbags()
+    from rosbags.highlevel import AnyReader
+
+    reader = AnyReader([path], default_typestore=default_typestore())
+    try:
+        reader.open()
+    except bag_errors() as err:
+        raise DataFormatError(f"{path}: not a readable ROS bag ({_describe(err)})") from err
+    return reader
+
+
+def bag_messages(reader: Any, connections: list[Any], path: Path) -> Iterator[tuple[Any, int, Any]]:
+    """``(connection, bag time in ns, deserialised message)`` for ``connections``, in bag order.
+
+    Damage found on the way (a truncated chunk, a message that does not deserialise) raises a
+    :class:`DataFormatError` naming ``path``, the topic and the message's index.
+    """
+    errors = bag_errors()
+    messages = reader.messages(connections=connections)
+    index = 0
+    while True:
+        try:
+            item = next(messages)
+        except StopIteration:
+            return
+        except errors as err:
+            raise DataFormatError(f"{path}: damaged bag after {index} messages ({_describe(err)})") from err
+        conn, stamp, raw = item
+        try:
+            msg = reader.deserialize(raw, conn.msgtype)
+        except errors as err:
+            raise DataFormatError(
+                f"{path}: message {index} on {conn.topic}: cannot deserialise {conn.msgtype} "
+                f"({_describe(err)})"
+            ) from err
+        yield conn, int(stamp), msg
+        index += 1
+
+
+def _describe(err: BaseException) -> str:
+    text = str(err)
+    return f"{type(err).__name__}: {text[:200]}" if text else type(err).__name__
+
+
+def _field(obj: Any, path: str, where: str, kind: type | tuple[type, ...]) -> Any:
+    """``obj.a.b.c`` for ``path="a.b.c"``, of type ``kind``: the bag's own message definition could
+    name its fields otherwise."""
+    value = obj
+    for name in path.split("."):
+        value = getattr(value, name, _MISSING)
+        if value is _MISSING:
+            raise DataFormatError(
+                f"{where}: the message has no field {path!r}; is its type really TFMessage?"
+            )
+    if isinstance(value, bool) or not isinstance(value, kind):
+        raise DataFormatError(
+            f"{where}: field {path!r} is {short(value)}, not a {getattr(kind, '__name__', kind)}"
+        )
+    return value
+
+
+_MISSING = object()
+_NUMBER = (int, float, np.integer, np.floating)
+
+
+def _tf_samples(
+    msg: Any,
+    bag_ns: int,
+    where: str,
+    tmap: TrackerMap,
+    mirrored: bool | None,
+    seen_children: dict[str, None],
+    parents: dict[str, int],
+) -> Iterator[tuple[float, str, Joint, tuple[float, float, float]]]:
+    """The skeleton joints among the transforms of one TF message, checked."""
+    transforms = getattr(msg, "transforms", _MISSING)
+    if not isinstance(transforms, list):
+        raise DataFormatError(f"{where}: the message has no list 'transforms'; is it really a TFMessage?")
+    for k, tfs in enumerate(transforms):
+        at = f"{where}, transform {k}"
+        child = _field(tfs, "child_frame_id", at, str)
+        seen_children.setdefault(child, None)
+        hit = tf_skeleton_joint(child, tmap, mirrored=mirrored)
+        if hit is None:
+            continue
+        user, joint = hit
+        at = f"{at} ({short(child)})"
+        sec = int(_field(tfs, "header.stamp.sec", at, (int, np.integer)))
+        nanosec = int(_field(tfs, "header.stamp.nanosec", at, (int, np.integer)))
+        t_ns = sec * 1_000_000_000 + nanosec
+        if t_ns == 0:
+            t_ns = bag_ns
+        xyz = tuple(float(_field(tfs, f"transform.translation.{a}", at, _NUMBER)) for a in "xyz")
+        if not all(np.isfinite(v) and abs(v) <= MAX_COORDINATE for v in xyz):
+            raise DataFormatError(
+                f"{at}: translation {short(list(xyz), 80)} is not a position (NaN, infinite or beyond "
+                f"±{MAX_COORDINATE:,.0f} m)"
+            )
+        parent = _field(tfs, "header.frame_id", at, str).lstrip("/")
+        parents[parent] = parents.get(parent, 0) + 1
+        yield t_ns * 1e-9, user, joint, (xyz[0], xyz[1], xyz[2])
+
+
 def read_rosbag(
     path: str | os.PathLike[str],
     *,
@@ -186,10 +351,6 @@ def read_rosbag(
     frame_tolerance : float
         Seconds: transforms of one user closer than this belong to one frame.
     """
-    _rosbags()
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
     p = Path(path)
     if not p.exists():
         raise DataFormatError(f"{p}: no such file or directory")
@@ -197,48 +358,33 @@ def read_rosbag(
     samples: list[tuple[float, str, Joint, tuple[float, float, float]]] = []
     parents: dict[str, int] = {}
     seen_children: dict[str, None] = {}
+    reader = open_bag(p)
     try:
-        with AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
-            conns = [
-                c for c in reader.connections if c.msgtype in TF_TYPES and (topic is None or c.topic == topic)
-            ]
-            if not conns:
-                found = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
-                want = f"topic {topic!r}" if topic else "a TF topic"
-                raise DataFormatError(
-                    f"{p}: no {want} with tf2_msgs/TFMessage; the bag has: {', '.join(found) or 'no topics'}"
-                )
-            for conn, bag_ns, raw in reader.messages(connections=conns):
-                msg: Any = reader.deserialize(raw, conn.msgtype)
-                for tfs in msg.transforms:
-                    child = str(tfs.child_frame_id)
-                    seen_children.setdefault(child, None)
-                    hit = tf_skeleton_joint(child, tmap, mirrored=mirrored)
-                    if hit is None:
-                        continue
-                    user, joint = hit
-                    stamp = tfs.header.stamp
-                    t_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-                    if t_ns == 0:
-                        t_ns = int(bag_ns)
-                    tr = tfs.transform.translation
-                    parent = str(tfs.header.frame_id).lstrip("/")
-                    parents[parent] = parents.get(parent, 0) + 1
-                    samples.append((t_ns * 1e-9, user, joint, (float(tr.x), float(tr.y), float(tr.z))))
-    except DataFormatError:
-        raise
-    except Exception as err:  # rosbags raises many types for damaged bags (ReaderError, struct, sqlite3...)
-        raise DataFormatError(f"{p}: cannot read the bag ({type(err).__name__}: {err})") from err
+        conns = [
+            c for c in reader.connections if c.msgtype in TF_TYPES and (topic is None or c.topic == topic)
+        ]
+        if not conns:
+            found = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
+            want = f"topic {topic!r}" if topic else "a TF topic"
+            raise DataFormatError(
+                f"{p}: no {want} with tf2_msgs/TFMessage; the bag has: {', '.join(found[:20]) or 'no topics'}"
+            )
+        for index, (conn, bag_ns, msg) in enumerate(bag_messages(reader, conns, p)):
+            where = f"{p}: message {index} on {conn.topic}"
+            samples.extend(_tf_samples(msg, bag_ns, where, tmap, mirrored, seen_children, parents))
+    finally:
+        reader.close()
     if not samples:
-        some = list(seen_children)[:12]
+        some = [short(c) for c in list(seen_children)[:12]]
         raise DataFormatError(
             f"{p}: no skeleton TF frames (child frames named <joint>_<user> such as head_1 for tracker "
             f"{tmap.name}); the bag's child frames are: {', '.join(some) or 'none'}"
         )
     if len(parents) > 1:
         raise DataFormatError(
-            f"{p}: skeleton frames have several parents ({', '.join(sorted(parents))}); deixis reads "
-            f"skeletons relative to one sensor frame"
+            f"{p}: skeleton frames have several parents "
+            f"({', '.join(short(x) for x in sorted(parents)[:5])}); deixis reads skeletons relative to one "
+            "sensor frame"
         )
     return _group(samples, p, next(iter(parents)), up, frame_tolerance)
 
