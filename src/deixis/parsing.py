@@ -23,8 +23,12 @@ import json
 import math
 import os
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from deixis.errors import DataFormatError
 
@@ -37,6 +41,7 @@ __all__ = [
     "read_json",
     "read_text",
     "strict_float",
+    "strict_floats",
 ]
 
 #: Nesting deeper than this is refused: no deixis file or message nests more than a few levels.
@@ -70,6 +75,25 @@ def strict_float(text: str) -> float:
     if math.isinf(value):
         raise ValueError(f"number out of range: {text!r}")
     return value
+
+
+def strict_floats(texts: Sequence[str]) -> NDArray[np.float64]:
+    """:func:`strict_float` of every text, as a float64 array; ``ValueError`` if one is not a number.
+
+    Vectorised when it can be: for ASCII text without underscores Python's ``float`` (which numpy uses)
+    accepts exactly what :func:`strict_float` does, apart from overflow to infinity, checked after.
+    The error does not say which text is bad: call :func:`strict_float` on each to find it.
+    """
+    joined = "".join(texts)
+    if joined.isascii() and "_" not in joined:
+        try:
+            values = np.array(texts, dtype=np.float64).reshape(len(texts))
+        except ValueError:
+            pass  # an empty or malformed text: found below
+        else:
+            if not np.any(np.isinf(values)):
+                return values
+    return np.array([strict_float(t) for t in texts], dtype=np.float64).reshape(len(texts))
 
 
 def read_text(path: str | os.PathLike[str], *, what: str = "file", max_bytes: int = DEFAULT_MAX_BYTES) -> str:

@@ -106,7 +106,7 @@ def test_missing_column(folder):
 
 def test_unknown_target_id(folder):
     _set_cell(folder / "trials.csv", 1, "target", "X1")
-    with pytest.raises(DataFormatError, match=r"trials\.csv: row 2, column 'target': unknown target id 'X"):
+    with pytest.raises(DataFormatError, match=r"trials\.csv: line 2, column 'target': unknown target id 'X"):
         read_trials(folder)
 
 
@@ -120,7 +120,7 @@ def test_subject_without_trials(folder):
 
 def test_nan_joint_error_or_drop(folder):
     _set_cell(folder / "trials.csv", 1, "head_x", "nan")
-    with pytest.raises(DataFormatError, match=r"row 2: joint 'head' has a NaN"):
+    with pytest.raises(DataFormatError, match=r"line 2: joint 'head' has a NaN"):
         read_trials(folder)
     dropped = read_trials(folder, on_nan="drop")
     assert dropped.n_rows == len((folder / "trials.csv").read_text().splitlines()) - 2
@@ -134,7 +134,7 @@ def test_unknown_joint_and_bad_number(folder):
 
 def test_not_a_number(folder):
     _set_cell(folder / "trials.csv", 1, "head_y", "abc")
-    with pytest.raises(DataFormatError, match=r"row 2, column 'head_y': not a number: 'abc'"):
+    with pytest.raises(DataFormatError, match=r"line 2, column 'head_y': not a number: 'abc'"):
         read_trials(folder)
 
 

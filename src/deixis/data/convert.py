@@ -21,8 +21,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from deixis.data.trials import TrialsDataset, TrialsMeta, write_trials
+from deixis.data.trials import FILES, TrialsDataset, TrialsMeta, write_trials
 from deixis.errors import DataFormatError, InputError
+from deixis.outputs import check_output
 from deixis.skeleton.joints import Joint
 from deixis.skeleton.readers import athcc
 
@@ -89,6 +90,8 @@ def convert_athcc(
         raise InputError(f"hold must be a positive number of seconds, got {hold}")
     if target_radius is not None and not (np.isfinite(target_radius) and target_radius > 0):
         raise InputError(f"target radius must be positive, got {target_radius}")
+    if out is not None:  # before the long read, not after it
+        check_output(out, kind="folder", inputs=[root], option="out", names=FILES)
     ends = athcc.read_endpoints(root)
     pid, cid, joints, targets = ends.pid, ends.cid, ends.joints, ends.targets
     keep = np.ones(pid.shape[0], dtype=bool)

@@ -47,7 +47,8 @@ def as_points(value: ArrayLike, name: str = "points") -> NDArray[np.float64]:
 def unit(vectors: ArrayLike, name: str = "vector") -> NDArray[np.float64]:
     """Normalise ``(..., 3)`` vectors; raise :class:`GeometryError` for zero-length or non-finite ones."""
     arr = as_points(vectors, name)
-    norm = np.linalg.norm(arr, axis=-1, keepdims=True)
+    with np.errstate(over="ignore"):  # a norm beyond 1.8e308 becomes inf, refused below
+        norm = np.linalg.norm(arr, axis=-1, keepdims=True)
     if not np.all(np.isfinite(norm)):
         raise GeometryError(f"{name} has NaN or infinite components")
     if np.any(norm < 1e-12):

@@ -131,6 +131,8 @@ class _Table:
 
     def __init__(self, path: Path, *, need_rows: bool = True) -> None:
         self.path = path
+        if not path.exists():
+            raise DataFormatError(f"{path}: no such file (is this an ATHCC dataset folder?)")
         records = csv_rows(read_text(path, what="ATHCC CSV file"), source=str(path))
         if not records:
             raise DataFormatError(f"{path}: empty file (is this an ATHCC dataset folder?)")
