@@ -98,7 +98,7 @@ def test_malformed_files_and_options(tmp_path, capsys, scene):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     code, _, err = run_main(["resolve", "-j", str(bad), "-t", str(t)], capsys)
-    assert code == 1 and "not valid JSON" in err
+    assert code == 1 and "invalid JSON" in err
     code, _, err = run_main(["resolve", "-j", str(j), "-t", str(t), "--up", "0,0"], capsys)
     assert code == 1 and "--up" in err
     code, _, err = run_main(["resolve", "-j", str(j), "-t", str(t), "--model", "nope"], capsys)

@@ -82,7 +82,7 @@ def test_bad_images(tmp_path: Path) -> None:
     with pytest.raises(DataFormatError, match="not found"):
         read_depth(tmp_path / "missing.png")
     (tmp_path / "junk.png").write_bytes(b"not a png")
-    with pytest.raises(DataFormatError, match="not a readable image"):
+    with pytest.raises(DataFormatError, match="not a PNG file"):
         read_depth(tmp_path / "junk.png")
     cv2.imwrite(str(tmp_path / "rgb.png"), np.zeros((4, 4, 3), dtype=np.uint8))
     with pytest.raises(DataFormatError, match="16-bit single-channel") as info:

@@ -47,11 +47,11 @@ def test_nested_matrix_is_row_major() -> None:
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("{not json", "malformed JSON at line 1"),
+        ("{not json", "invalid JSON at line 1"),
         ("[1, 2]", "expected a JSON object"),
         ('{"fx": 1, "fy": 1}', "missing key"),
         ('{"fx": -1, "fy": 1, "cx": 0, "cy": 0, "width": 4, "height": 4}', "focal lengths must be positive"),
-        ('{"fx": 1, "fy": 1, "cx": 0, "cy": 0, "width": 4.5, "height": 4}', "positive integer"),
+        ('{"fx": 1, "fy": 1, "cx": 0, "cy": 0, "width": 4.5, "height": 4}', "whole number of pixels"),
         ('{"fx": "a", "fy": 1, "cx": 0, "cy": 0, "width": 4, "height": 4}', "must be a number"),
         ('{"width": 4, "height": 4, "intrinsic_matrix": [1, 2]}', "9 numbers"),
         ('{"width": 4, "height": 4, "intrinsic_matrix": [1, 0, 0, 0, 1, 0, 0, 0, 2]}', "pinhole"),

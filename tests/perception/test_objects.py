@@ -128,7 +128,7 @@ def test_invalid_groups() -> None:
 
 
 def test_saved_scene_feeds_the_resolver_reader(tmp_path: Path) -> None:
-    from deixis.resolve.io import read_object_cloud
+    from deixis.perception.io import read_object_cloud
 
     scene = _scene()
     scene.save(tmp_path / "scene.npz")

@@ -106,8 +106,9 @@ def register(app: typer.Typer) -> None:
         from deixis.cli.common import echo_json, model_for, parse_vector
         from deixis.errors import InputError
         from deixis.model.angular import AngularErrorModel
+        from deixis.perception.io import read_object_cloud
         from deixis.resolve.decide import ResolverConfig, resolve
-        from deixis.resolve.io import read_joints_json, read_object_cloud, read_targets_csv
+        from deixis.resolve.io import read_joints_json, read_targets_csv
 
         if (joints is None) == (skeleton is None):
             raise InputError("give exactly one of --joints (one posture) or --skeleton (a recording)")

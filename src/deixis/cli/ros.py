@@ -126,8 +126,9 @@ def register(app: typer.Typer) -> None:
         from deixis.cli.common import echo_json, model_for, parse_vector
         from deixis.errors import InputError
         from deixis.gesture.recognizer import GestureConfig
+        from deixis.perception.io import read_object_cloud
         from deixis.resolve.decide import ResolverConfig
-        from deixis.resolve.io import read_object_cloud, read_targets_csv
+        from deixis.resolve.io import read_targets_csv
         from deixis.ros.node import NodeConfig, PointingNode
 
         if targets is not None and objects is not None:

@@ -13,6 +13,7 @@ unit).
 from __future__ import annotations
 
 import os
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -135,14 +136,60 @@ def cloud_from_depth_numpy(
     return np.stack([x, y, z], axis=-1).astype(np.float32)
 
 
-def _imread(path: str | os.PathLike[str], what: str) -> Any:
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: PNG images with more pixels than this are refused before they are decoded (10000 x 10000).
+MAX_IMAGE_PIXELS = 100_000_000
+
+
+def _png_header(data: bytes, path: Path, what: str) -> tuple[int, int, int, int]:
+    """Check a PNG's chunk structure and CRCs without decoding it; its ``(width, height, bit depth,
+    colour type)``. A damaged file is refused here, before OpenCV (whose libpng would print to stderr)."""
+    pos, header = len(_PNG_SIGNATURE), None
+    while pos + 12 <= len(data):
+        length = int.from_bytes(data[pos : pos + 4], "big")
+        kind = data[pos + 4 : pos + 8]
+        end = pos + 12 + length
+        if length >= 2**31 or end > len(data):
+            raise DataFormatError(f"{path}: truncated or damaged PNG (chunk {kind!r} at byte {pos})")
+        if zlib.crc32(data[pos + 4 : end - 4]) != int.from_bytes(data[end - 4 : end], "big"):
+            raise DataFormatError(f"{path}: damaged PNG (chunk {kind!r} at byte {pos} fails its CRC)")
+        if header is None:
+            if kind != b"IHDR" or length != 13:
+                raise DataFormatError(f"{path}: damaged PNG (no IHDR chunk first)")
+            width, height = (
+                int.from_bytes(data[pos + 8 : pos + 12], "big"),
+                int.from_bytes(data[pos + 12 : pos + 16], "big"),
+            )
+            header = (width, height, data[pos + 16], data[pos + 17])
+            if not (width > 0 and height > 0 and width * height <= MAX_IMAGE_PIXELS):
+                raise DataFormatError(
+                    f"{path}: a {width}x{height} PNG {what} image; at most {MAX_IMAGE_PIXELS} pixels are read"
+                )
+        if kind == b"IEND":
+            return header
+        pos = end
+    raise DataFormatError(f"{path}: truncated PNG (no IEND chunk)")
+
+
+def _imread(path: str | os.PathLike[str], what: str, shape: tuple[int, int] | None = None) -> Any:
     import cv2
 
     p = Path(path)
+    if p.is_dir():
+        raise DataFormatError(f"{p}: is a folder, expected a PNG {what} image")
     if not p.is_file():
         raise DataFormatError(f"{p}: {what} image not found")
-    data = np.fromfile(p, dtype=np.uint8)
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    try:
+        data = p.read_bytes()
+    except OSError as err:
+        raise DataFormatError(f"{p}: cannot read: {err.strerror or err}") from err
+    if data.startswith(_PNG_SIGNATURE):
+        width, height, _, _ = _png_header(data, p, what)
+        if shape is not None and (height, width) != tuple(shape):
+            raise DataFormatError(f"{p}: {what} image is {width}x{height}, expected {shape[1]}x{shape[0]}")
+    elif what == "depth":
+        raise DataFormatError(f"{p}: not a PNG file (expected a 16-bit PNG depth image)")
+    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED) if data else None
     if image is None:
         raise DataFormatError(f"{p}: not a readable image file (expected a PNG {what} image)")
     return image
@@ -150,7 +197,7 @@ def _imread(path: str | os.PathLike[str], what: str) -> Any:
 
 def read_depth(path: str | os.PathLike[str], *, shape: tuple[int, int] | None = None) -> NDArray[np.uint16]:
     """Read a 16-bit single-channel depth PNG (millimetres); ``shape`` = expected ``(height, width)``."""
-    image = _imread(path, "depth")
+    image = _imread(path, "depth", shape)
     if image.dtype != np.uint16 or image.ndim != 2:
         channels = 1 if image.ndim == 2 else image.shape[2]
         raise DataFormatError(
@@ -169,7 +216,7 @@ def read_color(path: str | os.PathLike[str], *, shape: tuple[int, int] | None = 
     """Read an 8-bit colour image as RGB ``(height, width, 3)`` (grey images are expanded)."""
     import cv2
 
-    image = _imread(path, "colour")
+    image = _imread(path, "colour", shape)
     if image.dtype != np.uint8:
         raise DataFormatError(f"{path}: expected an 8-bit colour image, got {image.dtype}")
     if image.ndim == 2:
@@ -190,12 +237,12 @@ def read_color(path: str | os.PathLike[str], *, shape: tuple[int, int] | None = 
 def _imwrite(path: str | os.PathLike[str], image: Any) -> None:
     import cv2
 
-    from deixis.perception.io import atomic_write_bytes
+    from deixis.outputs import write_bytes
 
     ok, buf = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 9])
     if not ok:
         raise InputError(f"{path}: could not encode the image as PNG")
-    atomic_write_bytes(path, [buf.tobytes()])
+    write_bytes(path, buf.tobytes())
 
 
 def write_depth(path: str | os.PathLike[str], depth: ArrayLike) -> None:

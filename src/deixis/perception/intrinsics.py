@@ -20,7 +20,6 @@ reading would put ``cx, cy`` in the bottom row of a projection matrix, which is 
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -31,8 +30,38 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import DataFormatError, InputError
+from deixis.outputs import write_json
+from deixis.parsing import read_json
 
-__all__ = ["KINECT_V1", "Intrinsics", "load_intrinsics", "save_intrinsics"]
+__all__ = ["KINECT_V1", "MAX_IMAGE_SIZE", "MAX_PIXELS", "Intrinsics", "load_intrinsics", "save_intrinsics"]
+
+#: Image width or height beyond this is refused: no depth camera is near it, and a size read from a
+#: damaged file must not size an allocation.
+MAX_IMAGE_SIZE = 100_000
+#: Focal lengths and principal point coordinates (pixels, in absolute value) beyond this are refused.
+MAX_PIXELS = 1e7
+#: Focal lengths below this (pixels) are refused: a 1-pixel focal length is a 180° field of view.
+MIN_FOCAL = 1e-3
+
+
+def _number(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise InputError(f"intrinsics {name} must be a number, got {value!r:.40}")
+    if not math.isfinite(float(value)) or abs(float(value)) > MAX_PIXELS:
+        raise InputError(
+            f"intrinsics {name} must be a finite number of pixels within ±{MAX_PIXELS:g}, got {value!r:.40}"
+        )
+    return float(value)
+
+
+def _size(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer | float | np.floating):
+        raise InputError(f"intrinsics {name} must be an integer, got {value!r:.40}")
+    if not (math.isfinite(float(value)) and float(value) == int(value) and 0 < int(value) <= MAX_IMAGE_SIZE):
+        raise InputError(
+            f"intrinsics {name} must be a whole number of pixels in 1..{MAX_IMAGE_SIZE}, got {value!r:.40}"
+        )
+    return int(value)
 
 
 @dataclass(frozen=True)
@@ -48,21 +77,13 @@ class Intrinsics:
 
     def __post_init__(self) -> None:
         for name in ("fx", "fy", "cx", "cy"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise InputError(f"intrinsics {name} must be a number, got {value!r:.40}")
-            if not math.isfinite(float(value)):
-                raise InputError(f"intrinsics {name} must be finite, got {value!r}")
-            object.__setattr__(self, name, float(value))
-        if self.fx <= 0 or self.fy <= 0:
-            raise InputError(f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
+            object.__setattr__(self, name, _number(getattr(self, name), name))
+        if self.fx < MIN_FOCAL or self.fy < MIN_FOCAL:
+            raise InputError(
+                f"focal lengths must be positive pixels (>= {MIN_FOCAL:g}), got fx={self.fx}, fy={self.fy}"
+            )
         for name in ("width", "height"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer, float, np.floating)):
-                raise InputError(f"intrinsics {name} must be an integer, got {value!r:.40}")
-            if float(value) != int(value) or int(value) <= 0:
-                raise InputError(f"intrinsics {name} must be a positive integer, got {value!r}")
-            object.__setattr__(self, name, int(value))
+            object.__setattr__(self, name, _size(getattr(self, name), name))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -155,10 +176,17 @@ def _from_open3d(data: dict[str, Any], source: str) -> Intrinsics:
     for key in ("width", "height"):
         if key not in data:
             raise DataFormatError(f"{source}: missing key {key!r} next to 'intrinsic_matrix'")
+    numbers = isinstance(raw, list) and all(
+        (isinstance(v, int | float) and not isinstance(v, bool))
+        or (isinstance(v, list) and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v))
+        for v in raw
+    )
     try:
-        k = np.asarray(raw, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise DataFormatError(f"{source}: 'intrinsic_matrix' must hold 9 numbers, got {raw!r:.60}") from err
+        k = np.asarray(raw, dtype=np.float64) if numbers else None
+    except ValueError:  # rows of unequal length
+        k = None
+    if k is None:
+        raise DataFormatError(f"{source}: 'intrinsic_matrix' must hold 9 numbers, got {raw!r:.60}")
     if k.shape == (3, 3):
         matrix = k
     elif k.shape == (9,):
@@ -178,21 +206,11 @@ KINECT_V1 = Intrinsics(525.0, 525.0, 319.5, 239.5, 640, 480)
 def load_intrinsics(path: str | os.PathLike[str]) -> Intrinsics:
     """Read intrinsics from a JSON file in either form of the module docstring."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise DataFormatError(f"{p}: intrinsics file not found")
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as err:
-        raise DataFormatError(f"{p}: cannot read intrinsics: {err}") from err
-    except json.JSONDecodeError as err:
-        raise DataFormatError(
-            f"{p}: malformed JSON at line {err.lineno} column {err.colno}: {err.msg}"
-        ) from err
-    return Intrinsics.from_dict(data, source=str(p))
+    return Intrinsics.from_dict(read_json(p, what="intrinsics JSON file"), source=str(p))
 
 
 def save_intrinsics(path: str | os.PathLike[str], intrinsics: Intrinsics) -> None:
-    """Write the simple JSON form (atomically)."""
-    from deixis.model.base import write_json_atomic
-
-    write_json_atomic(path, intrinsics.to_dict())
+    """Write the simple JSON form (atomically, :func:`deixis.outputs.write_json`)."""
+    write_json(path, intrinsics.to_dict())

@@ -1,6 +1,6 @@
-"""Point cloud files: PLY (ASCII, binary little- and big-endian) and PCD (ASCII, binary).
+"""Point cloud files: PLY (ASCII, binary little- and big-endian), PCD (ASCII, binary), labelled clouds.
 
-Both formats are read into a :class:`CloudFile`: points ``(n_points, 3)``, optional RGB colours
+Both cloud formats are read into a :class:`CloudFile`: points ``(n_points, 3)``, optional RGB colours
 ``(n_points, 3)`` uint8, every other scalar property in ``fields`` (e.g. a per-point ``object`` id,
 ``intensity``), and, for organized clouds, the grid ``shape`` ``(height, width)`` so that
 :meth:`CloudFile.organized` gives back ``(height, width, 3)``. NaN points are kept (organized clouds
@@ -9,26 +9,56 @@ need them). The writers take extra per-point ``fields`` too (numbers; written as
 PCD organisation is its ``WIDTH``/``HEIGHT`` header. PLY has no such notion; deixis writes a
 ``comment organized <width> <height>`` line and reads it back (other readers ignore comments).
 PCD ``binary_compressed`` (LZF) is not supported and is reported as such.
+
+Reading is strict, and a bad file is one :class:`~deixis.errors.DataFormatError` naming the file and
+the line, point or property: a property or field given twice, counts that are not whole numbers
+(``COUNT 0``), a body shorter than the header says, ASCII values that are not plain numbers
+(:func:`deixis.parsing.strict_float`), integer properties holding fractions, points with an infinite
+coordinate or one beyond :data:`~deixis.geometry.rays.MAX_COORDINATE`.
+
+Labelled object clouds, what ``deixis segment`` writes and ``deixis resolve --objects`` reads, are
+read by :func:`read_object_cloud` into :class:`~deixis.resolve.Candidates`: a ``.npz`` with ``points``
+and per-point ids (read by :func:`read_npz`, which checks every array's size before allocating it and
+never unpickles), or a PLY/PCD cloud with a per-point id property.
 """
 
 from __future__ import annotations
 
 import os
 import re
-import tempfile
-from collections.abc import Mapping
+import zipfile
+import zlib
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO, Literal
+from typing import TYPE_CHECKING, Any, BinaryIO, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import DataFormatError, InputError
+from deixis.geometry.rays import MAX_COORDINATE
+from deixis.outputs import write_bytes
+from deixis.parsing import strict_float, strict_floats
 
-__all__ = ["CloudFile", "read_cloud", "read_pcd", "read_ply", "write_cloud", "write_pcd", "write_ply"]
+if TYPE_CHECKING:
+    from deixis.resolve.candidates import Candidates
+
+__all__ = [
+    "CloudFile",
+    "read_cloud",
+    "read_npz",
+    "read_object_cloud",
+    "read_pcd",
+    "read_ply",
+    "write_cloud",
+    "write_pcd",
+    "write_ply",
+]
 
 Encoding = Literal["binary", "ascii"]
+_WHOLE = re.compile(r"[+-]?\d{1,18}", re.ASCII)
+_LIMIT = f"±{MAX_COORDINATE:,.0f} m"
 
 
 @dataclass(frozen=True)
@@ -112,35 +142,98 @@ def _check_fields(fields: Mapping[str, ArrayLike] | None, n: int) -> dict[str, N
     return out
 
 
-def atomic_write_bytes(path: str | os.PathLike[str], chunks: list[bytes]) -> None:
-    """Write ``chunks`` to ``path`` through a temporary file in the same directory and a rename.
-
-    The file gets the usual ``0o666 & ~umask`` permissions (``mkstemp`` alone would leave 0600).
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            for chunk in chunks:
-                fh.write(chunk)
-        mask = os.umask(0)
-        os.umask(mask)
-        Path(tmp).chmod(0o666 & ~mask)
-        Path(tmp).replace(target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def _short(value: object, limit: int = 40) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 def _open(path: str | os.PathLike[str]) -> BinaryIO:
     p = Path(path)
+    if p.is_dir():
+        raise DataFormatError(f"{p}: is a folder, expected a cloud file")
     if not p.is_file():
         raise DataFormatError(f"{p}: cloud file not found")
     try:
         return p.open("rb")
     except OSError as err:
-        raise DataFormatError(f"{p}: cannot open: {err}") from err
+        raise DataFormatError(f"{p}: cannot open: {err.strerror or err}") from err
+
+
+def _whole(text: str, where: str, *, minimum: int = 0) -> int:
+    """A header count: decimal digits only (no ``1_000``, no ``-1``), at least ``minimum``."""
+    if _WHOLE.fullmatch(text) is None or int(text) < minimum:
+        raise DataFormatError(f"{where}: expected a whole number of at least {minimum}, got {_short(text)}")
+    return int(text)
+
+
+def _ascii_table(rows: Sequence[tuple[int, str]], names: Sequence[str], path: str) -> NDArray[np.float64]:
+    """``(line, text)`` rows of exactly ``len(names)`` plain numbers each, as ``(n_rows, len(names))``."""
+    width = len(names)
+    tokens: list[str] = []
+    for line, row in rows:
+        values = row.split()
+        if len(values) != width:
+            shown = " ".join(names) if len(names) <= 12 else f"{' '.join(names[:12])} ..."
+            raise DataFormatError(
+                f"{path}: line {line}: expected {width} values ({shown}), got {len(values)}"
+            )
+        tokens.extend(values)
+    try:
+        flat = strict_floats(tokens)
+    except ValueError:
+        k = next(k for k, t in enumerate(tokens) if not _is_number(t))
+        raise DataFormatError(
+            f"{path}: line {rows[k // width][0]}, {names[k % width]!r}: not a number: {_short(tokens[k])}"
+        ) from None
+    return flat.reshape(len(rows), width)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        strict_float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _integral(values: NDArray[np.float64], dtype: str, name: str, path: str, where: str) -> NDArray[np.int64]:
+    """ASCII values of an integer property: whole numbers within the range of ``dtype``."""
+    info = np.iinfo(np.dtype(dtype))
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(values) | (values != np.round(values)) | (values < info.min) | (values > info.max)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        raise DataFormatError(
+            f"{path}: {where} {k}, {name!r}: {values[k]!r} is not a whole number in [{info.min}, {info.max}]"
+        )
+    return values.astype(np.int64)
+
+
+def _check_points(points: NDArray[np.float64], path: str, what: str = "point") -> None:
+    """NaN is allowed (no reading); infinity and coordinates beyond ``MAX_COORDINATE`` are not."""
+    with np.errstate(invalid="ignore"):
+        bad = np.isinf(points) | (np.abs(points) > MAX_COORDINATE)
+    if np.any(bad):
+        k, a = (int(v) for v in np.argwhere(bad)[0])
+        raise DataFormatError(
+            f"{path}: {what} {k}: {'xyz'[a]} = {points[k, a]!r} is not a position "
+            f"(infinite or beyond {_LIMIT})"
+        )
+
+
+def _colors(channels: Sequence[NDArray[Any]], path: str, what: str = "point") -> NDArray[np.uint8]:
+    """RGB from three numeric channels, clipped to [0, 255]; NaN is refused."""
+    rgb = np.stack([np.asarray(c, dtype=np.float64) for c in channels], axis=1)
+    if not np.all(np.isfinite(rgb)):
+        k = int(np.flatnonzero(~np.all(np.isfinite(rgb), axis=1))[0])
+        raise DataFormatError(f"{path}: {what} {k}: colour is NaN or infinite")
+    return np.round(rgb.clip(0, 255)).astype(np.uint8)
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], chunks: list[bytes]) -> None:
+    """Deprecated alias of :func:`deixis.outputs.write_bytes`, kept while ``analysis/separation.py``
+    (another engineer's file) still calls it; new code calls :func:`deixis.outputs.write_bytes`."""
+    write_bytes(path, chunks)
 
 
 # -- PLY -------------------------------------------------------------------------------------------
@@ -153,104 +246,121 @@ _PLY_TYPES = {
 }  # fmt: skip
 
 
+@dataclass
+class _PlyElement:
+    name: str
+    count: int
+    props: list[tuple[str, str]]  # (name, dtype) or ("list", description)
+    line: int
+
+
+def _ply_header(fh: BinaryIO, path: str) -> tuple[str, list[_PlyElement], tuple[int, int] | None, int]:
+    """The format, the elements, the ``comment organized`` shape and the number of header lines."""
+    if fh.readline().strip() != b"ply":
+        raise DataFormatError(f"{path}: not a PLY file (first line is not 'ply')")
+    fmt = None
+    elements: list[_PlyElement] = []
+    shape: tuple[int, int] | None = None
+    line_no = 1
+    while True:
+        raw = fh.readline()
+        line_no += 1
+        if not raw:
+            raise DataFormatError(f"{path}: header has no 'end_header' line")
+        words = raw.decode("ascii", errors="replace").split()
+        if not words:
+            continue
+        key, where = words[0], f"{path}: line {line_no}"
+        if key == "end_header":
+            break
+        if key == "format":
+            if fmt is not None:
+                raise DataFormatError(f"{where}: a second 'format' line")
+            if len(words) < 2 or words[1] not in ("ascii", "binary_little_endian", "binary_big_endian"):
+                raise DataFormatError(f"{where}: unknown PLY format {_short(' '.join(words[1:]))}")
+            fmt = words[1]
+        elif key == "comment":
+            if len(words) == 4 and words[1] == "organized":
+                w, h = words[2], words[3]
+                if _WHOLE.fullmatch(w) and _WHOLE.fullmatch(h) and int(w) > 0 and int(h) > 0:
+                    shape = (int(h), int(w))
+        elif key == "element":
+            if len(words) != 3:
+                raise DataFormatError(f"{where}: malformed element line (expected 'element NAME COUNT')")
+            if any(e.name == words[1] for e in elements):
+                raise DataFormatError(f"{where}: element {_short(words[1])} given twice")
+            elements.append(_PlyElement(words[1], _whole(words[2], f"{where}: element count"), [], line_no))
+        elif key == "property":
+            if not elements:
+                raise DataFormatError(f"{where}: property before any element")
+            props = elements[-1].props
+            if len(words) >= 2 and words[1] == "list":
+                props.append(("list", " ".join(words[2:])))
+            elif len(words) == 3 and words[1] in _PLY_TYPES:
+                if any(n == words[2] for n, _ in props):
+                    raise DataFormatError(
+                        f"{where}: property {_short(words[2])} given twice in element {elements[-1].name!r}"
+                    )
+                props.append((words[2], _PLY_TYPES[words[1]]))
+            else:
+                raise DataFormatError(f"{where}: unknown property {_short(' '.join(words[1:]))}")
+    if fmt is None:
+        raise DataFormatError(f"{path}: PLY header has no 'format' line")
+    return fmt, elements, shape, line_no
+
+
 def read_ply(path: str | os.PathLike[str]) -> CloudFile:
     """Read the ``vertex`` element of a PLY file (ascii, binary_little_endian or binary_big_endian)."""
+    where = str(path)
     with _open(path) as fh:
-        if fh.readline().strip() != b"ply":
-            raise DataFormatError(f"{path}: not a PLY file (first line is not 'ply')")
-        fmt = None
-        elements: list[tuple[str, int, list[tuple[str, str]]]] = []
-        shape: tuple[int, int] | None = None
-        line_no = 1
-        while True:
-            raw = fh.readline()
-            line_no += 1
-            if not raw:
-                raise DataFormatError(f"{path}: header has no 'end_header' line")
-            words = raw.decode("ascii", errors="replace").split()
-            if not words:
-                continue
-            key = words[0]
-            if key == "end_header":
-                break
-            if key == "format":
-                if len(words) < 2 or words[1] not in ("ascii", "binary_little_endian", "binary_big_endian"):
-                    raise DataFormatError(
-                        f"{path}: line {line_no}: unknown PLY format {' '.join(words[1:])!r}"
-                    )
-                fmt = words[1]
-            elif key == "comment":
-                if len(words) == 4 and words[1] == "organized":
-                    try:
-                        shape = (int(words[3]), int(words[2]))
-                    except ValueError:
-                        shape = None
-            elif key == "element":
-                try:
-                    elements.append((words[1], int(words[2]), []))
-                except (IndexError, ValueError):
-                    raise DataFormatError(f"{path}: line {line_no}: malformed element line") from None
-            elif key == "property":
-                if not elements:
-                    raise DataFormatError(f"{path}: line {line_no}: property before any element")
-                if len(words) >= 2 and words[1] == "list":
-                    elements[-1][2].append(("list", " ".join(words[2:])))
-                elif len(words) == 3 and words[1] in _PLY_TYPES:
-                    elements[-1][2].append((words[2], _PLY_TYPES[words[1]]))
-                else:
-                    raise DataFormatError(f"{path}: line {line_no}: unknown property {' '.join(words[1:])!r}")
-        if fmt is None:
-            raise DataFormatError(f"{path}: PLY header has no 'format' line")
+        fmt, elements, shape, header_lines = _ply_header(fh, where)
         body = fh.read()
-    for name, count, props in elements:
-        if name == "vertex":
-            break
-        if count and fmt != "ascii":
-            if any(p[0] == "list" for p in props):
-                raise DataFormatError(f"{path}: a list-valued element {name!r} precedes 'vertex'")
-            body = body[count * sum(np.dtype(t).itemsize for _, t in props) :]
-    else:
-        raise DataFormatError(f"{path}: no 'vertex' element")
-    if any(p[0] == "list" for p in props):
-        raise DataFormatError(f"{path}: list properties in the vertex element are not supported")
-    names = [p[0] for p in props]
+    vertex = next((e for e in elements if e.name == "vertex"), None)
+    if vertex is None:
+        raise DataFormatError(f"{where}: no 'vertex' element")
+    before = elements[: elements.index(vertex)]
+    props, count = vertex.props, vertex.count
+    if any(n == "list" for n, _ in props):
+        raise DataFormatError(f"{where}: list properties in the vertex element are not supported")
+    names = [n for n, _ in props]
     for axis in ("x", "y", "z"):
         if axis not in names:
-            raise DataFormatError(f"{path}: vertex element has no {axis!r} property")
+            raise DataFormatError(f"{where}: vertex element has no {axis!r} property")
+    cols: dict[str, NDArray[Any]]
     if fmt == "ascii":
         lines = body.decode("ascii", errors="replace").splitlines()
-        skip = sum(c for n, c, _ in elements[: elements.index((name, count, props))])
-        rows = [ln for ln in lines[skip:] if ln.strip()][:count]
+        skip = sum(e.count for e in before)
+        numbered = [(header_lines + 1 + i, ln) for i, ln in enumerate(lines) if ln.strip()]
+        rows = numbered[skip : skip + count]
         if len(rows) < count:
-            raise DataFormatError(f"{path}: expected {count} vertices, found {len(rows)}")
-        try:
-            table = np.array([r.split()[: len(names)] for r in rows], dtype=np.float64)
-        except ValueError as err:
-            raise DataFormatError(f"{path}: malformed vertex row: {err}") from err
-        if table.shape != (count, len(names)):
-            raise DataFormatError(f"{path}: every vertex row must have {len(names)} values")
-        cols = {n: table[:, i] for i, n in enumerate(names)}
+            raise DataFormatError(f"{where}: expected {count} vertices, found {len(rows)}")
+        table = _ascii_table(rows, names, where)
+        cols = {}
+        for i, (n, t) in enumerate(props):
+            kind = np.dtype(t).kind
+            cols[n] = _integral(table[:, i], t, n, where, "vertex") if kind in "iu" else table[:, i]
     else:
         order = "<" if fmt == "binary_little_endian" else ">"
+        offset = 0
+        for e in before:
+            if e.count and any(n == "list" for n, _ in e.props):
+                raise DataFormatError(f"{where}: a list-valued element {e.name!r} precedes 'vertex'")
+            offset += e.count * sum(np.dtype(t).itemsize for _, t in e.props)
         dtype = np.dtype([(n, order + t) for n, t in props])
-        if len(body) < count * dtype.itemsize:
-            raise DataFormatError(f"{path}: truncated: expected {count} vertices of {dtype.itemsize} bytes")
-        arr = np.frombuffer(body, dtype=dtype, count=count)
-        cols = {n: arr[n].astype(np.float64) for n in names}
-    points = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
+        if len(body) < offset + count * dtype.itemsize:
+            raise DataFormatError(f"{where}: truncated: expected {count} vertices of {dtype.itemsize} bytes")
+        arr = np.frombuffer(body, dtype=dtype, count=count, offset=offset)
+        cols = {n: arr[n].astype(np.int64 if np.dtype(t).kind in "iu" else np.float64) for n, t in props}
+    points = np.stack([cols["x"], cols["y"], cols["z"]], axis=1).astype(np.float64)
+    _check_points(points, where, "vertex")
     colors = None
     used = {"x", "y", "z"}
     for r, g, b in (("red", "green", "blue"), ("r", "g", "b")):
         if r in cols and g in cols and b in cols:
-            colors = np.stack([cols[r], cols[g], cols[b]], axis=1).clip(0, 255).astype(np.uint8)
+            colors = _colors([cols[r], cols[g], cols[b]], where, "vertex")
             used |= {r, g, b}
             break
-    kinds = dict(props)
-    extra = {
-        n: (v.astype(np.int64) if np.dtype(kinds[n]).kind in "iu" else v)
-        for n, v in cols.items()
-        if n not in used
-    }
+    extra = {n: v for n, v in cols.items() if n not in used}
     if shape is not None and shape[0] * shape[1] != count:
         shape = None
     return CloudFile(points, colors, shape, extra)
@@ -293,9 +403,9 @@ def write_ply(
             arr["red"], arr["green"], arr["blue"] = col[:, 0], col[:, 1], col[:, 2]
         for name, values in extra.items():
             arr[name] = values
-        atomic_write_bytes(path, [head, arr.tobytes()])
+        write_bytes(path, [head, arr.tobytes()])
         return
-    atomic_write_bytes(path, [head, _ascii_rows(pts.astype(np.float32), col, extra)])
+    write_bytes(path, [head, _ascii_rows(pts.astype(np.float32), col, extra)])
 
 
 def _ascii_rows(
@@ -313,110 +423,161 @@ def _ascii_rows(
 # -- PCD -------------------------------------------------------------------------------------------
 
 _PCD_KEYS = ("VERSION", "FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS", "DATA")
+_PCD_TYPES = {("F", 4): "f4", ("F", 8): "f8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4",
+              ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4", ("U", 8): "u8", ("I", 8): "i8"}  # fmt: skip
 
 
-def _pcd_dtype(size: int, kind: str, path: str | os.PathLike[str]) -> str:
-    table = {("F", 4): "<f4", ("F", 8): "<f8", ("U", 1): "u1", ("U", 2): "<u2", ("U", 4): "<u4",
-             ("I", 1): "i1", ("I", 2): "<i2", ("I", 4): "<i4", ("U", 8): "<u8", ("I", 8): "<i8"}  # fmt: skip
-    if (kind, size) not in table:
-        raise DataFormatError(f"{path}: unsupported PCD field type {kind}{size}")
-    return table[(kind, size)]
+@dataclass
+class _PcdField:
+    name: str  # "_" padding fields are renamed " pad<i>" (no real name holds a space)
+    dtype: str
+    count: int
+
+
+def _pcd_header(fh: BinaryIO, path: str) -> tuple[dict[str, list[str]], dict[str, int], int]:
+    """The header's values by key, the line of each key, and the number of header lines."""
+    header: dict[str, list[str]] = {}
+    lines: dict[str, int] = {}
+    line_no = 0
+    while True:
+        raw = fh.readline()
+        line_no += 1
+        if not raw:
+            raise DataFormatError(f"{path}: PCD header has no DATA line")
+        text = raw.decode("ascii", errors="replace").strip()
+        if not text or text.startswith("#"):
+            continue
+        words = text.split()
+        if words[0] not in _PCD_KEYS:
+            raise DataFormatError(f"{path}: line {line_no}: unknown PCD header key {_short(words[0])}")
+        if words[0] in header:
+            raise DataFormatError(f"{path}: line {line_no}: {words[0]} given twice")
+        header[words[0]] = words[1:]
+        lines[words[0]] = line_no
+        if words[0] == "DATA":
+            return header, lines, line_no
+
+
+def _pcd_fields(header: dict[str, list[str]], lines: dict[str, int], path: str) -> list[_PcdField]:
+    if "FIELDS" not in header or not header["FIELDS"]:
+        raise DataFormatError(f"{path}: PCD header has no FIELDS")
+    names = header["FIELDS"]
+    n = len(names)
+    sizes = header.get("SIZE", [])
+    types = header.get("TYPE", [])
+    counts = header.get("COUNT", ["1"] * n)
+    if not (len(sizes) == len(types) == len(counts) == n):
+        raise DataFormatError(
+            f"{path}: FIELDS, SIZE, TYPE and COUNT must have the same length, got {n}, {len(sizes)}, "
+            f"{len(types)}, {len(counts)}"
+        )
+    out = []
+    for i, (name, size, kind, count) in enumerate(zip(names, sizes, types, counts, strict=True)):
+        if name != "_" and name in names[:i]:
+            raise DataFormatError(f"{path}: line {lines['FIELDS']}: field {_short(name)} given twice")
+        where = f"{path}: line {lines.get('COUNT', lines['FIELDS'])}: COUNT of field {_short(name)}"
+        c = _whole(count, where, minimum=1)
+        s = _whole(size, f"{path}: line {lines.get('SIZE', 0)}: SIZE of field {_short(name)}", minimum=1)
+        if (kind, s) not in _PCD_TYPES:
+            raise DataFormatError(
+                f"{path}: unsupported PCD field type {_short(kind)}{s} for field {_short(name)}"
+            )
+        out.append(_PcdField(name if name != "_" else f" pad{i}", _PCD_TYPES[(kind, s)], c))
+    for axis in ("x", "y", "z"):
+        if axis not in names:
+            raise DataFormatError(f"{path}: PCD has no {axis!r} field")
+    return out
+
+
+def _unpack_rgb(values: NDArray[Any], kind: str, ascii: bool, path: str) -> NDArray[np.uint8]:
+    """PCL's packed ``0x00RRGGBB`` colour from an ``rgb``/``rgba`` field as read."""
+    if kind == "f" and not ascii and values.dtype == np.float32:
+        packed = values.view(np.uint32)
+    elif kind == "f":
+        # ASCII: deixis writes the float whose bits hold the colour (a tiny number, or 0); PCL writes the
+        # bits as an unsigned integer. Whole numbers are the latter.
+        v = np.asarray(values, dtype=np.float64)
+        with np.errstate(invalid="ignore"):
+            whole = v == np.round(v)
+            bad = ~np.isfinite(v) | (v < 0) | (v >= 2.0**32) | (~whole & (v > np.finfo(np.float32).max))
+        if np.any(bad):
+            k = int(np.flatnonzero(bad)[0])
+            raise DataFormatError(f"{path}: point {k}: {v[k]!r} is not a packed rgb colour")
+        as_int = np.where(whole, v, 0.0).astype(np.uint32)
+        as_bits = np.where(whole, 0.0, v).astype(np.float32).view(np.uint32)
+        packed = np.where(whole, as_int, as_bits)
+    else:
+        ints: NDArray[Any] = np.asarray(values)
+        if ascii:
+            ints = _integral(np.asarray(ints, dtype=np.float64), "u4", "rgb", path, "point")
+        packed = ints.astype(np.int64).astype(np.uint32)
+    return np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=1).astype(np.uint8)
 
 
 def read_pcd(path: str | os.PathLike[str]) -> CloudFile:
     """Read a PCD file (``DATA ascii`` or ``binary``) with ``x y z`` and optional ``rgb``/``rgba``."""
+    where = str(path)
     with _open(path) as fh:
-        header: dict[str, list[str]] = {}
-        line_no = 0
-        while True:
-            raw = fh.readline()
-            line_no += 1
-            if not raw:
-                raise DataFormatError(f"{path}: PCD header has no DATA line")
-            text = raw.decode("ascii", errors="replace").strip()
-            if not text or text.startswith("#"):
-                continue
-            words = text.split()
-            if words[0] not in _PCD_KEYS:
-                raise DataFormatError(f"{path}: line {line_no}: unknown PCD header key {words[0]!r}")
-            header[words[0]] = words[1:]
-            if words[0] == "DATA":
-                break
+        header, lines, header_lines = _pcd_header(fh, where)
         body = fh.read()
-    try:
-        names = header["FIELDS"]
-        sizes = [int(s) for s in header.get("SIZE", [])]
-        types = header.get("TYPE", [])
-        counts = [int(c) for c in header.get("COUNT", ["1"] * len(names))]
-        width = int(header["WIDTH"][0])
-        height = int(header.get("HEIGHT", ["1"])[0])
-        n = int(header.get("POINTS", [str(width * height)])[0])
-    except (KeyError, IndexError, ValueError) as err:
-        raise DataFormatError(f"{path}: malformed PCD header ({err})") from err
-    if not (len(sizes) == len(types) == len(counts) == len(names)):
-        raise DataFormatError(f"{path}: FIELDS, SIZE, TYPE and COUNT must have the same length")
-    for axis in ("x", "y", "z"):
-        if axis not in names:
-            raise DataFormatError(f"{path}: PCD has no {axis!r} field")
+    fields = _pcd_fields(header, lines, where)
+    if not header.get("WIDTH"):
+        raise DataFormatError(f"{where}: PCD header has no WIDTH")
+    width = _whole(header["WIDTH"][0], f"{where}: WIDTH")
+    height = _whole(header.get("HEIGHT", ["1"])[0], f"{where}: HEIGHT", minimum=1)
+    n = width * height
+    if "POINTS" in header:
+        points_n = _whole(header["POINTS"][0] if header["POINTS"] else "", f"{where}: POINTS")
+        if points_n != n:
+            raise DataFormatError(f"{where}: POINTS {points_n} is not WIDTH x HEIGHT = {width} x {height}")
     data_kind = header["DATA"][0] if header["DATA"] else ""
-    columns: list[tuple[str, str, int]] = [
-        (f, _pcd_dtype(s, t, path), c) for f, s, t, c in zip(names, sizes, types, counts, strict=True)
-    ]
-    if data_kind == "binary":
-        dtype = np.dtype([(f if f != "_" else f"_pad{i}", t, (c,)) for i, (f, t, c) in enumerate(columns)])
-        if len(body) < n * dtype.itemsize:
-            raise DataFormatError(f"{path}: truncated: expected {n} points of {dtype.itemsize} bytes")
-        arr = np.frombuffer(body, dtype=dtype, count=n)
-
-        def col(name: str) -> NDArray[np.generic]:
-            return np.asarray(arr[name][:, 0])
-
-    elif data_kind == "ascii":
-        rows = [ln for ln in body.decode("ascii", errors="replace").splitlines() if ln.strip()]
-        if len(rows) < n:
-            raise DataFormatError(f"{path}: expected {n} points, found {len(rows)} rows")
-        width_total = sum(counts)
-        try:
-            table = np.array([r.split()[:width_total] for r in rows[:n]], dtype=np.float64)
-        except ValueError as err:
-            raise DataFormatError(f"{path}: malformed PCD data row: {err}") from err
-        if n and table.shape != (n, width_total):
-            raise DataFormatError(f"{path}: every data row must have {width_total} values")
-        starts = np.concatenate([[0], np.cumsum(counts)])
-
-        def col(name: str) -> NDArray[np.generic]:
-            i = names.index(name)
-            values = table[:, starts[i]] if n else np.zeros(0)
-            if columns[i][1].lstrip("<")[0] in "ui" and name in ("rgb", "rgba"):
-                return values.astype(np.uint32)
-            return values
-
-    elif data_kind == "binary_compressed":
+    if data_kind == "binary_compressed":
         raise DataFormatError(
-            f"{path}: PCD 'binary_compressed' data is not supported; save as binary or ascii"
+            f"{where}: PCD 'binary_compressed' data is not supported; save as binary or ascii"
         )
+    cols: dict[str, NDArray[Any]] = {}
+    if data_kind == "binary":
+        dtype = np.dtype([(f.name, "<" + f.dtype, (f.count,)) for f in fields])
+        if len(body) < n * dtype.itemsize:
+            raise DataFormatError(f"{where}: truncated: expected {n} points of {dtype.itemsize} bytes")
+        arr = np.frombuffer(body, dtype=dtype, count=n)
+        for f in fields:
+            cols[f.name] = np.asarray(arr[f.name][:, 0])
+    elif data_kind == "ascii":
+        text = body.decode("ascii", errors="replace").splitlines()
+        numbered = [(header_lines + 1 + i, ln) for i, ln in enumerate(text) if ln.strip()]
+        if len(numbered) < n:
+            raise DataFormatError(f"{where}: expected {n} points, found {len(numbered)} rows")
+        names = [
+            f"{f.name.strip()}[{k}]" if f.count > 1 else f.name.strip()
+            for f in fields
+            for k in range(f.count)
+        ]
+        table = _ascii_table(numbered[:n], names, where)
+        start = 0
+        for f in fields:
+            values: NDArray[Any] = table[:, start]
+            start += f.count
+            if np.dtype(f.dtype).kind in "iu" and f.name not in ("rgb", "rgba"):
+                values = _integral(values, f.dtype, f.name, where, "point")
+            cols[f.name] = values
     else:
-        raise DataFormatError(f"{path}: unknown PCD DATA kind {data_kind!r}")
-    points = np.stack([np.asarray(col(a), dtype=np.float64) for a in ("x", "y", "z")], axis=1)
+        raise DataFormatError(f"{where}: unknown PCD DATA kind {_short(data_kind)}")
+    points = np.stack([np.asarray(cols[a], dtype=np.float64) for a in ("x", "y", "z")], axis=1)
+    _check_points(points, where)
     colors = None
+    kinds = {f.name: np.dtype(f.dtype).kind for f in fields}
     for key in ("rgb", "rgba"):
-        if key in names:
-            raw_col = col(key)
-            if raw_col.dtype.kind == "f":
-                packed = np.asarray(raw_col, dtype=np.float32).view(np.uint32)
-            else:
-                packed = np.asarray(raw_col).astype(np.uint32)
-            colors = np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=1).astype(
-                np.uint8
-            )
+        if key in cols:
+            colors = _unpack_rgb(cols[key], kinds[key], data_kind == "ascii", where)
             break
     extra: dict[str, NDArray[Any]] = {}
-    for name, kind, count in columns:
-        if name in ("x", "y", "z", "rgb", "rgba", "_") or count != 1:
+    for f in fields:
+        if f.name in ("x", "y", "z", "rgb", "rgba") or f.name.startswith(" ") or f.count != 1:
             continue
-        values = np.asarray(col(name))
-        extra[name] = values.astype(np.int64) if kind.lstrip("<")[0] in "ui" else values.astype(np.float64)
-    shape = (height, width) if height > 1 and height * width == n else None
+        values = np.asarray(cols[f.name])
+        extra[f.name] = values.astype(np.int64) if kinds[f.name] in "iu" else values.astype(np.float64)
+    shape = (height, width) if height > 1 else None
     return CloudFile(points, colors, shape, extra)
 
 
@@ -470,7 +631,7 @@ def write_pcd(
             arr["rgb"] = packed.view(np.float32)
         for name, values in extra.items():
             arr[name] = values
-        atomic_write_bytes(path, [head, arr.tobytes()])
+        write_bytes(path, [head, arr.tobytes()])
         return
     rows = [" ".join(f"{v:.9g}" for v in p) for p in pts.astype(np.float32).tolist()]
     if packed is not None:
@@ -480,7 +641,7 @@ def write_pcd(
     for values in extra.values():
         fmt = "{}" if values.dtype.kind == "i" else "{:.9g}"
         rows = [f"{r} {fmt.format(v)}" for r, v in zip(rows, values.tolist(), strict=True)]
-    atomic_write_bytes(path, [head, ("\n".join(rows) + ("\n" if rows else "")).encode("ascii")])
+    write_bytes(path, [head, ("\n".join(rows) + ("\n" if rows else "")).encode("ascii")])
 
 
 # -- dispatch ---------------------------------------------------------------------------------------
@@ -513,3 +674,152 @@ def write_cloud(
         write_ply(path, points, colors, encoding=encoding, fields=fields)
     else:
         write_pcd(path, points, colors, encoding=encoding, fields=fields)
+
+
+# -- .npz and labelled object clouds -------------------------------------------------------------------
+
+#: A ``.npz`` member larger than this (uncompressed) is refused before it is read (1 GiB).
+MAX_NPZ_MEMBER = 1 << 30
+
+
+def _npz_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, path: str) -> NDArray[Any]:
+    where = f"{path}: array {info.filename.removesuffix('.npy')!r}"
+    if info.flag_bits & 0x1:
+        raise DataFormatError(f"{where}: encrypted")
+    if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+        raise DataFormatError(f"{where}: compression method {info.compress_type} (numpy writes 0 or 8)")
+    if info.file_size > MAX_NPZ_MEMBER:
+        raise DataFormatError(f"{where}: {info.file_size} bytes, more than the {MAX_NPZ_MEMBER} allowed")
+    with zf.open(info) as fh:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+        elif version == (2, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+        else:
+            raise DataFormatError(f"{where}: .npy format version {version} is not read")
+        if dtype.hasobject:
+            raise DataFormatError(f"{where}: holds Python objects (pickles are never loaded)")
+        count = 1
+        for dim in shape:
+            count *= int(dim)
+        size = count * dtype.itemsize
+        if size > info.file_size:
+            raise DataFormatError(f"{where}: the header says {shape} of {dtype}, more than the file holds")
+        data = fh.read(size)
+    if len(data) != size:
+        raise DataFormatError(f"{where}: truncated")
+    arr = np.frombuffer(data, dtype=dtype, count=count)
+    return arr.reshape(shape, order="F" if fortran else "C")
+
+
+def read_npz(path: str | os.PathLike[str], names: Iterable[str] | None = None) -> dict[str, NDArray[Any]]:
+    """The arrays of a ``.npz`` file (only ``names``, those present, when given), read-only.
+
+    Unlike ``numpy.load`` it never unpickles, checks each array's size against the archive before
+    allocating it, and turns every sign of damage (a truncated or bit-flipped archive, a bad ``.npy``
+    header, a CRC mismatch) into one :class:`DataFormatError` naming the file.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise DataFormatError(f"{p}: is a folder, expected a .npz file")
+    if not p.is_file():
+        raise DataFormatError(f"{p}: no such file")
+    wanted = None if names is None else set(names)
+    try:
+        with zipfile.ZipFile(p) as zf:
+            out = {}
+            for info in zf.infolist():
+                key = info.filename.removesuffix(".npy")
+                if (wanted is None or key in wanted) and key not in out:
+                    out[key] = _npz_member(zf, info, str(p))
+            return out
+    except zipfile.BadZipFile as err:
+        raise DataFormatError(f"{p}: not a readable .npz (zip) file: {err}") from None
+    except (zlib.error, EOFError, OSError) as err:
+        raise DataFormatError(f"{p}: damaged .npz file ({type(err).__name__}: {err})") from None
+    except ValueError as err:  # numpy's .npy header parser, a bad seek
+        raise DataFormatError(f"{p}: damaged .npz file ({err})") from None
+
+
+def _texts(values: NDArray[Any], what: str) -> NDArray[np.str_]:
+    """Ids as text: strings, bytes (ASCII), integers, or floats that are whole numbers."""
+    arr = np.asarray(values)
+    if arr.ndim != 1:
+        raise DataFormatError(f"{what}: expected a 1-d array, got shape {arr.shape}")
+    kind = arr.dtype.kind
+    if kind == "U":
+        return arr.astype(str)
+    if kind == "S":
+        try:
+            return np.char.decode(arr, "ascii").astype(str)
+        except UnicodeDecodeError:
+            raise DataFormatError(f"{what}: bytes that are not ASCII") from None
+    if kind in "iu":
+        return arr.astype(str)
+    if kind == "f":
+        with np.errstate(invalid="ignore"):
+            bad = ~np.isfinite(arr) | (arr != np.round(arr)) | (np.abs(arr) > 2.0**53)
+        if np.any(bad):
+            k = int(np.flatnonzero(bad)[0])
+            raise DataFormatError(f"{what}: entry {k} is {arr[k]!r}, not a whole-number id")
+        return arr.astype(np.int64).astype(str)
+    raise DataFormatError(f"{what}: expected ids as texts or whole numbers, got dtype {arr.dtype}")
+
+
+_ID_FIELDS = ("label", "object", "id", "ids", "labels", "instance")
+
+
+def read_object_cloud(path: str | os.PathLike[str], *, background: tuple[str, ...] = ("-1",)) -> Candidates:
+    """Objects from a labelled cloud: ``.npz``, ``.ply`` or ``.pcd`` with a per-point object id.
+
+    ``.npz``: ``points`` ``(n, 3)`` and per-point ids ``ids`` (or ``labels``, ``label``, ``object``),
+    optionally ``names`` with ``name_ids`` (1-d, as long) labelling objects; ``scene.npz`` written by
+    ``deixis segment`` is such a file. PLY/PCD: ``x, y, z`` and an integer property named one of
+    ``label, object, id, ids, labels, instance``. Ids in ``background`` (and empty ids) are not
+    objects; NaN points are dropped; ids must be texts or whole numbers (a NaN id is an error, not an
+    object).
+    """
+    from deixis.resolve.candidates import Candidates
+
+    p = Path(path)
+    suffix = p.suffix.lower()
+    names: dict[str, str] = {}
+    if suffix == ".npz":
+        data = read_npz(p, ("points", "ids", "labels", "label", "object", "names", "name_ids"))
+        if "points" not in data:
+            raise DataFormatError(f"{p}: missing array 'points' (n, 3)")
+        raw = data["points"]
+        if raw.dtype.kind not in "iuf" or raw.ndim != 2 or raw.shape[1] != 3:
+            raise DataFormatError(
+                f"{p}: expected points of shape (n, 3) numbers, got {raw.shape} {raw.dtype}"
+            )
+        points = raw.astype(np.float64)
+        key: str | None = next((k for k in ("ids", "labels", "label", "object") if k in data), None)
+        if key is None:
+            raise DataFormatError(f"{p}: missing per-point object ids ('ids' or 'labels')")
+        ids = _texts(data[key], f"{p}: array {key!r}")
+        if "names" in data and "name_ids" in data:
+            label_ids = _texts(data["name_ids"], f"{p}: array 'name_ids'")
+            labels = _texts(data["names"], f"{p}: array 'names'")
+            if label_ids.shape != labels.shape:
+                raise DataFormatError(f"{p}: {label_ids.size} name_ids but {labels.size} names")
+            names = dict(zip(label_ids.tolist(), labels.tolist(), strict=True))
+    elif suffix in (".ply", ".pcd"):
+        cloud = read_cloud(p)
+        points = cloud.points
+        key = next((k for k in _ID_FIELDS if k in cloud.fields), None)
+        if key is None:
+            raise DataFormatError(
+                f"{p}: no per-point object id property (expected one of {', '.join(_ID_FIELDS)})"
+            )
+        ids = _texts(cloud.fields[key], f"{p}: property {key!r}")
+    else:
+        raise DataFormatError(f"{p}: unknown cloud format {suffix!r}; expected .npz, .ply or .pcd")
+    if ids.shape[0] != points.shape[0]:
+        raise DataFormatError(f"{p}: {points.shape[0]} points but {ids.shape[0]} object ids")
+    _check_points(points, str(p))
+    try:
+        return Candidates.from_labelled_cloud(points, ids, names, ignore=("", *background))
+    except InputError as err:
+        raise DataFormatError(f"{p}: {err}") from None

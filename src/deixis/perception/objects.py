@@ -391,11 +391,11 @@ class Scene:
         }  # fmt: skip
         import io
 
-        from deixis.perception.io import atomic_write_bytes
+        from deixis.outputs import write_bytes
 
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
-        atomic_write_bytes(target, [buf.getvalue()])
+        write_bytes(target, buf.getvalue())
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Scene:

@@ -11,11 +11,13 @@ Folder layout (the one of the public RGB-D pointing frames, and what ``deixis`` 
 Bags: ``sensor_msgs/msg/Image`` colour (``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``, ``mono8``) and depth
 (``16UC1`` millimetres, ``32FC1`` metres) topics, aligned, with ``sensor_msgs/msg/CameraInfo`` for the
 intrinsics; each depth image is paired with the colour image nearest in time (within ``max_skew``).
+
+A damaged input (a ``times.csv`` that is not text or has a bad number, a PNG that fails its checksums,
+a bag rosbags cannot read) is one :class:`~deixis.errors.DataFormatError` naming the file.
 """
 
 from __future__ import annotations
 
-import csv
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -26,7 +28,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from deixis.errors import DataFormatError, InputError
-from deixis.perception.intrinsics import Intrinsics
+from deixis.parsing import csv_rows, read_text, strict_float
+from deixis.perception.intrinsics import MAX_IMAGE_SIZE, Intrinsics
 
 __all__ = ["RGBDFrame", "RGBDSource", "open_rgbd"]
 
@@ -62,16 +65,26 @@ def _find_intrinsics(folder: Path) -> Path:
 
 
 def _read_times(path: Path) -> dict[str, float]:
-    out: dict[str, float] = {}
-    with path.open(newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    if not rows or [c.strip().lower() for c in rows[0][:2]] != ["name", "t"]:
+    """``times.csv``: frame name -> seconds (finite), each name once."""
+    records = csv_rows(read_text(path, what="times.csv file"), source=str(path))
+    if not records or [c.strip().lower() for c in records[0][1]] != ["name", "t"]:
         raise DataFormatError(f"{path}: expected a header 'name,t'")
-    for i, r in enumerate(rows[1:], start=2):
+    out: dict[str, float] = {}
+    for line, cells in records[1:]:
+        if len(cells) != 2:
+            raise DataFormatError(
+                f"{path}: line {line}: expected name,t with t in seconds, got {len(cells)} fields"
+            )
+        name = cells[0].strip()
         try:
-            out[r[0].strip()] = float(r[1])
-        except (IndexError, ValueError):
-            raise DataFormatError(f"{path}: row {i}: expected name,t with t in seconds") from None
+            t = strict_float(cells[1])
+        except ValueError:
+            raise DataFormatError(f"{path}: line {line}: t is not a number: {cells[1][:40]!r}") from None
+        if not np.isfinite(t):
+            raise DataFormatError(f"{path}: line {line}: t must be a finite number of seconds, got {t!r}")
+        if name in out:
+            raise DataFormatError(f"{path}: line {line}: frame {name[:40]!r} appears twice")
+        out[name] = t
     return out
 
 
@@ -112,13 +125,18 @@ def _folder(folder: Path, intrinsics: Intrinsics | None, fps: float) -> RGBDSour
 
 
 def _image_array(msg: Any, path: Path, topic: str) -> NDArray[Any]:
-    enc = str(msg.encoding).lower()
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    try:
+        enc = str(msg.encoding).lower()
+        h, w, step = int(msg.height), int(msg.width), int(msg.step)
+        data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    except (AttributeError, TypeError, ValueError) as err:  # a bag whose Image is not sensor_msgs/Image
+        raise DataFormatError(f"{path}: topic {topic}: not a usable Image message ({err})") from None
     layouts = {
         "rgb8": (np.uint8, 3), "bgr8": (np.uint8, 3), "rgba8": (np.uint8, 4), "bgra8": (np.uint8, 4),
         "mono8": (np.uint8, 1), "16uc1": (np.uint16, 1), "mono16": (np.uint16, 1), "32fc1": (np.float32, 1),
     }  # fmt: skip
+    if not (0 < h <= MAX_IMAGE_SIZE and 0 < w <= MAX_IMAGE_SIZE and 0 < step <= 16 * MAX_IMAGE_SIZE):
+        raise DataFormatError(f"{path}: topic {topic}: image of {w}x{h} pixels, step {step}, is not an image")
     if enc not in layouts:
         raise DataFormatError(f"{path}: topic {topic}: unsupported image encoding {msg.encoding!r}")
     dtype, ch = layouts[enc]
@@ -138,6 +156,14 @@ def _image_array(msg: Any, path: Path, topic: str) -> NDArray[Any]:
     return np.ascontiguousarray(arr[:, :, 0] if ch == 1 and dtype != np.uint8 else arr)
 
 
+def _camera_info(msg: Any, path: Path, topic: str) -> Intrinsics:
+    try:
+        k = np.asarray(msg.k, dtype=np.float64).reshape(3, 3)
+        return Intrinsics.from_matrix(k, int(msg.width), int(msg.height))
+    except (AttributeError, TypeError, ValueError) as err:  # a bag whose CameraInfo is not CameraInfo
+        raise DataFormatError(f"{path}: topic {topic}: not a usable CameraInfo ({err})") from None
+
+
 def _bag(
     path: Path,
     color_topic: str | None,
@@ -145,18 +171,9 @@ def _bag(
     intrinsics: Intrinsics | None,
     max_skew: float,
 ) -> RGBDSource:
-    try:
-        from rosbags.highlevel import AnyReader
-    except ImportError as err:  # pragma: no cover - rosbags is a core dependency
-        raise DataFormatError(f"{path}: reading bags needs rosbags") from err
-    from rosbags.highlevel import AnyReaderError
-    from rosbags.typesys import Stores, get_typestore
+    from deixis.skeleton.readers.rosbag import bag_messages, open_bag
 
-    try:
-        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
-        reader.open()
-    except (AnyReaderError, OSError, ValueError) as err:
-        raise DataFormatError(f"{path}: not a readable ROS bag ({err})") from err
+    reader = open_bag(path)
     try:
         images = {c.topic: c for c in reader.connections if c.msgtype == "sensor_msgs/msg/Image"}
         infos = [c for c in reader.connections if c.msgtype == "sensor_msgs/msg/CameraInfo"]
@@ -167,7 +184,7 @@ def _bag(
                     raise DataFormatError(
                         f"{path}: no Image topic {topic!r} (have: {', '.join(images) or 'none'})"
                     )
-                return topic
+                return str(topic)
             hits = [t for t in images if any(w in t.lower() for w in words)]
             if what == "color":  # "aligned_depth_to_color" names a depth topic
                 hits = [t for t in hits if "depth" not in t.lower()]
@@ -176,16 +193,14 @@ def _bag(
                     f"{path}: cannot tell the {what} topic among {', '.join(images) or 'no Image topics'}; "
                     f"pass --{what}-topic"
                 )
-            return hits[0]
+            return str(hits[0])
 
         ctopic = pick(color_topic, ("color", "rgb", "colour"), "color")
         dtopic = pick(depth_topic, ("depth",), "depth")
         k = intrinsics
-        if k is None:
-            for conn, _, raw in reader.messages(connections=infos):
-                info: Any = reader.deserialize(raw, conn.msgtype)
-                kk = np.asarray(info.k, dtype=np.float64).reshape(3, 3)
-                k = Intrinsics.from_matrix(kk, int(info.width), int(info.height))
+        if k is None and infos:
+            for conn, _, info in bag_messages(reader, infos, path):
+                k = _camera_info(info, path, conn.topic)
                 if "depth" in conn.topic and "aligned" not in conn.topic:
                     continue
                 break
@@ -194,9 +209,13 @@ def _bag(
         colors: list[tuple[float, Any]] = []
         depths: list[tuple[float, Any]] = []
         conns = [images[ctopic], images[dtopic]]
-        for conn, stamp, raw in reader.messages(connections=conns):
-            msg: Any = reader.deserialize(raw, conn.msgtype)
-            t = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec) or stamp * 1e-9
+        for conn, stamp, msg in bag_messages(reader, conns, path):
+            try:
+                t = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec) or stamp * 1e-9
+            except (AttributeError, TypeError, ValueError) as err:
+                raise DataFormatError(
+                    f"{path}: topic {conn.topic}: an Image without a header stamp ({err})"
+                ) from None
             (colors if conn.topic == ctopic else depths).append((t, msg))
     finally:
         reader.close()
@@ -209,7 +228,7 @@ def _bag(
         if abs(ctimes[i] - t) <= max_skew:
             pairs.append((t, colors[i][1], dmsg))
     t0 = pairs[0][0] if pairs else 0.0
-    assert k is not None
+    shape = k.shape
 
     def frames() -> Iterator[RGBDFrame]:
         last = -np.inf
@@ -219,10 +238,10 @@ def _bag(
             last = t
             color = _image_array(cmsg, path, ctopic)
             depth = _image_array(dmsg, path, dtopic)
-            if color.shape[:2] != k.shape or depth.shape != k.shape:
+            if color.shape[:2] != shape or depth.shape != shape:
                 raise DataFormatError(
                     f"{path}: frame {j}: colour {color.shape[:2]} and depth {depth.shape} must both be "
-                    f"{k.shape} (aligned depth)"
+                    f"{shape} (aligned depth)"
                 )
             yield RGBDFrame(t - t0, color, depth, f"{j:06d}")
 
