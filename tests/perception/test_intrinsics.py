@@ -91,3 +91,84 @@ def test_scaled_keeps_the_image_centre() -> None:
     half = KINECT_V1.scaled(0.5)
     assert (half.width, half.height) == (320, 240)
     assert half.cx == pytest.approx((KINECT_V1.cx + 0.5) * 0.5 - 0.5)
+
+
+# -- hostile files (issue 8) --------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        ("NaN", "width must be a whole number of pixels"),
+        ("1e400", "out of range"),
+        ("1" + "0" * 400, "out of range"),
+        ("1e300", "width must be a whole number of pixels in 1..100000"),
+        ("0", "width must be a whole number"),
+        ("true", "width must be an integer"),
+        ("[640]", "width must be an integer"),
+    ],
+)
+def test_width_that_is_no_size(tmp_path: Path, value: str, match: str) -> None:
+    # Before: NaN and 1e400 widths raised ValueError and OverflowError from int().
+    path = tmp_path / "k.json"
+    path.write_text(f'{{"fx": 500, "fy": 500, "cx": 320, "cy": 240, "width": {value}, "height": 480}}')
+    with pytest.raises(DataFormatError, match=match) as err:
+        load_intrinsics(path)
+    assert str(err.value).startswith(str(path))
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"intrinsic_matrix": [[1, 0], [0, 1, 0]], "width": 4, "height": 4}, "must hold 9 numbers"),
+        ({"intrinsic_matrix": [500, 0, 0, 0, 500, 0, 1e300, 0, 1], "width": 4, "height": 4}, "within"),
+        ({"fx": 1e-300, "fy": 1, "cx": 0, "cy": 0, "width": 4, "height": 4}, "focal lengths must be"),
+        ({"fx": 1, "fy": 1, "cx": "0", "cy": 0, "width": 4, "height": 4}, "cx must be a number"),
+    ],
+)
+def test_matrices_and_numbers_that_are_no_camera(data: dict, match: str) -> None:  # type: ignore[type-arg]
+    with pytest.raises(DataFormatError, match=match):
+        Intrinsics.from_dict(data, source="k.json")
+
+
+def test_deep_nesting_and_bom(tmp_path: Path) -> None:
+    path = tmp_path / "k.json"
+    path.write_text('{"fx": ' + "[" * 500 + "]" * 500 + "}")
+    with pytest.raises(DataFormatError, match="nested deeper"):
+        load_intrinsics(path)
+    save_intrinsics(path, KINECT_V1)
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert load_intrinsics(path) == KINECT_V1
+
+
+@given(
+    st.floats(1.0, 5000.0),
+    st.floats(1.0, 5000.0),
+    st.floats(-1000.0, 5000.0),
+    st.floats(-1000.0, 5000.0),
+    st.integers(1, 8000),
+    st.integers(1, 8000),
+)
+def test_save_load_round_trip(fx: float, fy: float, cx: float, cy: float, w: int, h: int) -> None:
+    import tempfile
+
+    k = Intrinsics(fx, fy, cx, cy, w, h)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "k.json"
+        save_intrinsics(path, k)
+        assert load_intrinsics(path) == k
+
+
+def test_mutated_intrinsics_are_read_or_refused(tmp_path: Path) -> None:
+    from hypothesis import settings
+
+    from strategies import mutated, read_or_refuse
+
+    save_intrinsics(tmp_path / "seed.json", KINECT_V1)
+    seed = (tmp_path / "seed.json").read_bytes()
+
+    @settings(max_examples=80, deadline=None)
+    @given(data=mutated(seed, ('"width": NaN', '"fx": -1')))
+    def check(data: bytes) -> None:
+        (tmp_path / "k.json").write_bytes(data)
+        read_or_refuse(load_intrinsics, tmp_path / "k.json")
+
+    check()

@@ -135,3 +135,84 @@ def test_bag_topic_errors(tmp_path):
     broken.write_bytes(b"not a bag at all")
     with pytest.raises(DataFormatError, match="not a readable ROS bag"):
         open_rgbd(broken)
+
+
+# -- hostile folders (issue 8) ------------------------------------------------------------------------------
+def test_binary_or_folder_times_csv(tmp_path):
+    # Before: UnicodeDecodeError and IsADirectoryError from inside open().
+    folder = make_folder(tmp_path)
+    (folder / "times.csv").write_bytes(b"name,t\n\xff\xfe\x00\x01")
+    with pytest.raises(DataFormatError, match=r"times\.csv: not UTF-8 text"):
+        open_rgbd(folder)
+    (folder / "times.csv").unlink()
+    (folder / "times.csv").mkdir()
+    with pytest.raises(DataFormatError, match=r"times\.csv: is a folder"):
+        open_rgbd(folder)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("name,t\n00000,0_5\n", "line 2: t is not a number: '0_5'"),
+        ("name,t\n00000,1e400\n", "line 2: t is not a number"),
+        ("name,t\n00000,nan\n", "line 2: t must be a finite number"),
+        ("name,t\n00000,1\n00000,2\n", "line 3: frame '00000' appears twice"),
+        ("name,t\n00000\n", "line 2: expected name,t"),
+        ("\ufeffname,t\n00000,0.5\n00001,0.6\n00002,0.7\n", None),  # a byte-order mark is fine
+    ],
+)
+def test_times_csv_cells(tmp_path, text, match):
+    folder = make_folder(tmp_path)
+    (folder / "times.csv").write_text(text, encoding="utf-8")
+    if match is None:
+        assert [f.time for f in open_rgbd(folder).frames] == [0.5, 0.6, 0.7]
+        return
+    with pytest.raises(DataFormatError, match=match):
+        open_rgbd(folder)
+
+
+def test_a_damaged_depth_png(tmp_path):
+    folder = make_folder(tmp_path)
+    png = folder / "depth" / "00001.png"
+    data = bytearray(png.read_bytes())
+    data[len(data) // 2] ^= 0x01  # inside the image data: its CRC no longer matches
+    png.write_bytes(bytes(data))
+    frames = open_rgbd(folder).frames
+    next(frames)
+    with pytest.raises(DataFormatError, match=r"00001\.png: damaged PNG \(chunk b'IDAT' .* fails its CRC\)"):
+        next(frames)
+
+
+def test_a_png_of_the_wrong_size_is_refused_before_decoding(tmp_path):
+    folder = make_folder(tmp_path)
+    write_depth(folder / "depth" / "00000.png", np.zeros((2, 3), np.uint16))
+    with pytest.raises(DataFormatError, match="depth image is 3x2, expected 32x24"):
+        list(open_rgbd(folder).frames)
+
+
+def test_an_intrinsics_json_with_a_nan_size(tmp_path):
+    folder = make_folder(tmp_path)
+    (folder / "camera.json").write_text(json.dumps(K).replace("32", "NaN"))
+    with pytest.raises(DataFormatError, match=r"camera\.json: intrinsics width must be a whole number"):
+        open_rgbd(folder)
+
+
+def test_mutated_folders_are_read_or_refused(tmp_path):
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from strategies import mutated, read_or_refuse
+
+    folder = make_folder(tmp_path, n=2, times=[0.5, 0.6])
+    files = [folder / "times.csv", folder / "camera.json", folder / "depth" / "00001.png"]
+    originals = {f: f.read_bytes() for f in files}
+
+    @settings(max_examples=60, deadline=None)
+    @given(which=st.sampled_from(files), data=st.data())
+    def check(which, data):
+        for f, content in originals.items():
+            f.write_bytes(content)
+        which.write_bytes(data.draw(mutated(originals[which])))
+        read_or_refuse(lambda p: list(open_rgbd(p).frames), folder)
+
+    check()

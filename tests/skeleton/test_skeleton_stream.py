@@ -105,3 +105,13 @@ def test_transformed_rotates_positions_and_up() -> None:
     assert np.allclose(out.up, [0, 0, 1])
     assert np.allclose(out.tracks[0].positions[0, 0], rot @ [0, 0, 1.6] + [0, 0, 1])
     assert out.frame == "world"
+
+
+def test_times_beyond_the_bound_are_refused() -> None:
+    # Differences of times near 1e308 overflow; a time beyond 1e10 s is not seconds anyway.
+    from deixis.skeleton.stream import MAX_TIME
+
+    with pytest.raises(InputError, match=r"frame 1 is at -1e\+300 s, beyond the ±1e10 s"):
+        Track("1", [0.0, -1e300], (Joint.HEAD,), np.zeros((2, 1, 3)))
+    with pytest.raises(InputError, match=r"time 20000000000\.0 s is beyond"):
+        StreamBuilder().add(2 * MAX_TIME, "1", {Joint.HEAD: [0.0, 0.0, 1.0]})

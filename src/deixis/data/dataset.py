@@ -105,7 +105,7 @@ def _times(values: ArrayLike, n: int) -> NDArray[np.float64]:
     bad = ~np.isfinite(t) | (np.abs(np.nan_to_num(t)) > MAX_TIME)
     if np.any(bad):
         row = int(np.flatnonzero(bad)[0])
-        raise RowError(row, f"t is not a finite number of seconds within ±{MAX_TIME:g}: {t[row]!r}")
+        raise RowError(row, f"t is not a finite number of seconds within ±{MAX_TIME:g}: {float(t[row])!r}")
     return t
 
 

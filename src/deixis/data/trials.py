@@ -183,8 +183,8 @@ class _Csv:
             if np.any(far):
                 k = int(np.flatnonzero(far)[0])
                 raise DataFormatError(
-                    f"{self.path}: line {self.lines[k]}, column {self.header[c]!r}: {values[k]!r} m is not a "
-                    f"position (beyond ±{MAX_COORDINATE:,.0f} m)"
+                    f"{self.path}: line {self.lines[k]}, column {self.header[c]!r}: {float(values[k])!r} m "
+                    f"is not a position (beyond ±{MAX_COORDINATE:,.0f} m)"
                 )
         return values
 
@@ -255,7 +255,7 @@ def _read_targets(path: Path) -> tuple[dict[str, NDArray[np.float64]], dict[str,
         if radii is not None and not np.isnan(radii[i]):
             if not (np.isfinite(radii[i]) and radii[i] > 0):
                 raise DataFormatError(
-                    f"{path}: line {line}, column 'radius': must be positive, got {radii[i]!r}"
+                    f"{path}: line {line}, column 'radius': must be positive, got {float(radii[i])!r}"
                 )
             radius[key] = float(radii[i])
     if not targets:

@@ -105,6 +105,11 @@ def _flatten(
         pts = pts.reshape(-1, 3)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise InputError(f"expected points of shape (n_points, 3) or (height, width, 3), got {pts.shape}")
+    with np.errstate(invalid="ignore"):
+        far = np.isinf(pts) | (np.abs(pts) > MAX_COORDINATE)
+    if np.any(far):  # what the readers refuse is not written either (and float32 would overflow)
+        k = int(np.argwhere(far)[0][0])
+        raise InputError(f"point {k} is not a position (infinite or beyond {_LIMIT}): {pts[k].tolist()}")
     col = None
     if colors is not None:
         c = np.asarray(colors)
@@ -133,8 +138,13 @@ def _check_fields(fields: Mapping[str, ArrayLike] | None, n: int) -> dict[str, N
         if arr.shape != (n,):
             raise InputError(f"field {name!r} must have {n} values, got {arr.shape[0]}")
         if arr.dtype.kind in "biu":
+            if arr.size and (arr.min() < -(2**31) or arr.max() >= 2**31):
+                raise InputError(f"field {name!r}: integers beyond int32 cannot be written")
             arr = arr.astype(np.int32)
         elif arr.dtype.kind == "f":
+            with np.errstate(invalid="ignore"):
+                if np.any(np.abs(arr) > np.finfo(np.float32).max):
+                    raise InputError(f"field {name!r}: values beyond float32 cannot be written")
             arr = arr.astype(np.float32)
         else:
             raise InputError(f"field {name!r} must be numeric, got dtype {arr.dtype}")
@@ -204,7 +214,8 @@ def _integral(values: NDArray[np.float64], dtype: str, name: str, path: str, whe
     if np.any(bad):
         k = int(np.flatnonzero(bad)[0])
         raise DataFormatError(
-            f"{path}: {where} {k}, {name!r}: {values[k]!r} is not a whole number in [{info.min}, {info.max}]"
+            f"{path}: {where} {k}, {name!r}: {float(values[k])!r} is not a whole number in "
+            f"[{info.min}, {info.max}]"
         )
     return values.astype(np.int64)
 
@@ -216,7 +227,7 @@ def _check_points(points: NDArray[np.float64], path: str, what: str = "point") -
     if np.any(bad):
         k, a = (int(v) for v in np.argwhere(bad)[0])
         raise DataFormatError(
-            f"{path}: {what} {k}: {'xyz'[a]} = {points[k, a]!r} is not a position "
+            f"{path}: {what} {k}: {'xyz'[a]} = {float(points[k, a])!r} is not a position "
             f"(infinite or beyond {_LIMIT})"
         )
 
@@ -350,7 +361,8 @@ def read_ply(path: str | os.PathLike[str]) -> CloudFile:
         if len(body) < offset + count * dtype.itemsize:
             raise DataFormatError(f"{where}: truncated: expected {count} vertices of {dtype.itemsize} bytes")
         arr = np.frombuffer(body, dtype=dtype, count=count, offset=offset)
-        cols = {n: arr[n].astype(np.int64 if np.dtype(t).kind in "iu" else np.float64) for n, t in props}
+        with np.errstate(invalid="ignore"):  # a signalling NaN (damaged bits) becomes a quiet one
+            cols = {n: arr[n].astype(np.int64 if np.dtype(t).kind in "iu" else np.float64) for n, t in props}
     points = np.stack([cols["x"], cols["y"], cols["z"]], axis=1).astype(np.float64)
     _check_points(points, where, "vertex")
     colors = None
@@ -422,6 +434,7 @@ def _ascii_rows(
 
 # -- PCD -------------------------------------------------------------------------------------------
 
+_MAX_PCD_COUNT = 1 << 16  # PCL's largest descriptors (FPFH, VFH) have a few hundred
 _PCD_KEYS = ("VERSION", "FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS", "DATA")
 _PCD_TYPES = {("F", 4): "f4", ("F", 8): "f8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4",
               ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4", ("U", 8): "u8", ("I", 8): "i8"}  # fmt: skip
@@ -477,6 +490,8 @@ def _pcd_fields(header: dict[str, list[str]], lines: dict[str, int], path: str) 
             raise DataFormatError(f"{path}: line {lines['FIELDS']}: field {_short(name)} given twice")
         where = f"{path}: line {lines.get('COUNT', lines['FIELDS'])}: COUNT of field {_short(name)}"
         c = _whole(count, where, minimum=1)
+        if c > _MAX_PCD_COUNT:
+            raise DataFormatError(f"{where}: {c} values per point; at most {_MAX_PCD_COUNT} are read")
         s = _whole(size, f"{path}: line {lines.get('SIZE', 0)}: SIZE of field {_short(name)}", minimum=1)
         if (kind, s) not in _PCD_TYPES:
             raise DataFormatError(
@@ -502,7 +517,7 @@ def _unpack_rgb(values: NDArray[Any], kind: str, ascii: bool, path: str) -> NDAr
             bad = ~np.isfinite(v) | (v < 0) | (v >= 2.0**32) | (~whole & (v > np.finfo(np.float32).max))
         if np.any(bad):
             k = int(np.flatnonzero(bad)[0])
-            raise DataFormatError(f"{path}: point {k}: {v[k]!r} is not a packed rgb colour")
+            raise DataFormatError(f"{path}: point {k}: {float(v[k])!r} is not a packed rgb colour")
         as_int = np.where(whole, v, 0.0).astype(np.uint32)
         as_bits = np.where(whole, 0.0, v).astype(np.float32).view(np.uint32)
         packed = np.where(whole, as_int, as_bits)
@@ -521,16 +536,22 @@ def read_pcd(path: str | os.PathLike[str]) -> CloudFile:
         header, lines, header_lines = _pcd_header(fh, where)
         body = fh.read()
     fields = _pcd_fields(header, lines, where)
-    if not header.get("WIDTH"):
-        raise DataFormatError(f"{where}: PCD header has no WIDTH")
-    width = _whole(header["WIDTH"][0], f"{where}: WIDTH")
-    height = _whole(header.get("HEIGHT", ["1"])[0], f"{where}: HEIGHT", minimum=1)
+
+    def value(key: str, default: str | None = None) -> str:
+        """The first word after ``key`` ("" when the line has none); ``default`` when there is no line."""
+        if key not in header:
+            if default is None:
+                raise DataFormatError(f"{where}: PCD header has no {key}")
+            return default
+        return header[key][0] if header[key] else ""
+
+    width = _whole(value("WIDTH"), f"{where}: WIDTH")
+    height = _whole(value("HEIGHT", "1"), f"{where}: HEIGHT", minimum=1)
     n = width * height
-    if "POINTS" in header:
-        points_n = _whole(header["POINTS"][0] if header["POINTS"] else "", f"{where}: POINTS")
-        if points_n != n:
-            raise DataFormatError(f"{where}: POINTS {points_n} is not WIDTH x HEIGHT = {width} x {height}")
-    data_kind = header["DATA"][0] if header["DATA"] else ""
+    points_n = _whole(value("POINTS", str(n)), f"{where}: POINTS")
+    if points_n != n:
+        raise DataFormatError(f"{where}: POINTS {points_n} is not WIDTH x HEIGHT = {width} x {height}")
+    data_kind = value("DATA")
     if data_kind == "binary_compressed":
         raise DataFormatError(
             f"{where}: PCD 'binary_compressed' data is not supported; save as binary or ascii"
@@ -542,7 +563,11 @@ def read_pcd(path: str | os.PathLike[str]) -> CloudFile:
             raise DataFormatError(f"{where}: truncated: expected {n} points of {dtype.itemsize} bytes")
         arr = np.frombuffer(body, dtype=dtype, count=n)
         for f in fields:
-            cols[f.name] = np.asarray(arr[f.name][:, 0])
+            column = arr[f.name][:, 0]
+            if column.dtype.kind == "f" and f.name not in ("rgb", "rgba"):
+                with np.errstate(invalid="ignore"):  # a signalling NaN (damaged bits) becomes a quiet one
+                    column = column.astype(np.float64)
+            cols[f.name] = np.asarray(column)
     elif data_kind == "ascii":
         text = body.decode("ascii", errors="replace").splitlines()
         numbered = [(header_lines + 1 + i, ln) for i, ln in enumerate(text) if ln.strip()]
@@ -736,6 +761,8 @@ def read_npz(path: str | os.PathLike[str], names: Iterable[str] | None = None) -
             return out
     except zipfile.BadZipFile as err:
         raise DataFormatError(f"{p}: not a readable .npz (zip) file: {err}") from None
+    except NotImplementedError as err:  # zipfile's "zip file version 9.9", "compression method 99"
+        raise DataFormatError(f"{p}: not a .npz file numpy writes ({err})") from None
     except (zlib.error, EOFError, OSError) as err:
         raise DataFormatError(f"{p}: damaged .npz file ({type(err).__name__}: {err})") from None
     except ValueError as err:  # numpy's .npy header parser, a bad seek
@@ -759,10 +786,11 @@ def _texts(values: NDArray[Any], what: str) -> NDArray[np.str_]:
         return arr.astype(str)
     if kind == "f":
         with np.errstate(invalid="ignore"):
+            arr = arr.astype(np.float64)
             bad = ~np.isfinite(arr) | (arr != np.round(arr)) | (np.abs(arr) > 2.0**53)
         if np.any(bad):
             k = int(np.flatnonzero(bad)[0])
-            raise DataFormatError(f"{what}: entry {k} is {arr[k]!r}, not a whole-number id")
+            raise DataFormatError(f"{what}: entry {k} is {float(arr[k])!r}, not a whole-number id")
         return arr.astype(np.int64).astype(str)
     raise DataFormatError(f"{what}: expected ids as texts or whole numbers, got dtype {arr.dtype}")
 
@@ -794,7 +822,8 @@ def read_object_cloud(path: str | os.PathLike[str], *, background: tuple[str, ..
             raise DataFormatError(
                 f"{p}: expected points of shape (n, 3) numbers, got {raw.shape} {raw.dtype}"
             )
-        points = raw.astype(np.float64)
+        with np.errstate(invalid="ignore"):  # a signalling NaN (damaged bits) becomes a quiet one
+            points = raw.astype(np.float64)
         key: str | None = next((k for k in ("ids", "labels", "label", "object") if k in data), None)
         if key is None:
             raise DataFormatError(f"{p}: missing per-point object ids ('ids' or 'labels')")

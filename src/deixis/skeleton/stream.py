@@ -87,13 +87,14 @@ class Track:
         if np.any(np.abs(t) > MAX_TIME):
             i = int(np.flatnonzero(np.abs(t) > MAX_TIME)[0])
             raise InputError(
-                f"person {person!r}: frame {i} is at {t[i]!r} s, beyond the {_MAX_TIME_TEXT} a time may be"
+                f"person {person!r}: frame {i} is at {float(t[i])!r} s, beyond the {_MAX_TIME_TEXT} a time "
+                "may be"
             )
         if t.shape[0] > 1 and np.any(np.diff(t) <= 0):
             i = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
             raise InputError(
-                f"person {person!r}: time must increase strictly, but frame {i} is at {t[i]!r} s "
-                f"after {t[i - 1]!r} s"
+                f"person {person!r}: time must increase strictly, but frame {i} is at {float(t[i])!r} s "
+                f"after {float(t[i - 1])!r} s"
             )
         pos = np.where(np.isfinite(pos).all(axis=-1, keepdims=True), pos, np.nan)
         present = ~np.isnan(pos[..., 0])

@@ -58,7 +58,8 @@ def check_values(
     if np.any(bad_t):
         i = int(np.flatnonzero(bad_t)[0])
         raise DataFormatError(
-            f"{source}: {what} {rows[i]}: time {t[i]!r} is not a number of seconds within {_MAX_TIME_TEXT}"
+            f"{source}: {what} {rows[i]}: time {float(t[i])!r} is not a number of seconds within "
+            f"{_MAX_TIME_TEXT}"
         )
     pos = np.asarray(positions, dtype=np.float64)
     with np.errstate(invalid="ignore"):
@@ -66,8 +67,8 @@ def check_values(
     if np.any(bad):
         r, k, a = (int(v) for v in np.argwhere(bad)[0])
         raise DataFormatError(
-            f"{source}: {what} {rows[r]}: joint {joints[k].value!r}: {'xyz'[a]} = {pos[r, k, a]!r} m is "
-            f"beyond the ±{MAX_COORDINATE:,.0f} m a position may have"
+            f"{source}: {what} {rows[r]}: joint {joints[k].value!r}: {'xyz'[a]} = {float(pos[r, k, a])!r} "
+            f"m is beyond the ±{MAX_COORDINATE:,.0f} m a position may have"
         )
 
 
@@ -107,7 +108,7 @@ def tracks_from_rows(
             k = int(np.flatnonzero(dt < 0)[0]) + 1
             raise DataFormatError(
                 f"{source}: {what} {row_no[idx[k]]}: time goes back for person {short(person)} "
-                f"({tp[k]!r} s after {tp[k - 1]!r} s); expected non-decreasing time"
+                f"({float(tp[k])!r} s after {float(tp[k - 1])!r} s); expected non-decreasing time"
             )
         pos = positions[idx].copy()
         conf = confidence[idx].copy()

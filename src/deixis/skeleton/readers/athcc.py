@@ -63,6 +63,8 @@ __all__ = [
 ]
 
 FRAME = "athcc"
+#: A participant's measurement (height, forearm length...) beyond this many metres is refused.
+MAX_BODY_LENGTH = 10.0
 UP = np.array([0.0, 0.0, 1.0])
 _NAME = re.compile(r"^collection_(\d+)\.csv$", re.ASCII)
 _WHOLE = re.compile(r"\s*[+-]?\d{1,18}\s*", re.ASCII)
@@ -182,6 +184,13 @@ class _Table:
             )
         return value
 
+    def length(self, line: int, cells: Sequence[str], c: int) -> float:
+        """A body measurement: a finite number of metres in [0, 10]."""
+        value = self.number(line, cells, c)
+        if not 0.0 <= value <= MAX_BODY_LENGTH:
+            raise DataFormatError(f"{self.where(line, c)}: {value!r} m is not a body measurement (0 to 10 m)")
+        return value
+
     def whole(self, line: int, cells: Sequence[str], c: int) -> int:
         text = cells[c]
         if _WHOLE.fullmatch(text) is None:
@@ -203,7 +212,7 @@ class _Table:
         if np.any(block > MAX_COORDINATE):
             r, k = (int(v) for v in np.argwhere(block > MAX_COORDINATE)[0])
             raise DataFormatError(
-                f"{self.where(self.rows[r][0], columns[k])}: {table[r, columns[k]]!r} m is beyond the "
+                f"{self.where(self.rows[r][0], columns[k])}: {float(table[r, columns[k]])!r} m is beyond the "
                 f"±{MAX_COORDINATE:,.0f} m a position may have"
             )
 
@@ -249,7 +258,7 @@ def read_participants(root: str | os.PathLike[str]) -> dict[int, AthccParticipan
         pid = table.whole(line, cells, pid_col)
         if pid in out:
             raise DataFormatError(f"{table.where(line, pid_col)}: participant {pid} appears twice")
-        v = {k: table.number(line, cells, c) for k, c in cols.items()}
+        v = {k: table.length(line, cells, c) for k, c in cols.items()}
         out[pid] = AthccParticipant(
             pid=pid,
             handedness=cells[hand_col].strip(),
@@ -324,7 +333,7 @@ def read_trajectory(
     t = values[:, tc]
     if np.any(np.abs(t) > MAX_TIME):
         r = int(np.flatnonzero(np.abs(t) > MAX_TIME)[0])
-        raise DataFormatError(f"{table.where(table.rows[r][0], tc)}: time {t[r]!r} s is out of range")
+        raise DataFormatError(f"{table.where(table.rows[r][0], tc)}: time {float(t[r])!r} s is out of range")
     if np.any(np.diff(t) <= 0):
         r = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
         raise DataFormatError(f"{table.path}: line {table.rows[r][0]}: time does not increase")
@@ -347,7 +356,9 @@ def read_endpoints(root: str | os.PathLike[str]) -> AthccEndpoints:
         whole = values[:, c] == np.round(values[:, c])
         if not np.all(whole) or np.any(np.abs(values[:, c]) > 2**31):
             r = int(np.flatnonzero(~whole | (np.abs(values[:, c]) > 2**31))[0])
-            raise DataFormatError(f"{table.where(table.rows[r][0], c)}: not a whole number: {values[r, c]!r}")
+            raise DataFormatError(
+                f"{table.where(table.rows[r][0], c)}: not a whole number: {float(values[r, c])!r}"
+            )
         ids[name] = values[:, c].astype(np.int64)
     pid, cid = ids["pid"], ids["cid"]
     time = values[:, table.column("time")]

@@ -25,11 +25,11 @@ import os
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import DataFormatError, InputError
 from deixis.outputs import atomic_file
-from deixis.parsing import csv_rows, read_text, strict_float
+from deixis.parsing import csv_rows, read_text, strict_float, strict_floats
 from deixis.skeleton.joints import Joint
 from deixis.skeleton.readers._common import parse_up, short, tracks_from_rows
 from deixis.skeleton.stream import SkeletonStream
@@ -51,6 +51,14 @@ def _comments(text: str) -> dict[str, str]:
             key, value = body[1:].split(":", 1)
             meta[key.strip().lower()] = value.strip()
     return meta
+
+
+def _is_number(text: str) -> bool:
+    try:
+        strict_float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _parse_up(text: str, path: Path) -> tuple[float, float, float]:
@@ -135,50 +143,50 @@ def read_csv(
     joints = list(cols)
     rows = records[1:]
     row_lines = [ln for ln, _ in rows]
-    n, m = len(rows), len(joints)
-    times = np.empty(n)
-    persons: list[str] = []
-    pos = np.full((n, m, 3), np.nan)
-    conf = np.ones((n, m))
     width = len(header)
-
-    def num(text: str, line: int, c: int) -> float:
-        s = text.strip()
-        if not s:
-            return float("nan")
-        try:
-            return strict_float(s)
-        except ValueError:
-            raise DataFormatError(
-                f"{p}: line {line}, column {c + 1} {short(header[c])}: not a number: {short(text)}"
-            ) from None
-
-    for r, (line, row) in enumerate(rows):
+    for line, row in rows:
         if len(row) != width:
             raise DataFormatError(
                 f"{p}: line {line}: expected {width} fields as in the header, got {len(row)}"
             )
-        times[r] = num(row[t_col], line, t_col)
-        if not np.isfinite(times[r]):
-            raise DataFormatError(f"{p}: line {line}: missing or invalid time {short(row[t_col])}")
-        persons.append(row[person_col].strip() if person_col is not None else "0")
-        for k, joint in enumerate(joints):
-            cx, cy, cz, cc = cols[joint]
-            xyz = (num(row[cx], line, cx), num(row[cy], line, cy), num(row[cz], line, cz))
-            missing = np.isnan(xyz)
-            if missing.any() and not missing.all():
+
+    def column(c: int) -> NDArray[np.float64]:
+        """Column ``c`` as numbers, empty cells NaN (vectorised; the slow path only finds a bad cell)."""
+        cells = [row[c] if row[c].strip() else "nan" for _, row in rows]
+        try:
+            return strict_floats(cells)
+        except ValueError:
+            k = next(k for k, text in enumerate(cells) if not _is_number(text))
+            where = f"{p}: line {row_lines[k]}, column {c + 1} {short(header[c])}"
+            raise DataFormatError(f"{where}: not a number: {short(cells[k])}") from None
+
+    n, m = len(rows), len(joints)
+    times = column(t_col)
+    if not np.all(np.isfinite(times)):
+        k = int(np.flatnonzero(~np.isfinite(times))[0])
+        raise DataFormatError(f"{p}: line {row_lines[k]}: missing or invalid time {short(rows[k][1][t_col])}")
+    persons = [row[person_col].strip() for _, row in rows] if person_col is not None else ["0"] * n
+    pos = np.full((n, m, 3), np.nan)
+    conf = np.ones((n, m))
+    for k, joint in enumerate(joints):
+        cx, cy, cz, cc = cols[joint]
+        xyz = np.stack([column(cx), column(cy), column(cz)], axis=1)
+        missing = np.isnan(xyz)
+        partial = missing.any(axis=1) & ~missing.all(axis=1)
+        if np.any(partial):
+            line = row_lines[int(np.flatnonzero(partial)[0])]
+            raise DataFormatError(f"{p}: line {line}: joint {joint.value!r} has some but not all of x, y, z")
+        pos[:, k] = xyz
+        if cc >= 0:
+            c_val = column(cc)
+            bad = ~np.isnan(c_val) & ~((c_val >= 0.0) & (c_val <= 1.0))
+            if np.any(bad):
+                r = int(np.flatnonzero(bad)[0])
                 raise DataFormatError(
-                    f"{p}: line {line}: joint {joint.value!r} has some but not all of x, y, z"
+                    f"{p}: line {row_lines[r]}, column {cc + 1} {short(header[cc])}: confidence must be "
+                    f"in [0, 1], got {float(c_val[r])}"
                 )
-            pos[r, k] = xyz
-            if cc >= 0:
-                c_val = num(row[cc], line, cc)
-                if not np.isnan(c_val) and not 0.0 <= c_val <= 1.0:
-                    raise DataFormatError(
-                        f"{p}: line {line}, column {cc + 1} {short(header[cc])}: confidence must be "
-                        f"in [0, 1], got {c_val}"
-                    )
-                conf[r, k] = 1.0 if np.isnan(c_val) else c_val
+            conf[:, k] = np.where(np.isnan(c_val), 1.0, c_val)
     tracks, _ = tracks_from_rows(
         times, persons, joints, pos, conf, source=str(p), rows=row_lines, what="line"
     )

@@ -176,17 +176,18 @@ def default_typestore() -> Any:
 
 
 @functools.cache
-def bag_errors() -> tuple[type[Exception], ...]:
-    """What rosbags raises for a damaged or foreign bag.
+def bag_errors() -> tuple[type[BaseException], ...]:
+    """What rosbags raises for a damaged or foreign bag, caught only around calls into rosbags.
 
     Its own errors (``AnyReaderError`` wraps the ROS 1 and ROS 2 readers' ``ReaderError``, its type
     parser's ``TypesysError`` and its deserialisers' ``SerdeError``), and what its parsers let through
-    from the standard library on damaged bytes: ``struct.error`` and ``IndexError`` (a record or message
-    shorter than its length fields say), ``UnicodeDecodeError`` (a name or string that is not UTF-8),
-    ``sqlite3.Error`` (a damaged ``.db3``), ``zlib``/``bz2``/``lzma``/``lz4``/``zstd`` decompression errors
-    (``OSError`` or ``ValueError`` subclasses for most), ``EOFError``, ``KeyError`` (a record naming a
-    connection or chunk that is not there) and ``OverflowError``. Every other exception is a bug and is
-    left alone.
+    on damaged bytes: ``struct.error``, ``IndexError`` and ``KeyError`` (a record shorter than its length
+    fields say, or naming a connection or chunk that is not there), ``ValueError`` (``UnicodeDecodeError``
+    among them), ``TypeError`` (a ``metadata.yaml`` value of the wrong type), ``AssertionError`` (the ROS
+    1 reader checks some records with ``assert``), ``MemoryError`` (a damaged length field asking for
+    exabytes: the allocation fails at once), sqlite's errors (``sqlite3.Error``, and ``apsw.Error``:
+    rosbags reads ``.db3`` through apsw), decompression errors (``zlib.error``, ``OSError`` and
+    ``EOFError`` for bz2/lz4/zstd), ``OverflowError``.
     """
     import sqlite3
     import struct
@@ -198,7 +199,7 @@ def bag_errors() -> tuple[type[Exception], ...]:
     from rosbags.serde import SerdeError
     from rosbags.typesys import TypesysError
 
-    return (
+    errors: tuple[type[BaseException], ...] = (
         AnyReaderError,
         Reader1Error,
         Reader2Error,
@@ -207,13 +208,21 @@ def bag_errors() -> tuple[type[Exception], ...]:
         struct.error,
         IndexError,
         KeyError,
-        ValueError,  # UnicodeDecodeError, and numpy/int() on damaged fields
+        ValueError,
+        TypeError,
+        AssertionError,
+        MemoryError,
         sqlite3.Error,
         zlib.error,
         OSError,
         EOFError,
         OverflowError,
     )
+    try:
+        import apsw
+    except ImportError:  # pragma: no cover - rosbags depends on apsw
+        return errors
+    return (*errors, apsw.Error)
 
 
 def open_bag(path: Path) -> Any:
