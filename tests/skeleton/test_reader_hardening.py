@@ -323,3 +323,20 @@ def test_athcc_endpoints_short_row_and_header_only(tmp_path: Path) -> None:
     (tmp_path / "endpoints" / "targets.csv").write_text("pid,cid,target.X,target.Y,target.Z\n1,1,0_5,0,0\n")
     with pytest.raises(DataFormatError, match=r"targets\.csv: line 2, column 3 'target\.X': not a number"):
         read_endpoints(tmp_path)
+
+
+@pytest.mark.parametrize(("version", "name"), [(1, "out.bag"), (2, "out")])
+def test_write_tf_bag_appears_whole(tmp_path: Path, version: int, name: str, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import deixis.skeleton.readers.rosbag as rosbag_module
+
+    write_tf_bag(_stream(1), tmp_path / name, version=version)  # type: ignore[arg-type]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]  # no scratch folder left behind
+    assert read_rosbag(tmp_path / name).people == ("1",)
+
+    def interrupted(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rosbag_module, "atomic_file" if version == 1 else "staged_directory", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_tf_bag(_stream(1), tmp_path / f"second{name}", version=version)  # type: ignore[arg-type]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]

@@ -84,7 +84,8 @@ class Pose:
             except InputError as err:
                 raise InputError(f"{source}: {err}") from None
         try:
-            return cls(joints, up=as_points(up if up is not None else file_up or _DEFAULT_UP, "up vector"))
+            chosen = up if up is not None else file_up if file_up is not None else _DEFAULT_UP
+            return cls(joints, up=as_points(chosen, "up vector"))
         except InputError as err:
             raise InputError(f"{source}: {err}") from None
 

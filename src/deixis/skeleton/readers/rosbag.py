@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import functools
 import os
+import shutil
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
@@ -33,6 +35,7 @@ from numpy.typing import ArrayLike
 
 from deixis.errors import DataFormatError, InputError, MissingDependencyError
 from deixis.geometry.rays import MAX_COORDINATE
+from deixis.outputs import atomic_file, check_output, staged_directory
 from deixis.skeleton.joints import Joint
 from deixis.skeleton.readers._common import short, tracks_from_rows
 from deixis.skeleton.stream import SkeletonStream
@@ -242,6 +245,25 @@ def open_bag(path: Path) -> Any:
     return reader
 
 
+#: Type stores of bags read before, by their message definitions: rosbags compiles a deserialiser per
+#: store, so bags with the same definitions (every bag of one recorder) share one and compile once.
+_STORES: dict[tuple[object, ...], Any] = {}
+_MAX_STORES = 16
+
+
+def _store(reader: Any) -> Any:
+    key = (
+        bool(reader.is2),
+        *sorted((c.msgtype, c.msgdef.format.value, c.msgdef.data, c.digest) for c in reader.connections),
+    )
+    store = _STORES.get(key)
+    if store is None:
+        if len(_STORES) >= _MAX_STORES:
+            _STORES.pop(next(iter(_STORES)))
+        store = _STORES[key] = reader.typestore
+    return store
+
+
 def bag_messages(reader: Any, connections: list[Any], path: Path) -> Iterator[tuple[Any, int, Any]]:
     """``(connection, bag time in ns, deserialised message)`` for ``connections``, in bag order.
 
@@ -249,6 +271,8 @@ def bag_messages(reader: Any, connections: list[Any], path: Path) -> Iterator[tu
     :class:`DataFormatError` naming ``path``, the topic and the message's index.
     """
     errors = bag_errors()
+    store = _store(reader)
+    deserialize = store.deserialize_cdr if reader.is2 else store.deserialize_ros1
     messages = reader.messages(connections=connections)
     index = 0
     while True:
@@ -259,14 +283,16 @@ def bag_messages(reader: Any, connections: list[Any], path: Path) -> Iterator[tu
         except errors as err:
             raise DataFormatError(f"{path}: damaged bag after {index} messages ({_describe(err)})") from err
         conn, stamp, raw = item
+        if isinstance(stamp, bool) or not isinstance(stamp, int):  # a damaged .db3 row
+            raise DataFormatError(f"{path}: message {index} on {conn.topic}: its time is {short(stamp)}")
         try:
-            msg = reader.deserialize(raw, conn.msgtype)
+            msg = deserialize(raw, conn.msgtype)
         except errors as err:
             raise DataFormatError(
                 f"{path}: message {index} on {conn.topic}: cannot deserialise {conn.msgtype} "
                 f"({_describe(err)})"
             ) from err
-        yield conn, int(stamp), msg
+        yield conn, stamp, msg
         index += 1
 
 
@@ -457,7 +483,8 @@ def write_tf_bag(
     mirrored sides when ``mirrored``; ``"deixis"`` writes every joint under its deixis name.
     ``per_joint`` sends one message per joint, ``joint_spacing`` seconds apart, as openni_tracker
     does. Person ids must be whole numbers (TF frame suffixes). ROS 2 bags are written as version 8
-    (``storage`` sqlite3 or mcap) in the folder ``path``; ROS 1 bags to the file ``path``.
+    (``storage`` sqlite3 or mcap) in the folder ``path``; ROS 1 bags to the file ``path``. The bag
+    appears whole or not at all (:mod:`deixis.outputs`); ``path`` must not exist yet.
     """
     _rosbags()
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -526,21 +553,36 @@ def write_tf_bag(
                 messages.append((t0, batch))
     messages.sort(key=lambda m: m[0])
     serialize = store.serialize_ros1 if version == 1 else store.serialize_cdr
-    if version == 1:
-        from rosbags.rosbag1 import Writer as Writer1
+    plugin = None
+    if version == 2:
+        from rosbags.rosbag2 import StoragePlugin
 
-        with Writer1(p) as writer1:
-            conn1 = writer1.add_connection(topic, msgtype, typestore=store)
+        plugin = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}.get(storage)
+        if plugin is None:
+            raise InputError(f"ROS 2 storage must be sqlite3 or mcap, got {storage!r}")
+    check_output(p, kind="file" if version == 1 else "folder", option="bag")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    # rosbags writes into a scratch folder beside the target; deixis.outputs then makes the bag appear
+    # whole (ROS 1: one file; ROS 2: a folder) or not at all.
+    with tempfile.TemporaryDirectory(prefix=f".{p.name}.", suffix=".bag.tmp", dir=p.parent) as scratch:
+        bag = Path(scratch) / p.name
+        if version == 1:
+            from rosbags.rosbag1 import Writer as Writer1
+
+            with Writer1(bag) as writer1:
+                conn1 = writer1.add_connection(topic, msgtype, typestore=store)
+                for t, tfs in messages:
+                    writer1.write(conn1, round(t * 1e9), serialize(msg_t(transforms=tfs), msgtype))
+            with atomic_file(p, "wb") as out, bag.open("rb") as written:
+                shutil.copyfileobj(written, out)
+            return
+        from rosbags.rosbag2 import Writer as Writer2
+
+        assert plugin is not None  # checked above, before any work
+        with Writer2(bag, version=8, storage_plugin=plugin) as writer2:
+            conn2 = writer2.add_connection(topic, msgtype, typestore=store)
             for t, tfs in messages:
-                writer1.write(conn1, round(t * 1e9), serialize(msg_t(transforms=tfs), msgtype))
-        return
-    from rosbags.rosbag2 import StoragePlugin
-    from rosbags.rosbag2 import Writer as Writer2
-
-    plugin = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}.get(storage)
-    if plugin is None:
-        raise InputError(f"ROS 2 storage must be sqlite3 or mcap, got {storage!r}")
-    with Writer2(p, version=8, storage_plugin=plugin) as writer2:
-        conn2 = writer2.add_connection(topic, msgtype, typestore=store)
-        for t, tfs in messages:
-            writer2.write(conn2, round(t * 1e9), serialize(msg_t(transforms=tfs), msgtype))
+                writer2.write(conn2, round(t * 1e9), serialize(msg_t(transforms=tfs), msgtype))
+        with staged_directory(p) as stage:
+            for part in bag.iterdir():
+                part.replace(stage / part.name)
