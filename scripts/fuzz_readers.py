@@ -420,7 +420,8 @@ _PLY_LINES = (
     "property float x", "property float red", "element vertex -1", "element vertex 99999999999",
     "element vertex 1_2", "format binary_big_endian 1.0", "format ascii 1.0", "property list uchar int x",
     "element face 3", "comment organized -3 -4", "comment organized 4 3", "property uchar object",
-    "element vertex", "property float", "property", "format", "element", "end_header",
+    "element vertex", "property float", "property", "format", "element", "end_header", "element face 0",
+    "property list uchar int vertex_indices",
 )  # fmt: skip
 _BAG_TOKENS = ("/tf", "tf2_msgs/msg/TFMessage", "head_1", "sqlite3", "mcap", "rosbag2_bagfile_information")
 

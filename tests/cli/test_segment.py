@@ -68,7 +68,7 @@ def test_bad_inputs(
     bad_k = tmp_path / "k.json"
     bad_k.write_text("{oops")
     code, _, err = _run(["segment", "-d", str(depth), "-k", str(bad_k), "-o", out], capsys)
-    assert code == 1 and "malformed JSON" in err and str(bad_k) in err
+    assert code == 1 and "invalid JSON" in err and str(bad_k) in err
     zeros = tmp_path / "zeros.png"
     write_depth(zeros, np.zeros((480, 640), np.uint16))
     code, _, err = _run(["segment", "-d", str(zeros), "-k", str(k), "-o", out], capsys)

@@ -270,6 +270,15 @@ def test_pcl_writes_ascii_rgb_as_an_integer(tmp_path: Path) -> None:
     assert back.colors is not None and back.colors.tolist() == [[255, 128, 7], [0, 0, 0]]
 
 
+def test_an_empty_list_element_before_the_vertices(tmp_path: Path) -> None:
+    header = (
+        b"ply\nformat binary_little_endian 1.0\nelement face 0\nproperty list uchar int vertex_indices\n"
+        b"element vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n"
+    )
+    (tmp_path / "f.ply").write_bytes(header + np.array([1, 2, 3], "<f4").tobytes())
+    assert read_cloud(tmp_path / "f.ply").points.tolist() == [[1.0, 2.0, 3.0]]
+
+
 def test_a_folder_in_place_of_a_cloud(tmp_path: Path) -> None:
     (tmp_path / "c.ply").mkdir()
     with pytest.raises(DataFormatError, match="is a folder"):

@@ -354,7 +354,9 @@ def read_ply(path: str | os.PathLike[str]) -> CloudFile:
         order = "<" if fmt == "binary_little_endian" else ">"
         offset = 0
         for e in before:
-            if e.count and any(n == "list" for n, _ in e.props):
+            if not e.count:
+                continue
+            if any(n == "list" for n, _ in e.props):
                 raise DataFormatError(f"{where}: a list-valued element {e.name!r} precedes 'vertex'")
             offset += e.count * sum(np.dtype(t).itemsize for _, t in e.props)
         dtype = np.dtype([(n, order + t) for n, t in props])
