@@ -167,7 +167,7 @@ def _make_bag(version: int, storage: str, single: bool) -> Callable[[Path], tupl
         write_tf_bag(_stream(people=1, seconds=0.1), path, version=version, storage=storage)  # type: ignore[arg-type]
         if version == 1:
             return path, [path]
-        files = sorted(p for p in path.iterdir() if p.is_file())
+        files = sorted(p for p in path.iterdir() if p.is_file() and not p.name.startswith("."))
         if single:
             (storage_file,) = (p for p in files if p.suffix in (".db3", ".mcap"))
             return storage_file, [storage_file]
