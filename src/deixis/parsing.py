@@ -11,27 +11,37 @@ input gets the same clear :class:`~deixis.errors.DataFormatError` everywhere:
 - :func:`strict_float` parses one number as CSV and the command line write it: ``[+-]`` digits, an
   optional fraction and exponent, or ``nan``/``inf``. Python's ``float`` also takes ``0_277414``
   (277414) and full-width digits; a coordinate written that way is a typo, not 277 km.
+- :func:`csv_rows` splits CSV text into records numbered by the line they start on, so a reader can
+  name the line of a bad cell; malformed CSV is an error naming the source and line.
 """
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 import os
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from deixis.errors import DataFormatError
 
 __all__ = [
     "DEFAULT_MAX_BYTES",
     "DEFAULT_MAX_DEPTH",
+    "csv_rows",
     "json_depth",
     "loads_json",
     "read_json",
     "read_text",
     "strict_float",
+    "strict_floats",
 ]
 
 #: Nesting deeper than this is refused: no deixis file or message nests more than a few levels.
@@ -67,6 +77,25 @@ def strict_float(text: str) -> float:
     return value
 
 
+def strict_floats(texts: Sequence[str]) -> NDArray[np.float64]:
+    """:func:`strict_float` of every text, as a float64 array; ``ValueError`` if one is not a number.
+
+    Vectorised when it can be: for ASCII text without underscores Python's ``float`` (which numpy uses)
+    accepts exactly what :func:`strict_float` does, apart from overflow to infinity, checked after.
+    The error does not say which text is bad: call :func:`strict_float` on each to find it.
+    """
+    joined = "".join(texts)
+    if joined.isascii() and "_" not in joined:
+        try:
+            values = np.array(texts, dtype=np.float64).reshape(len(texts))
+        except ValueError:
+            pass  # an empty or malformed text: found below
+        else:
+            if not np.any(np.isinf(values)):
+                return values
+    return np.array([strict_float(t) for t in texts], dtype=np.float64).reshape(len(texts))
+
+
 def read_text(path: str | os.PathLike[str], *, what: str = "file", max_bytes: int = DEFAULT_MAX_BYTES) -> str:
     """The text of the UTF-8 file ``path`` (a leading byte-order mark dropped, newlines as they are).
 
@@ -98,10 +127,11 @@ def _parse_int(text: str) -> int | float:
     if digits > _MAX_INT_DIGITS:
         raise _NumberRangeError(f"an integer of {digits} digits")
     value = int(text)
-    if abs(value) > 2**53:  # beyond exact float integers: keep as float if it fits, it is data anyway
-        f = float(value)
-        if math.isinf(f):
-            raise _NumberRangeError(f"an integer of {digits} digits")
+    if abs(value) > 2**53:  # beyond exact float integers: keep it if a float holds it, it is data anyway
+        try:
+            float(value)
+        except OverflowError:  # 309 digits can still exceed 1.8e308
+            raise _NumberRangeError(f"an integer of {digits} digits") from None
     return value
 
 
@@ -172,3 +202,30 @@ def read_json(
 ) -> Any:
     """:func:`read_text` then :func:`loads_json`, every error naming ``path``."""
     return loads_json(read_text(path, what=what, max_bytes=max_bytes), source=str(path), max_depth=max_depth)
+
+
+def csv_rows(text: str, *, source: str, comments: bool = False) -> list[tuple[int, list[str]]]:
+    """The records of CSV ``text`` as ``(line, cells)``, ``line`` being the 1-based line it starts on.
+
+    Records whose cells are all blank are dropped, and so are lines starting with ``#`` (after spaces)
+    when ``comments``. Malformed CSV (a field over the csv module's size limit, a stray quote at the end)
+    raises :class:`DataFormatError` naming ``source`` and the line.
+    """
+    numbered = [
+        (n, line)
+        for n, line in enumerate(io.StringIO(text, newline=""), start=1)
+        if not (comments and line.lstrip().startswith("#"))
+    ]
+    reader = csv.reader(line for _, line in numbered)
+    rows: list[tuple[int, list[str]]] = []
+    consumed = 0
+    try:
+        for cells in reader:
+            start = numbered[consumed][0]
+            consumed = reader.line_num
+            if any(c.strip() for c in cells):
+                rows.append((start, cells))
+    except csv.Error as err:
+        line = numbered[min(reader.line_num, len(numbered)) - 1][0] if numbered else 1
+        raise DataFormatError(f"{source}: line {line}: malformed CSV ({err})") from None
+    return rows

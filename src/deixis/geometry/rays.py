@@ -10,10 +10,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import GeometryError, InputError
 
-__all__ = ["MIN_RAY_LENGTH", "NAMED_RAYS", "Ray", "RaySpec", "as_points", "unit"]
+__all__ = ["MAX_COORDINATE", "MIN_RAY_LENGTH", "NAMED_RAYS", "Ray", "RaySpec", "as_points", "unit"]
 
 #: Rays shorter than this (metres) are degenerate: the two joints coincide.
 MIN_RAY_LENGTH = 1e-3
+#: A coordinate larger than this (metres, in absolute value) is not a position: no sensor deixis reads
+#: sees 1000 km. Readers refuse such values where they enter, naming the file, row and column
+#: (``docs/FORMATS.md``); rays refuse them rather than lose the direction to overflow.
+MAX_COORDINATE = 1e6
 
 #: Named rays: name -> (from joint, to joint). Joint names are unsided aliases resolved per arm.
 NAMED_RAYS: dict[str, tuple[str, str]] = {
@@ -43,7 +47,8 @@ def as_points(value: ArrayLike, name: str = "points") -> NDArray[np.float64]:
 def unit(vectors: ArrayLike, name: str = "vector") -> NDArray[np.float64]:
     """Normalise ``(..., 3)`` vectors; raise :class:`GeometryError` for zero-length or non-finite ones."""
     arr = as_points(vectors, name)
-    norm = np.linalg.norm(arr, axis=-1, keepdims=True)
+    with np.errstate(over="ignore"):  # a norm beyond 1.8e308 becomes inf, refused below
+        norm = np.linalg.norm(arr, axis=-1, keepdims=True)
     if not np.all(np.isfinite(norm)):
         raise GeometryError(f"{name} has NaN or infinite components")
     if np.any(norm < 1e-12):
@@ -115,6 +120,12 @@ class Ray:
         b = as_points(end, f"{name} end")
         if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
             raise GeometryError(f"{name}: a joint position is NaN or infinite")
+        largest = float(max(np.max(np.abs(a)), np.max(np.abs(b))))
+        if largest > MAX_COORDINATE:
+            raise GeometryError(
+                f"{name}: a joint coordinate of {largest:.6g} m is beyond the ±{MAX_COORDINATE:,.0f} m "
+                f"a position may have"
+            )
         length = float(np.linalg.norm(b - a))
         if length < MIN_RAY_LENGTH:
             raise GeometryError(
