@@ -212,7 +212,7 @@ def fusion_report(
     out: dict[str, Any] = {}
     for name in test:
         train = np.array([v[2] for v in fit[name]])
-        model = AngularErrorModel(ray).fit(train)
+        model = AngularErrorModel(ray).fit_angles(train)
         angles = np.array([v[2] for v in test[name]])
         d_true = model.distance_from_angles(angles)
         top1 = 0

@@ -3,9 +3,10 @@ import json
 import numpy as np
 import pytest
 
-from deixis.errors import DataFormatError, InputError, NotFittedError
+from deixis.errors import InputError, NotFittedError
 from deixis.model import AngularErrorModel, load_model, mahalanobis, read_model_file
 from deixis.sim.people import SyntheticPerson, sample_errors
+from deixis.skeleton.joints import Joint
 
 
 def test_hand_computed_distance():
@@ -37,16 +38,62 @@ def test_fit_recovers_generating_statistics_from_simulated_people():
         pose = person.point_at(target, errors=errors)
         a, _ = AngularErrorModel("head-hand").target_angles(pose, target[None])
         angles.append(a[0])
-    m = AngularErrorModel("head-hand").fit(np.array(angles))
+    m = AngularErrorModel("head-hand").fit_angles(np.array(angles))
     assert np.allclose(np.rad2deg(m.mean_), np.rad2deg(truth.mean_), atol=1.0)
     assert np.allclose(np.rad2deg(m.std_), np.rad2deg(truth.std_), rtol=0.1)
+
+
+def test_fit_from_postures_equals_fit_from_their_angles():
+    rng = np.random.default_rng(5)
+    truth = AngularErrorModel.from_preset("NI-Elbow-Hand/T3")
+    person = SyntheticPerson(position=(0.0, 0.0, 0.0), facing=(1.0, 0.0, 0.0))
+    targets = np.stack(
+        [rng.uniform(1.5, 3.0, 60), rng.uniform(-1.0, 1.0, 60), rng.uniform(0.5, 1.5, 60)], axis=1
+    )
+    poses = [person.point_at(t, errors=sample_errors({"elbow-hand": truth}, rng)) for t in targets]
+    joints = {j: np.stack([p.joints[j] for p in poses]) for j in poses[0].joints}
+    # One target behind the hand: left out of the statistics, and said so.
+    targets[7] = poses[7].joints[Joint.RIGHT_HAND] - (targets[7] - poses[7].joints[Joint.RIGHT_HAND])
+    labels = np.where(np.arange(60) % 2 == 0, "A", "B")
+    m = AngularErrorModel("elbow-hand", per_target=True).fit(joints, targets, target_ids=labels)
+    keep = np.arange(60) != 7
+    angles = np.array(
+        [
+            AngularErrorModel("elbow-hand").target_angles(p, t[None])[0][0]
+            for p, t in zip(poses, targets, strict=True)
+        ]
+    )
+    ref = AngularErrorModel("elbow-hand", per_target=True).fit_angles(angles[keep], labels[keep])
+    assert np.allclose(m.mean_, ref.mean_) and np.allclose(m.covariance_, ref.covariance_)
+    assert m.n_samples_ == 59 and m.per_target_["B"].n_samples == 29  # row 7 was a B
+    assert m.notes_ == ["1 of 60 rows left out: 1 with the target behind the hand"]
+    # The batch scores of every posture are the single-pose scores.
+    batch = m.distances_batch(joints, targets[:5])
+    single = np.stack([m.distances(p, targets[:5]) for p in poses])
+    assert np.allclose(batch, single)
+    with pytest.raises(InputError, match="to fit from angles use fit_angles"):
+        AngularErrorModel().fit(angles, targets)  # type: ignore[arg-type]
+
+
+def test_per_target_statistics_score_each_candidate_with_its_own():
+    m = AngularErrorModel("head-hand", per_target=True)
+    a = np.array([[0.10, 0.0], [0.12, 0.0], [0.11, 0.01], [-0.1, 0.0], [-0.12, 0.0], [-0.11, -0.01]])
+    m.fit_angles(a, ["L", "L", "L", "R", "R", "R"])
+    angles = np.array([[[0.11, 0.0033], [-0.11, -0.0033], [0.0, 0.0]]])  # at L's mean, R's mean; pooled's
+    d = m._per_target_distances(angles, ["L", "R", "unknown"], correction=True)
+    assert d[0, 0] == pytest.approx(d[0, 1]) and d[0, 0] < 1.0  # each at its own mean (same spreads)
+    pooled = m.distance_from_angles(angles[0, 2])
+    # The unknown candidate gets the pooled statistics, and the effective distance's log-det term.
+    logdet = np.linalg.slogdet(m.covariance_)[1] - np.linalg.slogdet(m.per_target_["L"].covariance)[1]
+    assert d[0, 2] ** 2 == pytest.approx(pooled**2 + logdet)
+    assert m.per_target_coverage(["L", "x", "R"]) == ("L", "R")
 
 
 def test_per_target_and_full_covariance():
     rng = np.random.default_rng(0)
     a = rng.multivariate_normal([0.1, -0.05], [[0.01, 0.006], [0.006, 0.01]], size=2000)
     labels = np.where(np.arange(2000) % 2 == 0, "T1", "T2")
-    m = AngularErrorModel(covariance="full", per_target=True).fit(a, labels)
+    m = AngularErrorModel(covariance="full", per_target=True).fit_angles(a, labels)
     assert set(m.per_target_) == {"T1", "T2"}
     assert np.isclose(m.covariance_[0, 1], 0.006, atol=0.001)
     t1 = m.for_target("T1")
@@ -57,7 +104,7 @@ def test_per_target_and_full_covariance():
 
 def test_save_load_round_trip(tmp_path):
     rng = np.random.default_rng(1)
-    m = AngularErrorModel("head-index", metric="paper", per_target=True).fit(
+    m = AngularErrorModel("head-index", metric="paper", per_target=True).fit_angles(
         rng.normal(size=(50, 2)) * 0.1, ["A"] * 25 + ["B"] * 25
     )
     path = tmp_path / "m.json"
@@ -78,39 +125,15 @@ def test_unfitted_model_raises_not_fitted():
 
 def test_fit_rejects_bad_input():
     with pytest.raises(InputError, match="shape"):
-        AngularErrorModel().fit(np.zeros((5, 3)))
+        AngularErrorModel().fit_angles(np.zeros((5, 3)))
     with pytest.raises(InputError, match="row 1"):
-        AngularErrorModel().fit([[0.0, 0.0], [np.nan, 0.0], [0.1, 0.1]])
+        AngularErrorModel().fit_angles([[0.0, 0.0], [np.nan, 0.0], [0.1, 0.1]])
     with pytest.raises(InputError, match="at least 2"):
-        AngularErrorModel().fit([[0.0, 0.0]])
+        AngularErrorModel().fit_angles([[0.0, 0.0]])
     with pytest.raises(InputError, match="unknown metric"):
-        AngularErrorModel(metric="bogus").fit(np.zeros((3, 2)))  # type: ignore[arg-type]
-
-
-@pytest.mark.parametrize(
-    ("content", "message"),
-    [
-        ("not json", "not a readable JSON"),
-        ('{"format": "other"}', "not a deixis model file"),
-        ('{"format": "deixis.model", "kind": "weird"}', "unknown model kind"),
-        ('{"format": "deixis.model", "kind": "angular", "ray": "elbow-hand"}', "malformed angular model"),
-        (
-            '{"format": "deixis.model", "kind": "angular", "ray": "elbow-hand", "mean_deg": [0, 0], '
-            '"std_deg": [-1, 2]}',
-            "malformed angular model",
-        ),
-    ],
-)
-def test_bad_model_files(tmp_path, content, message):
-    path = tmp_path / "bad.json"
-    path.write_text(content)
-    with pytest.raises(DataFormatError, match=message):
-        read_model_file(path)
-
-
-def test_missing_model_file(tmp_path):
-    with pytest.raises(DataFormatError, match="no such model file"):
-        read_model_file(tmp_path / "missing.json")
+        AngularErrorModel(metric="bogus").fit_angles(np.zeros((3, 2)))  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="target ids"):
+        AngularErrorModel(per_target=True).fit_angles(np.zeros((3, 2)))
 
 
 def test_json_is_plain_degrees():

@@ -6,7 +6,8 @@ import pytest
 from deixis.errors import InputError, NotFittedError
 from deixis.model import load_model
 from deixis.model.angular import AngularErrorModel
-from deixis.model.directional import DirectionalErrorModel, body_frames, direction_features
+from deixis.model.batch import body_frames, direction_features, ray_angles
+from deixis.model.directional import DirectionalErrorModel
 from deixis.sim.people import SyntheticPerson
 from deixis.skeleton.joints import Joint
 
@@ -87,11 +88,8 @@ def test_predicts_unseen_targets():
 def test_degree_zero_is_the_papers_model(training):
     joints, targets = training
     m = DirectionalErrorModel("head-hand", degree=0, max_error_deg=None).fit(joints, targets)
-    rows = dict(joints.items())
-    from deixis.model.directional import ray_angles
-
-    angles, _ = ray_angles(rows, ["head-hand"], targets[:, None, :])
-    paper = AngularErrorModel("head-hand").fit(angles[:, 0])
+    angles, _ = ray_angles(joints, ["head-hand"], targets[:, None, :])
+    paper = AngularErrorModel("head-hand").fit_angles(angles[:, 0])
     assert np.allclose(m.coef_[0], paper.mean_)
     assert np.allclose(np.sqrt(m.pooled_var_), paper.std_, rtol=1e-3)
 

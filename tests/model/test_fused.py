@@ -6,8 +6,9 @@ import pytest
 from deixis.errors import InputError, NotFittedError
 from deixis.model import load_model
 from deixis.model.angular import AngularErrorModel
-from deixis.model.directional import ray_angles
-from deixis.model.fused import FusedErrorModel, chi_threshold
+from deixis.model.batch import ray_angles
+from deixis.model.fused import FusedErrorModel
+from deixis.model.metric import chi_threshold
 from deixis.sim.people import SyntheticPerson
 from deixis.skeleton.joints import Joint
 
@@ -64,7 +65,7 @@ def test_one_ray_equals_the_papers_full_covariance_model(training):
     joints, targets = training
     fused = FusedErrorModel(["head-hand"], max_error_deg=None).fit(joints, targets)
     angles, _ = ray_angles(joints, ["head-hand"], targets[:, None, :])
-    paper = AngularErrorModel("head-hand", covariance="full").fit(angles[:, 0])
+    paper = AngularErrorModel("head-hand", covariance="full").fit_angles(angles[:, 0])
     cands = targets[:20]
     pose = PERSON.point_at(targets[0], errors={"head-hand": (0.0, 0.0)})
     assert np.allclose(fused.distances(pose, cands), paper.distances(pose, cands), rtol=1e-3)

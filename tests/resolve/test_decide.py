@@ -27,7 +27,7 @@ def pose_pointing_along_x() -> Pose:
 
 def unit_model(ray: str = "elbow-hand", sigma_deg: float = 5.0) -> AngularErrorModel:
     m = AngularErrorModel(ray)
-    m.fit(
+    m.fit_angles(
         np.array([[-1.0, -1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, 1.0]])
         * np.deg2rad(sigma_deg)
         * np.sqrt(3)

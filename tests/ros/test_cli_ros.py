@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 
 from deixis.cli.app import app, main
 from deixis.gesture.synthetic import pointing_script, scripted_stream
-from deixis.model.base import load_model
+from deixis.model import load_model
 from deixis.resolve.candidates import Candidates
 from deixis.resolve.decide import ResolverConfig
 from deixis.ros.node import NodeConfig, PointingNode, StringWriter, TFPublisher, play_stream

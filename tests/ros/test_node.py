@@ -19,7 +19,7 @@ from deixis.errors import InputError
 from deixis.gesture.pipeline import resolve_recording
 from deixis.gesture.recognizer import GestureConfig
 from deixis.gesture.synthetic import Segment, pointing_script, scripted_stream
-from deixis.model.base import load_model
+from deixis.model import load_model
 from deixis.resolve.candidates import Candidates
 from deixis.resolve.decide import ResolverConfig
 from deixis.ros.node import JsonListener, NodeConfig, PointingNode, StringWriter, TFPublisher, play_stream

@@ -3,15 +3,18 @@
 Protocol
     Every trial is resolved against *every* target of the dataset as a point candidate (on ATHCC, 27
     targets on a 3 x 3 x 3 grid 1 m apart). Leave-one-subject-out (``cv="subject"``): for each person,
-    the models are fitted on everyone else and tested on that person, so no one is scored by a model
-    that saw them. Or a fixed, already fitted model (``model=...``) scored on the whole dataset.
+    every method's model template is cloned and fitted on everyone else (``clone(template).fit(...)``,
+    the estimator family of :mod:`deixis.model.base`) and tested on that person, so no one is scored by
+    a model that saw them. Or a fixed, already fitted model (``model=...``) scored on the whole dataset.
     Frame datasets are first reduced to one posture per trial (the mean of its rows, see
     :meth:`TrialsDataset.endpoints`).
-Methods (all in one run, so they share folds)
+Methods (a fixed table; all in one run, so they share folds; :class:`Method` adds your own template)
     ``uncorrected``  the paper's distance without the mean correction (sigma from training);
     ``perpendicular``  nearest target by perpendicular distance to the ray, scaled by the training
-    RMS so its decision rules have a 2-D Mahalanobis-like meaning;
+    RMS so its decision rules have a 2-D Mahalanobis-like meaning (:class:`PerpendicularBaseline`);
     ``paper``  the paper's corrected model: one global mean and sigma per ray (Sec. 5);
+    ``per-target``  the paper's Tables 1-2 as a model: each candidate target scored with the mean and
+    sigma learned for it (:mod:`deixis.model.angular`);
     ``directional``  :class:`~deixis.model.directional.DirectionalErrorModel` (one ray);
     ``fused``  :class:`~deixis.model.fused.FusedErrorModel`, constant mean, full covariance;
     ``fused-directional``  the same with a direction-dependent mean;
@@ -19,66 +22,84 @@ Methods (all in one run, so they share folds)
     for each test person and updated, in the dataset's row order, from the true target of every trial
     on which the robot *asked* (its decision under ``adapt_rule``, the ratio rule by default, was not
     unique: the answer to the clarification question); each trial is scored before its own update.
-    ``adapt_labels="all"`` updates after every trial, ``"none"`` never.
+    ``adapt_labels="all"`` updates after every trial, ``"none"`` never;
+    ``adaptive-nested``  the adaptive model with its ray pair and degree chosen *inside* each training
+    fold (:class:`SelectedModel`: an inner leave-one-subject-out evaluation of the training people,
+    best top-1 wins), so the choice never sees the test person. Not in the default set: it fits every
+    candidate once per inner fold.
+Methods that cannot apply
+    A method whose model needs joints the dataset lacks (the shoulders of a body frame, two of the
+    fused model's rays) is skipped, and the reason is listed (:attr:`Evaluation.skipped`); the rest run.
 Decisions
     Each method's distances go through the resolver's three rules (:mod:`deixis.resolve.decide`):
     ``ratio`` and ``threshold`` with ``d_thresh`` (2 in two dimensions, the chi-square equivalent for
-    models with more, see :func:`~deixis.model.fused.chi_threshold`), and ``probability`` with
+    models with more, see :func:`~deixis.model.metric.chi_threshold`), and ``probability`` with
     ``p_unique``. Probabilities are the resolver's (normalised ``exp(-D^2/2)``) with the "none of these"
-    hypothesis at the ``none_coverage`` quantile of the model's chi-square distribution.
+    hypothesis at the ``none_coverage`` quantile of the model's chi-square distribution. The headline
+    rule is chosen by :func:`headline_rule` from the model alone, the same in both protocols: the
+    paper's ratio rule for the paper's model and the baselines, ``adapt_rule`` for an adaptive model,
+    the probability rule for the other models.
 Metrics (:class:`Metrics`)
     ``accuracy_top1`` (the nearest candidate is the true one), the rates of ``unique``, ``ambiguous``
     and ``none`` decisions, ``accuracy_unique`` (right among unique decisions), how often an ambiguous
-    set contains the truth, and calibration of the probabilities: the multi-class Brier score (over the
-    candidates and "none"), the expected calibration error of the top candidate's probability (10
-    equal-width bins), the log loss, and the mean top probability (``mean_confidence``; below
-    ``accuracy_top1`` means under-confident).
+    set contains the truth, and calibration of the probabilities (:mod:`deixis.analysis.calibration`):
+    the multi-class Brier score (over the candidates and "none"), the expected calibration error of the
+    top candidate's probability (10 equal-width bins), the log loss, and the mean top probability
+    (``mean_confidence``; below ``accuracy_top1`` means under-confident).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import itertools
+import textwrap
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal, Self
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from deixis.analysis.errors import angular_errors, perpendicular_distances
+from deixis.analysis.calibration import brier_score, expected_calibration_error, log_loss
+from deixis.analysis.errors import perpendicular_distances
 from deixis.data.trials import TrialsDataset
 from deixis.errors import InputError
-from deixis.geometry.angles import angles_from_points
-from deixis.geometry.frames import hand_frames
-from deixis.geometry.rays import RaySpec
+from deixis.geometry.rays import NAMED_RAYS, RaySpec, unit
 from deixis.model.adaptive import DEFAULT_ADAPTIVE_RAYS, AdaptiveErrorModel
 from deixis.model.angular import AngularErrorModel
-from deixis.model.base import PointingModel
+from deixis.model.base import ErrorModel, PointingModel, clone
+from deixis.model.batch import JointArrays, check_fit_inputs, joint_positions, row_labels
 from deixis.model.directional import DirectionalErrorModel
-from deixis.model.fused import DEFAULT_FUSED_RAYS, FusedErrorModel, chi_threshold
-from deixis.resolve.decide import RULES, ResolverConfig
+from deixis.model.fused import DEFAULT_FUSED_RAYS, FusedErrorModel
+from deixis.model.io import KINDS
+from deixis.model.metric import chi_threshold
+from deixis.resolve.decide import RULES, ResolverConfig, decide_batch
+from deixis.skeleton.joints import Joint
 
 __all__ = [
-    "BASELINES",
+    "DEFAULT_METHODS",
+    "DEFAULT_RAY",
+    "KINDS",
     "METHODS",
     "EvalConfig",
     "Evaluation",
+    "Method",
     "MethodResult",
     "Metrics",
-    "decide_batch",
+    "PerpendicularBaseline",
+    "SelectedModel",
+    "available_rays",
     "evaluate",
     "fit_model",
+    "headline_rule",
     "metrics_from_distances",
 ]
 
 Progress = Callable[[int, int, str], None]
+Rule = Literal["ratio", "threshold", "probability"]
 
-#: Methods that need one ray (evaluated for each ``--ray``), and the multi-ray ones.
-BASELINES = ("uncorrected", "perpendicular", "paper")
-SINGLE_RAY = (*BASELINES, "directional")
-MULTI_RAY = ("fused", "fused-directional", "adaptive")
-METHODS = (*SINGLE_RAY, *MULTI_RAY)
-
-_DECISION_NAMES = ("none", "unique", "ambiguous")
+#: The ray of the single-ray methods, and of ``deixis fit``, when none is given.
+DEFAULT_RAY = "head-hand"
 
 
 @dataclass(frozen=True)
@@ -98,6 +119,9 @@ class EvalConfig:
     directional_degree: int = 1
     fused_degree: int = 1
     adaptive_degree: int = 1
+    #: ``adaptive-nested``: every pair of these rays (those the dataset has) times every degree.
+    nested_rays: tuple[str, ...] = DEFAULT_FUSED_RAYS
+    nested_degrees: tuple[int, ...] = (0, 1, 2)
 
     def __post_init__(self) -> None:
         ResolverConfig(d_thresh=self.d_thresh, ratio=self.ratio, p_unique=self.p_unique, p_min=self.p_min)
@@ -105,6 +129,10 @@ class EvalConfig:
             raise InputError(f"none_coverage must be in (0.5, 1), got {self.none_coverage}")
         if self.adapt_labels not in ("asked", "all", "none"):
             raise InputError(f"adapt_labels must be 'asked', 'all' or 'none', got {self.adapt_labels!r}")
+        if self.adapt_rule not in RULES:
+            raise InputError(f"adapt_rule must be one of {', '.join(RULES)}, got {self.adapt_rule!r}")
+        if not self.nested_degrees:
+            raise InputError("nested_degrees needs at least one degree")
 
     def resolver(self, rule: str, dof: int) -> ResolverConfig:
         """The resolver settings for ``rule`` and a model whose ``D^2`` has ``dof`` dimensions."""
@@ -144,7 +172,10 @@ class Metrics:
 
 @dataclass(frozen=True)
 class MethodResult:
-    """One method's results: a headline ``rule`` and every rule's :class:`Metrics`."""
+    """One method's results: a headline ``rule`` and every rule's :class:`Metrics`.
+
+    ``distances`` ``(n_trials, n_targets)`` are the scores behind them (for figures; not in ``to_dict``).
+    """
 
     name: str
     rays: tuple[str, ...]
@@ -154,6 +185,7 @@ class MethodResult:
     per_subject_top1: dict[str, float] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     per_target: dict[str, dict[str, float]] = field(default_factory=dict)
+    distances: NDArray[np.float64] | None = field(default=None, repr=False, compare=False)
 
     @property
     def ray(self) -> str:
@@ -184,7 +216,11 @@ class MethodResult:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """All methods' results on one dataset under one protocol."""
+    """All methods' results on one dataset under one protocol.
+
+    ``skipped`` lists ``(method, reason)`` for the methods that could not apply; ``target_ids`` and
+    ``truth`` (each trial's true target index) go with the methods' ``distances``.
+    """
 
     protocol: str
     n_trials: int
@@ -192,6 +228,9 @@ class Evaluation:
     n_subjects: int
     config: EvalConfig
     methods: tuple[MethodResult, ...]
+    skipped: tuple[tuple[str, str], ...] = ()
+    target_ids: tuple[str, ...] = ()
+    truth: NDArray[np.int64] | None = field(default=None, repr=False, compare=False)
 
     def method(self, name: str, ray: str | None = None) -> MethodResult:
         """The result of ``name`` (for ``ray``, if several)."""
@@ -209,81 +248,11 @@ class Evaluation:
             "n_subjects": self.n_subjects,
             "config": {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()},
             "methods": [m.to_dict() for m in self.methods],
+            "skipped": [{"method": k, "reason": r} for k, r in self.skipped],
         }
 
 
 # -- decisions and metrics --------------------------------------------------------------------------------
-def decide_batch(
-    distances: NDArray[np.float64], config: ResolverConfig
-) -> tuple[NDArray[np.int8], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    """:func:`deixis.resolve.decide` for many trials at once.
-
-    Parameters
-    ----------
-    distances : ndarray of shape (n_trials, n_candidates)
-
-    Returns
-    -------
-    decision : ndarray of shape (n_trials,)
-        0 = none, 1 = unique, 2 = ambiguous.
-    best : ndarray of shape (n_trials,)
-        Index of the nearest candidate, -1 when every candidate is behind the hand.
-    probabilities : ndarray of shape (n_trials, n_candidates)
-    p_none : ndarray of shape (n_trials,)
-    ambiguous : ndarray of shape (n_trials, n_candidates)
-        The candidates an ambiguous decision would ask about (False elsewhere).
-    """
-    d = np.asarray(distances, dtype=np.float64)
-    if d.ndim != 2 or d.shape[1] == 0:
-        raise InputError(f"expected distances of shape (n_trials, n_candidates), got {d.shape}")
-    n, m = d.shape
-    finite = np.isfinite(d)
-    logl = np.where(finite, -0.5 * np.where(finite, d, 0.0) ** 2, -np.inf)
-    log_none = -0.5 * config.none_d**2
-    top = np.maximum(np.max(logl, axis=1), log_none)
-    w = np.exp(logl - top[:, None])
-    w_none = np.exp(log_none - top)
-    total = w.sum(axis=1) + w_none
-    probs = w / total[:, None]
-    p_none = w_none / total
-    order = np.argsort(d, axis=1, kind="stable")
-    rows = np.arange(n)
-    best = np.where(finite[rows, order[:, 0]], order[:, 0], -1).astype(np.int64)
-    d1 = d[rows, order[:, 0]]
-    d2 = d[rows, order[:, 1]] if m > 1 else np.full(n, np.inf)
-    decision = np.zeros(n, dtype=np.int8)
-    if config.rule == "probability":
-        p_best = np.where(best >= 0, probs[rows, np.maximum(best, 0)], 0.0)
-        is_none = (best < 0) | (p_none >= p_best)
-        decision[~is_none & (p_best >= config.p_unique)] = 1
-        decision[~is_none & (p_best < config.p_unique)] = 2
-        amb = (probs >= config.p_min) & (decision == 2)[:, None]
-    else:
-        count = np.sum(d <= config.d_thresh, axis=1)
-        decision[count == 1] = 1
-        several = count >= 2
-        if config.rule == "threshold":
-            decision[several] = 2
-        else:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                ratio = np.where(d2 > 0, d1 / np.where(d2 > 0, d2, 1.0), 1.0)
-            decision[several & (ratio > config.ratio)] = 2
-            decision[several & (ratio <= config.ratio)] = 1
-        amb = (d <= config.d_thresh) & (decision == 2)[:, None]
-    return decision, best, probs, p_none, amb
-
-
-def _ece(confidence: NDArray[np.float64], correct: NDArray[np.bool_], bins: int = 10) -> float:
-    edges = np.linspace(0.0, 1.0, bins + 1)
-    idx = np.clip(np.digitize(confidence, edges[1:-1]), 0, bins - 1)
-    total = 0.0
-    for b in range(bins):
-        sel = idx == b
-        if np.any(sel):
-            total += abs(float(correct[sel].mean()) - float(confidence[sel].mean())) * sel.sum()
-    return total / max(len(confidence), 1)
-
-
 def metrics_from_distances(
     distances: NDArray[np.float64], truth: NDArray[np.int64], config: ResolverConfig
 ) -> Metrics:
@@ -298,10 +267,6 @@ def metrics_from_distances(
     correct = best == y
     unique = decision == 1
     ambiguous = decision == 2
-    onehot = np.zeros_like(probs)
-    onehot[rows, y] = 1.0
-    brier = float(np.mean(np.sum((probs - onehot) ** 2, axis=1) + p_none**2))
-    p_true = probs[rows, y]
     conf = np.where(best >= 0, probs[rows, np.maximum(best, 0)], 0.0)
 
     def share(mask: NDArray[np.bool_], of: NDArray[np.bool_]) -> float | None:
@@ -317,143 +282,492 @@ def metrics_from_distances(
         rate_wrong_unique=float((unique & ~correct).mean()),
         ambiguous_contains_true=share(amb[rows, y], ambiguous),
         mean_ambiguous_size=float(amb[ambiguous].sum(axis=1).mean()) if np.any(ambiguous) else None,
-        brier=brier,
-        ece=_ece(conf, correct),
-        log_loss=float(-np.mean(np.log(np.clip(p_true, 1e-12, 1.0)))),
+        brier=brier_score(probs, p_none, y),
+        ece=expected_calibration_error(conf, correct),
+        log_loss=log_loss(probs, p_none, y),
         mean_confidence=float(conf.mean()),
     )
 
 
-# -- scoring one fold -------------------------------------------------------------------------------------
-def _joints(ds: TrialsDataset) -> dict[Any, NDArray[np.float64]]:
-    return dict(ds.joints)
+def _top1_hits(distances: NDArray[np.float64], truth: NDArray[np.int64]) -> NDArray[np.bool_]:
+    best = np.argmin(np.where(np.isfinite(distances), distances, np.inf), axis=1)
+    hit: NDArray[np.bool_] = (best == truth) & np.isfinite(distances[np.arange(len(truth)), best])
+    return hit
 
 
-def _arm(ds: TrialsDataset) -> str:
-    arms = {str(a) for a in ds.arms.tolist()}
-    if len(arms) != 1:
-        raise InputError("the models are fitted per pointing arm: evaluate a dataset with one arm at a time")
-    return arms.pop()
+#: Kinds whose headline is the paper's ratio rule: the paper's model and the baselines.
+_RATIO_KINDS = ("angular", "perpendicular")
 
 
-def _candidate_angles(
-    ds: TrialsDataset, ray: str, points: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    origin, direction, ok = ds.ray_arrays(ray)
-    safe = np.where(ok[:, None], direction, np.array([1.0, 0.0, 0.0]))
-    rot = hand_frames(safe, ds.up)
-    angles, front = angles_from_points(np.broadcast_to(points, (ds.n_rows, *points.shape)), origin, rot)
-    return angles, front & ok[:, None]
+def headline_rule(model: PointingModel, config: EvalConfig = EvalConfig()) -> Rule:
+    """The decision rule a model's results are headlined with (module docstring), in both protocols."""
+    if isinstance(model, ErrorModel):
+        if model.adapts:
+            return config.adapt_rule
+        if model.kind in _RATIO_KINDS:
+            return "ratio"
+    return "probability"
 
 
-def _fit_angular(train: TrialsDataset, ray: str) -> AngularErrorModel:
-    angles, valid = angular_errors(train, ray)
-    if valid.sum() < 2:
-        raise InputError(f"fewer than 2 usable training trials for ray {ray!r}")
-    return AngularErrorModel(ray).fit(angles[valid])
+# -- the rows a fold fits and scores ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Rows:
+    """Trials as the models take them: joints ``(n, 3)``, true targets, people, target ids, truth."""
+
+    joints: dict[Joint, NDArray[np.float64]]
+    targets: NDArray[np.float64]
+    subjects: NDArray[np.str_]
+    target_ids: NDArray[np.str_]
+    truth: NDArray[np.int64]
+    up: NDArray[np.float64]
+    arm: str
+
+    @classmethod
+    def of(cls, ds: TrialsDataset) -> _Rows:
+        arms = {str(a) for a in ds.arms.tolist()}
+        if len(arms) != 1:
+            raise InputError(
+                "the models are fitted per pointing arm: evaluate a dataset with one arm at a time"
+            )
+        return cls(
+            dict(ds.joints),
+            ds.target_positions(),
+            np.asarray(ds.subject),
+            np.asarray(ds.target),
+            ds.target_index(),
+            ds.up,
+            arms.pop(),
+        )
+
+    @property
+    def n(self) -> int:
+        return int(self.targets.shape[0])
+
+    @property
+    def people(self) -> list[str]:
+        """Subject ids in order of first appearance."""
+        _, first = np.unique(self.subjects, return_index=True)
+        return [str(self.subjects[i]) for i in np.sort(first)]
+
+    def select(self, mask: NDArray[np.bool_]) -> _Rows:
+        return _Rows(
+            {j: p[mask] for j, p in self.joints.items()},
+            self.targets[mask],
+            self.subjects[mask],
+            self.target_ids[mask],
+            self.truth[mask],
+            self.up,
+            self.arm,
+        )
+
+    def fit(self, template: ErrorModel) -> ErrorModel:
+        """A fresh copy of ``template`` fitted on these rows."""
+        return clone(template).fit(
+            self.joints,
+            self.targets,
+            up=self.up,
+            arm=self.arm,
+            subjects=self.subjects,
+            target_ids=self.target_ids,
+        )
 
 
-def _angular_distances(
-    model: AngularErrorModel, test: TrialsDataset, points: NDArray[np.float64], correction: bool
-) -> NDArray[np.float64]:
-    angles, front = _candidate_angles(test, model.ray, points)
-    d = model.distance_from_angles(angles, correction=correction)
-    return np.where(front, d, np.inf)
-
-
-def _perpendicular(
-    train: TrialsDataset | None, test: TrialsDataset, ray: str, points: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    def dist(ds: TrialsDataset, pts: NDArray[np.float64]) -> NDArray[np.float64]:
-        o, d, ok = ds.ray_arrays(ray)
-        safe = np.where(ok[:, None], d, np.array([1.0, 0.0, 0.0]))
-        out = perpendicular_distances(o, safe, pts)
-        return np.where(ok[:, None], out, np.inf)
-
-    ref = train if train is not None else test
-    true_d = dist(ref, ref.target_positions()[:, None, :])[:, 0]
-    true_d = true_d[np.isfinite(true_d)]
-    sigma = float(np.sqrt(np.mean(true_d**2) / 2.0)) if true_d.size else 1.0
-    return dist(test, points) / max(sigma, 1e-6)
-
-
-def _stream_adaptive(
-    model: AdaptiveErrorModel,
-    test: TrialsDataset,
+def _score(
+    model: PointingModel,
+    rows: _Rows,
     points: NDArray[np.float64],
-    truth: NDArray[np.int64],
+    ids: Sequence[str],
     config: EvalConfig,
+    *,
+    correction: bool = True,
+    per_target: bool = False,
 ) -> NDArray[np.float64]:
-    """Score each trial in row order, updating from the labels the robot would get (module docstring)."""
-    arm = _arm(test)
+    """Distances ``(rows.n, n_candidates)``: an adaptive model streams each person's rows in order,
+    learning from the labels the robot would get (module docstring); the others score all at once."""
+    target_ids = list(ids) if per_target else None
+    if not isinstance(model, ErrorModel):  # any PointingModel: one pose at a time
+        from deixis.skeleton.pose import Pose
+
+        poses = (Pose({j: p[i] for j, p in rows.joints.items()}, up=rows.up) for i in range(rows.n))
+        return np.stack(
+            [model.distances(pose, points, arm=rows.arm, correction=correction) for pose in poses]
+        )
+    if not (model.adapts and correction):
+        return model.distances_batch(
+            rows.joints, points, up=rows.up, arm=rows.arm, correction=correction, target_ids=target_ids
+        )
     resolver = config.resolver(config.adapt_rule, model.dof)
-    out = np.empty((test.n_rows, points.shape[0]))
-    for subject in test.subjects:
+    out = np.empty((rows.n, points.shape[0]))
+    for person in rows.people:
         model.reset()
-        rows = np.flatnonzero(test.subject == subject)
-        prep = model.prepare({j: p[rows] for j, p in test.joints.items()}, points, up=test.up, arm=arm)
-        for k, row in enumerate(rows):
-            d = model.distances_prepared(prep, [k])
-            out[row] = d[0]
+        idx = np.flatnonzero(rows.subjects == person)
+        stream = model.stream(
+            {j: p[idx] for j, p in rows.joints.items()},
+            points,
+            up=rows.up,
+            arm=rows.arm,
+            target_ids=target_ids,
+        )
+        for k, row in enumerate(idx):
+            d = stream.distances(k)
+            out[row] = d
             if config.adapt_labels == "none":
                 continue
-            if config.adapt_labels == "asked":
-                decision = decide_batch(d, resolver)[0][0]
-                if decision == 1:
-                    continue
-            model.update_prepared(prep, k, int(truth[row]))
+            if config.adapt_labels == "asked" and decide_batch(d[None], resolver).decision[0] == 1:
+                continue
+            stream.update(k, int(rows.truth[row]))
     return out
 
 
-def _available_rays(ds: TrialsDataset, rays: Sequence[str]) -> tuple[str, ...]:
-    return tuple(RaySpec.parse(r).name for r in rays if ds.has_ray(r))
+# -- baselines and nested selection as models -------------------------------------------------------------
+class PerpendicularBaseline(ErrorModel):
+    """Nearest target by perpendicular distance (metres) to one ray, scaled to a 2-D ``D``.
+
+    ``fit`` learns ``sigma_ = sqrt(mean(d^2) / 2)`` of the true targets' perpendicular distances, so that
+    ``D = d / sigma_`` has the mean square of a 2-D Mahalanobis distance and the decision rules apply.
+    """
+
+    kind: ClassVar[str] = "perpendicular"
+
+    def __init__(self, ray: str = DEFAULT_RAY) -> None:
+        self.ray = ray
+
+    @property
+    def rays(self) -> tuple[str, ...]:
+        return (RaySpec.parse(self.ray).name,)
+
+    def _lines(
+        self, joints: JointArrays, arm: str
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        spec = RaySpec.parse(self.ray)
+        start = joint_positions(joints, spec.from_joint, arm)
+        origin = joint_positions(joints, spec.to_joint, arm)
+        d = origin - start
+        norm = np.linalg.norm(d, axis=1)
+        valid = norm >= 1e-3
+        direction = np.where(
+            valid[:, None], d / np.where(valid, norm, 1.0)[:, None], np.array([1.0, 0.0, 0.0])
+        )
+        return origin, direction, valid
+
+    def _dist(self, joints: JointArrays, points: ArrayLike, arm: str) -> NDArray[np.float64]:
+        o, d, ok = self._lines(joints, arm)
+        out = perpendicular_distances(o, d, points)
+        return np.where(ok[:, None], out, np.inf)
+
+    def fit(
+        self,
+        joints: JointArrays,
+        targets: ArrayLike,
+        *,
+        up: ArrayLike = (0.0, 0.0, 1.0),
+        arm: str = "right",
+        subjects: ArrayLike | None = None,
+        target_ids: ArrayLike | None = None,
+    ) -> Self:
+        js, t = check_fit_inputs(joints, targets, model=type(self).__name__)
+        true_d = self._dist(js, t[:, None, :], arm)[:, 0]
+        true_d = true_d[np.isfinite(true_d)]
+        self.sigma_ = float(np.sqrt(np.mean(true_d**2) / 2.0)) if true_d.size else 1.0
+        self.up_ = unit(up, "up vector")
+        return self
+
+    def distances_batch(
+        self,
+        joints: JointArrays,
+        points: ArrayLike,
+        *,
+        up: ArrayLike | None = None,
+        arm: str = "right",
+        correction: bool = True,
+        target_ids: Sequence[str] | None = None,
+    ) -> NDArray[np.float64]:
+        self._check_fitted()
+        out: NDArray[np.float64] = self._dist(joints, points, arm) / max(self.sigma_, 1e-6)
+        return out
 
 
-def _score_method(
-    name: str,
-    ray: str | None,
-    train: TrialsDataset,
-    test: TrialsDataset,
-    points: NDArray[np.float64],
-    truth: NDArray[np.int64],
-    config: EvalConfig,
-) -> tuple[NDArray[np.float64], int]:
-    arm = _arm(train)
-    if name in ("uncorrected", "paper"):
-        assert ray is not None
-        model = _fit_angular(train, ray)
-        return _angular_distances(model, test, points, correction=name == "paper"), 2
-    if name == "perpendicular":
-        assert ray is not None
-        return _perpendicular(train, test, ray, points), 2
-    if name == "directional":
-        assert ray is not None
-        dm = DirectionalErrorModel(ray, degree=config.directional_degree)
-        dm.fit(_joints(train), train.target_positions(), up=train.up, arm=arm)
-        return dm.distances_batch(_joints(test), points, up=test.up, arm=arm), dm.dof
-    if name in ("fused", "fused-directional"):
-        rays = _available_rays(train, config.fused_rays)
-        fm = FusedErrorModel(rays, degree=0 if name == "fused" else config.fused_degree)
-        fm.fit(_joints(train), train.target_positions(), up=train.up, arm=arm)
-        return fm.distances_batch(_joints(test), points, up=test.up, arm=arm), fm.dof
-    if name == "adaptive":
-        rays = _available_rays(train, config.adaptive_rays)
-        am = AdaptiveErrorModel(rays, degree=config.adaptive_degree)
-        am.fit(_joints(train), train.target_positions(), up=train.up, arm=arm, subjects=train.subject)
-        return _stream_adaptive(am, test, points, truth, config), am.dof
-    raise InputError(f"unknown method {name!r}; expected one of {', '.join(METHODS)}")
+def _choice(model: ErrorModel) -> str:
+    """How a candidate of a nested selection differs from the others: its rays and degree."""
+    degree = model.get_params().get("degree")
+    return "+".join(model.rays) + ("" if degree is None else f", degree {degree}")
 
 
-def _method_rays(name: str, ray: str | None, ds: TrialsDataset, config: EvalConfig) -> tuple[str, ...]:
-    if name in SINGLE_RAY:
-        assert ray is not None
-        return (RaySpec.parse(ray).name,)
-    return _available_rays(ds, config.adaptive_rays if name == "adaptive" else config.fused_rays)
+class SelectedModel(ErrorModel):
+    """Nested selection: the best of ``candidates``, chosen on the training people alone.
+
+    ``fit`` runs the evaluation protocol inside the data it is given: leave one of its subjects out,
+    fit every candidate on the others, score the left-out person's trials against every distinct
+    target of the data (adaptive candidates stream, as in :func:`evaluate`, under ``config``), and keeps
+    the candidate with the best top-1 accuracy (the first of equals), refitted on all the data. Then it
+    scores as the chosen model does. The candidates must share their ``dof``, so that one decision
+    threshold fits every fold's choice.
+
+    Attributes: ``best_`` (the fitted choice), ``scores_`` (each candidate's inner top-1), ``choice_``.
+    """
+
+    kind: ClassVar[str] = "selected"
+
+    def __init__(self, candidates: Sequence[ErrorModel] = (), *, config: EvalConfig = EvalConfig()) -> None:
+        self.candidates = tuple(candidates)
+        self.config = config
+
+    def _check_params(self) -> None:
+        if not self.candidates:
+            raise InputError("a nested selection needs at least one candidate model")
+        dofs = {c.dof for c in self.candidates}
+        if len(dofs) != 1:
+            raise InputError(f"the candidates of a nested selection must share their dof, got {sorted(dofs)}")
+
+    @property
+    def rays(self) -> tuple[str, ...]:
+        if hasattr(self, "best_"):
+            return self.best_.rays
+        return tuple(dict.fromkeys(r for c in self.candidates for r in c.rays))
+
+    @property
+    def dof(self) -> int:
+        self._check_params()
+        return self.candidates[0].dof
+
+    def required_joints(self, arm: str = "right") -> frozenset[Joint]:
+        return frozenset().union(*(c.required_joints(arm) for c in self.candidates))
+
+    @property
+    def adapts(self) -> bool:
+        return any(c.adapts for c in self.candidates)
+
+    def fit(
+        self,
+        joints: JointArrays,
+        targets: ArrayLike,
+        *,
+        up: ArrayLike = (0.0, 0.0, 1.0),
+        arm: str = "right",
+        subjects: ArrayLike | None = None,
+        target_ids: ArrayLike | None = None,
+    ) -> Self:
+        self._check_params()
+        js, t = check_fit_inputs(joints, targets, model=type(self).__name__)
+        if subjects is None:
+            raise InputError("a nested selection leaves people out: pass subjects (one id per row)")
+        subj = row_labels(subjects, t.shape[0], "subject ids")
+        if target_ids is not None:
+            tid = row_labels(target_ids, t.shape[0], "target ids")
+            ids, first, truth = np.unique(tid, return_index=True, return_inverse=True)
+            points = t[first]
+        else:
+            points, truth = np.unique(t, axis=0, return_inverse=True)
+            tid = truth.astype(str)
+            ids = np.unique(tid)
+        rows = _Rows(js, t, subj, tid, truth.astype(np.int64).reshape(-1), unit(up, "up vector"), arm)
+        people = rows.people
+        if len(people) < 3:
+            raise InputError(
+                "a nested selection needs trials of at least 3 people (2 to fit, 1 to test), "
+                f"got {len(people)}"
+            )
+        scores = []
+        for candidate in self.candidates:
+            d = np.full((rows.n, points.shape[0]), np.inf)
+            for person in people:
+                test = rows.subjects == person
+                model = rows.select(~test).fit(candidate)
+                d[test] = _score(model, rows.select(test), points, ids.tolist(), self.config)
+            scores.append(float(_top1_hits(d, rows.truth).mean()))
+        k = int(np.argmax(scores))
+        self.scores_ = {_choice(c): s for c, s in zip(self.candidates, scores, strict=True)}
+        self.best_ = rows.fit(self.candidates[k])
+        self.choice_ = _choice(self.candidates[k])
+        return self
+
+    def reset(self) -> Self:
+        self._check_fitted()
+        self.best_.reset()
+        return self
+
+    def update(self, pose: Any, target: ArrayLike, *, arm: str = "right") -> bool:
+        self._check_fitted()
+        return self.best_.update(pose, target, arm=arm)
+
+    def stream(
+        self,
+        joints: JointArrays,
+        points: ArrayLike,
+        *,
+        up: ArrayLike | None = None,
+        arm: str = "right",
+        target_ids: Sequence[str] | None = None,
+    ) -> Any:
+        self._check_fitted()
+        return self.best_.stream(joints, points, up=up, arm=arm, target_ids=target_ids)
+
+    def distances_batch(
+        self,
+        joints: JointArrays,
+        points: ArrayLike,
+        *,
+        up: ArrayLike | None = None,
+        arm: str = "right",
+        correction: bool = True,
+        target_ids: Sequence[str] | None = None,
+    ) -> NDArray[np.float64]:
+        self._check_fitted()
+        return self.best_.distances_batch(
+            joints, points, up=up, arm=arm, correction=correction, target_ids=target_ids
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The chosen model's JSON form (a file of its kind)."""
+        self._check_fitted()
+        return self.best_.to_dict()
+
+
+# -- the table of methods ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Method:
+    """A named model template: cloned and fitted on every training fold, then scored on the test fold.
+
+    ``correction=False`` scores without the mean correction; ``per_target`` passes the candidates' ids
+    to the model (for per-target statistics). Pass your own to :func:`evaluate` to compare your model
+    class, or another configuration of ours, under the same protocol.
+    """
+
+    name: str
+    template: ErrorModel
+    correction: bool = True
+    per_target: bool = False
+
+    @property
+    def key(self) -> str:
+        return f"{self.name}:{'+'.join(self.template.rays)}"
+
+
+@dataclass(frozen=True)
+class _Builtin:
+    """One row of :data:`METHODS`: a template for one ray (``per_ray``) or for a ray set."""
+
+    make: Callable[[tuple[str, ...], EvalConfig], ErrorModel]
+    per_ray: bool = True
+    ray_set: Callable[[EvalConfig], tuple[str, ...]] | None = None
+    min_rays: int = 1
+    correction: bool = True
+    per_target: bool = False
+    default: bool = True
+
+
+def _nested(rays: tuple[str, ...], config: EvalConfig) -> ErrorModel:
+    pairs = list(itertools.combinations(rays, 2))
+    candidates = [AdaptiveErrorModel(pair, degree=d) for pair in pairs for d in config.nested_degrees]
+    return SelectedModel(candidates, config=config)
+
+
+_BUILTINS: dict[str, _Builtin] = {
+    "uncorrected": _Builtin(lambda r, c: AngularErrorModel(r[0]), correction=False),
+    "perpendicular": _Builtin(lambda r, c: PerpendicularBaseline(r[0])),
+    "paper": _Builtin(lambda r, c: AngularErrorModel(r[0])),
+    "per-target": _Builtin(lambda r, c: AngularErrorModel(r[0], per_target=True), per_target=True),
+    "directional": _Builtin(lambda r, c: DirectionalErrorModel(r[0], degree=c.directional_degree)),
+    "fused": _Builtin(
+        lambda r, c: FusedErrorModel(r, degree=0), per_ray=False, ray_set=lambda c: c.fused_rays, min_rays=2
+    ),
+    "fused-directional": _Builtin(
+        lambda r, c: FusedErrorModel(r, degree=c.fused_degree),
+        per_ray=False,
+        ray_set=lambda c: c.fused_rays,
+        min_rays=2,
+    ),
+    "adaptive": _Builtin(
+        lambda r, c: AdaptiveErrorModel(r, degree=c.adaptive_degree),
+        per_ray=False,
+        ray_set=lambda c: c.adaptive_rays,
+    ),
+    "adaptive-nested": _Builtin(
+        _nested, per_ray=False, ray_set=lambda c: c.nested_rays, min_rays=2, default=False
+    ),
+}
+
+#: Every built-in method, in the order results are listed.
+METHODS = tuple(_BUILTINS)
+#: The methods run when none are named.
+DEFAULT_METHODS = tuple(name for name, b in _BUILTINS.items() if b.default)
+#: Built-in methods that need one ray (evaluated for each ray given).
+SINGLE_RAY = tuple(name for name, b in _BUILTINS.items() if b.per_ray)
+
+
+def available_rays(dataset: TrialsDataset) -> tuple[str, ...]:
+    """The named rays (``elbow-hand``, ``head-index``...) whose joints the dataset has."""
+    return tuple(r for r in NAMED_RAYS if dataset.has_ray(r))
+
+
+def _check_ray(dataset: TrialsDataset, ray: str, *, default: bool = False) -> str:
+    name = RaySpec.parse(ray).name
+    if not dataset.has_ray(name):
+        have = ", ".join(available_rays(dataset)) or "none of the named rays"
+        hint = " (the default; pass --ray)" if default else ""
+        raise InputError(f"the dataset has no joints for ray {name!r}{hint}; rays it has: {have}")
+    return name
+
+
+def _joints_text(joints: frozenset[Joint]) -> str:
+    return ", ".join(sorted(j.value for j in joints))
+
+
+def _plan(
+    names: Sequence[str | Method], rays: Sequence[str], ds: TrialsDataset, arm: str, config: EvalConfig
+) -> tuple[list[Method], list[tuple[str, str]]]:
+    """The methods to run, and the skipped ones with the reason."""
+    have = frozenset(ds.joints)
+    jobs: list[Method] = []
+    skipped: list[tuple[str, str]] = []
+
+    def add(method: Method) -> None:
+        try:
+            missing = method.template.required_joints(arm) - have
+        except InputError as err:
+            skipped.append((method.key, str(err)))
+            return
+        if missing:
+            skipped.append(
+                (
+                    method.key,
+                    f"needs joint(s) {_joints_text(missing)}, which the dataset lacks (it has "
+                    f"{_joints_text(have)})",
+                )
+            )
+            return
+        jobs.append(method)
+
+    for item in names:
+        if isinstance(item, Method):
+            add(item)
+            continue
+        b = _BUILTINS[item]
+        if b.per_ray:
+            for r in rays:
+                add(Method(item, b.make((r,), config), b.correction, b.per_target))
+            continue
+        assert b.ray_set is not None
+        wanted = tuple(RaySpec.parse(r).name for r in b.ray_set(config))
+        avail = tuple(r for r in wanted if ds.has_ray(r))
+        if len(avail) < b.min_rays:
+            some = f": {', '.join(avail)}" if avail else ""
+            skipped.append(
+                (
+                    item,
+                    f"needs at least {b.min_rays} of its rays ({', '.join(wanted)}); the dataset has "
+                    f"{len(avail)}{some}",
+                )
+            )
+            continue
+        add(Method(item, b.make(avail, config), b.correction, b.per_target))
+    return jobs, skipped
 
 
 def _result(
     name: str,
     rays: tuple[str, ...],
+    rule: str,
     dof: int,
     distances: NDArray[np.float64],
     truth: NDArray[np.int64],
@@ -463,15 +777,11 @@ def _result(
     target_ids: Sequence[str] = (),
 ) -> MethodResult:
     by_rule: dict[str, Metrics] = {
-        rule: metrics_from_distances(distances, truth, config.resolver(rule, dof)) for rule in RULES
+        r: metrics_from_distances(distances, truth, config.resolver(r, dof)) for r in RULES
     }
-    best = np.argmin(np.where(np.isfinite(distances), distances, np.inf), axis=1)
-    hit = (best == truth) & np.isfinite(distances[np.arange(len(truth)), best])
+    hit = _top1_hits(distances, truth)
     per_subject = {str(s): float(hit[subjects == s].mean()) for s in dict.fromkeys(subjects.tolist())}
-    rule = "ratio" if name in BASELINES else "probability"
-    if name == "adaptive":
-        rule = config.adapt_rule
-    decision = decide_batch(distances, config.resolver(rule, dof))[0]
+    decision = decide_batch(distances, config.resolver(rule, dof)).decision
     per_target = {}
     for k, tid in enumerate(target_ids):
         rows = truth == k
@@ -483,14 +793,14 @@ def _result(
                 "rate_wrong_unique": float(((decision == 1) & ~hit)[rows].mean()),
                 "rate_ambiguous": float((decision[rows] == 2).mean()),
             }
-    return MethodResult(name, rays, rule, dof, by_rule, per_subject, notes, per_target)
+    return MethodResult(name, rays, rule, dof, by_rule, per_subject, notes, per_target, distances)
 
 
 def evaluate(
     dataset: TrialsDataset,
     *,
-    rays: Sequence[str] = ("head-hand",),
-    methods: Sequence[str] | None = None,
+    rays: Sequence[str] | None = None,
+    methods: Sequence[str | Method] | None = None,
     model: PointingModel | None = None,
     cv: Literal["subject", "none"] = "subject",
     config: EvalConfig = EvalConfig(),
@@ -501,14 +811,15 @@ def evaluate(
     Parameters
     ----------
     dataset : TrialsDataset
-    rays : sequence of str
-        Rays for the single-ray methods (each is evaluated for every ray).
-    methods : sequence of str, optional
-        Subset of :data:`METHODS` (default: all; the fused methods are skipped when the dataset has
-        fewer than two of their rays, the adaptive one when it has none).
+    rays : sequence of str, optional
+        Rays for the single-ray methods (each is evaluated for every ray); default :data:`DEFAULT_RAY`.
+        With ``model``, the baselines run on the model's own rays (default) or those given among them.
+    methods : sequence of str or Method, optional
+        Names from :data:`METHODS` (default :data:`DEFAULT_METHODS`), or :class:`Method` templates of
+        your own. Methods whose model needs joints the dataset lacks are skipped (see ``skipped``).
     model : PointingModel, optional
         Evaluate this fitted model on the whole dataset instead of cross-validating (``cv`` ignored);
-        the ``perpendicular`` baseline runs beside it.
+        its version without correction and the ``perpendicular`` baseline run beside it.
     cv : {"subject", "none"}
         ``subject``: leave one subject out. ``none`` without ``model``: fit and test on all trials
         (optimistic; for comparison only).
@@ -516,126 +827,160 @@ def evaluate(
         ``progress(done, total, label)`` after each fold.
     """
     ds = dataset.endpoints(config.aggregate)
-    _arm(ds)
+    rows = _Rows.of(ds)
     points = ds.target_points
-    truth = ds.target_index()
-    for r in rays:
-        if not ds.has_ray(r):
-            raise InputError(f"the dataset has no joints for ray {RaySpec.parse(r).name!r}")
+    ids = tuple(ds.target_ids)
     if model is not None:
-        return _evaluate_fixed(ds, model, rays, points, truth, config)
-    names = list(METHODS if methods is None else methods)
+        return _evaluate_fixed(ds, rows, model, rays, points, config)
+    names = list(DEFAULT_METHODS if methods is None else methods)
     for name in names:
-        if name not in METHODS:
+        if not isinstance(name, Method) and name not in _BUILTINS:
             raise InputError(f"unknown method {name!r}; expected one of {', '.join(METHODS)}")
-    jobs: list[tuple[str, str | None]] = []
-    for name in names:
-        if name in SINGLE_RAY:
-            jobs.extend((name, r) for r in rays)
-        else:
-            avail = _method_rays(name, None, ds, config)
-            if len(avail) < (1 if name == "adaptive" else 2):
-                continue
-            jobs.append((name, None))
+    if any(isinstance(n, str) and _BUILTINS[n].per_ray for n in names):
+        ray_names = [_check_ray(ds, r) for r in rays] if rays else [_check_ray(ds, DEFAULT_RAY, default=True)]
+    else:
+        ray_names = []
+    jobs, skipped = _plan(names, ray_names, ds, rows.arm, config)
     if not jobs:
-        raise InputError("nothing to evaluate: no method applies to this dataset")
-    subjects = ds.subjects
+        reasons = "; ".join(f"{k}: {why}" for k, why in skipped)
+        raise InputError(f"nothing to evaluate: no method applies to this dataset ({reasons})")
+    people = rows.people
     if cv == "subject":
-        if len(subjects) < 2:
-            raise InputError(f"leave-one-subject-out needs at least 2 subjects, got {len(subjects)}")
-        folds = [(ds.subject != s, ds.subject == s) for s in subjects]
+        if len(people) < 2:
+            raise InputError(f"leave-one-subject-out needs at least 2 subjects, got {len(people)}")
+        folds = [rows.subjects == s for s in people]
         protocol = "leave-one-subject-out"
     elif cv == "none":
-        everyone = np.ones(ds.n_rows, dtype=bool)
-        folds = [(everyone, everyone)]
+        folds = [None]
         protocol = "fit and test on all trials (optimistic)"
     else:
         raise InputError(f"unknown cv {cv!r}; expected 'subject' or 'none'")
-    dist = {job: np.full((ds.n_rows, points.shape[0]), np.inf) for job in jobs}
-    dofs: dict[tuple[str, str | None], int] = {}
+    dist = [np.full((rows.n, points.shape[0]), np.inf) for _ in jobs]
+    dofs = [2] * len(jobs)
+    fitted_rays: list[tuple[str, ...]] = [j.template.rays for j in jobs]
+    choices: list[Counter[str]] = [Counter() for _ in jobs]
     total = len(folds) * len(jobs)
     done = 0
-    for train_mask, test_mask in folds:
-        train, test = ds.select(train_mask), ds.select(test_mask)
-        for job in jobs:
-            d, dof = _score_method(job[0], job[1], train, test, points, truth[test_mask], config)
-            dist[job][test_mask] = d
-            dofs[job] = dof
+    for test_mask in folds:
+        train = rows if test_mask is None else rows.select(~test_mask)
+        test = rows if test_mask is None else rows.select(test_mask)
+        for k, job in enumerate(jobs):
+            fitted = train.fit(job.template)
+            d = _score(
+                fitted, test, points, ids, config, correction=job.correction, per_target=job.per_target
+            )
+            if test_mask is None:
+                dist[k][:] = d
+            else:
+                dist[k][test_mask] = d
+            dofs[k] = fitted.dof
+            fitted_rays[k] = fitted.rays
+            if isinstance(fitted, SelectedModel):
+                choices[k][fitted.choice_] += 1
             done += 1
             if progress is not None:
-                progress(done, total, f"{job[0]}{':' + job[1] if job[1] else ''}")
-    results = tuple(
-        _result(
-            job[0],
-            _method_rays(job[0], job[1], ds, config),
-            dofs[job],
-            dist[job],
-            truth,
-            ds.subject,
-            config,
-            (),
-            ds.target_ids,
+                progress(done, total, job.key)
+    results = []
+    for k, job in enumerate(jobs):
+        notes: tuple[str, ...] = ()
+        if choices[k]:
+            chosen = ", ".join(f"{c} ({n} of {len(folds)} folds)" for c, n in choices[k].most_common())
+            notes = (f"chosen inside each training fold: {chosen}",)
+        job_rays = fitted_rays[k] if not choices[k] else job.template.rays
+        rule = headline_rule(job.template, config)
+        results.append(
+            _result(job.name, job_rays, rule, dofs[k], dist[k], rows.truth, rows.subjects, config, notes, ids)
         )
-        for job in jobs
+    return Evaluation(
+        protocol,
+        ds.n_trials,
+        len(points),
+        len(people),
+        config,
+        tuple(results),
+        tuple(skipped),
+        ids,
+        rows.truth,
     )
-    return Evaluation(protocol, ds.n_trials, len(points), len(subjects), config, results)
 
 
 def _evaluate_fixed(
     ds: TrialsDataset,
+    rows: _Rows,
     model: PointingModel,
-    rays: Sequence[str],
+    rays: Sequence[str] | None,
     points: NDArray[np.float64],
-    truth: NDArray[np.int64],
     config: EvalConfig,
 ) -> Evaluation:
-    arm = _arm(ds)
-    dof = int(getattr(model, "dof", 2))
-    if isinstance(model, AdaptiveErrorModel):
-        d = _stream_adaptive(model, ds, points, truth, config)
-    elif isinstance(model, AngularErrorModel):
-        d = _angular_distances(model, ds, points, correction=True)
-    elif hasattr(model, "distances_batch"):
-        d = model.distances_batch(_joints(ds), points, up=ds.up, arm=arm)
-    else:  # any PointingModel: one pose at a time
-        d = np.stack([model.distances(ds.pose(i), points, arm=arm) for i in range(ds.n_rows)])
-    kind = str(model.to_dict().get("kind", "model"))
-    ids = ds.target_ids
-    results = [_result(f"model ({kind})", tuple(model.rays), dof, d, truth, ds.subject, config, (), ids)]
-    if isinstance(model, AngularErrorModel):
-        d_unc = _angular_distances(model, ds, points, correction=False)
-        results.append(
-            _result("uncorrected", tuple(model.rays), 2, d_unc, truth, ds.subject, config, (), ids)
-        )
-    for r in rays:
-        results.append(
-            _result(
-                "perpendicular",
-                (RaySpec.parse(r).name,),
-                2,
-                _perpendicular(None, ds, r, points),
-                truth,
-                ds.subject,
-                config,
-                ("scaled by the RMS perpendicular distance of this dataset's own trials",),
-                ids,
+    ids = tuple(ds.target_ids)
+    model_rays = tuple(model.rays)
+    for r in model_rays:
+        _check_ray(ds, r)
+    if isinstance(model, ErrorModel):
+        missing = model.required_joints(rows.arm) - frozenset(ds.joints)
+        if missing:
+            raise InputError(f"the model needs joint(s) {_joints_text(missing)}, which the dataset lacks")
+    if rays:
+        chosen = tuple(RaySpec.parse(r).name for r in rays)
+        other = [r for r in chosen if r not in model_rays]
+        if other:
+            raise InputError(
+                f"the model reads {', '.join(model_rays)}, not {', '.join(other)}: the baselines beside a "
+                f"fixed model use its rays (leave out --ray)"
             )
-        )
-    return Evaluation("fixed model", ds.n_trials, len(points), len(ds.subjects), config, tuple(results))
+    else:
+        chosen = model_rays
+    kind = model.kind if isinstance(model, ErrorModel) else str(model.to_dict().get("kind", "model"))
+    rule = headline_rule(model, config)
+    name = f"model ({kind})"
+    runs: list[tuple[str, tuple[str, ...], str, int, NDArray[np.float64], tuple[str, ...]]] = []
+    pooled = _score(model, rows, points, ids, config)
+    if isinstance(model, AngularErrorModel) and model.per_target_:
+        covered = model.per_target_coverage(ids)
+        if covered:
+            note = f"per-target statistics for {len(covered)} of the {len(ids)} targets; the others pooled"
+            d = _score(model, rows, points, ids, config, per_target=True)
+            runs += [
+                (name, model_rays, rule, model.dof, pooled, ()),
+                (f"{name}, per target", model_rays, rule, model.dof, d, (note,)),
+            ]
+        else:
+            some = ", ".join(list(model.per_target_)[:5])
+            note = (
+                f"the model's per-target statistics (targets {some}...) name none of this dataset's targets: "
+                f"scored with the pooled statistics"
+            )
+            runs.append((name, model_rays, rule, model.dof, pooled, (note,)))
+    else:
+        runs.append((name, model_rays, rule, model.dof, pooled, ()))
+    d_unc = _score(model, rows, points, ids, config, correction=False)
+    runs.append(("uncorrected", model_rays, rule, model.dof, d_unc, ()))
+    for r in chosen:
+        baseline = rows.fit(PerpendicularBaseline(r))
+        note = "scaled by the RMS perpendicular distance of this dataset's own trials"
+        runs.append(("perpendicular", (r,), "ratio", 2, _score(baseline, rows, points, ids, config), (note,)))
+    results = tuple(
+        _result(n, r, rule_, dof, d, rows.truth, rows.subjects, config, notes, ids)
+        for n, r, rule_, dof, d, notes in runs
+    )
+    return Evaluation(
+        "fixed model", ds.n_trials, len(points), len(rows.people), config, results, (), ids, rows.truth
+    )
 
 
 # -- fitting from a dataset ---------------------------------------------------------------------------------
-KINDS = ("angular", "directional", "fused", "adaptive")
+def _source(dataset: TrialsDataset) -> str:
+    return textwrap.shorten(dataset.meta.source, 80, placeholder=" …") or "trials dataset"
 
 
 def fit_model(
     dataset: TrialsDataset,
     *,
     kind: str = "angular",
-    rays: Sequence[str] = ("elbow-hand",),
+    rays: Sequence[str] = (DEFAULT_RAY,),
     per_target: bool = False,
     degree: int | None = None,
-) -> PointingModel:
+) -> ErrorModel:
     """Fit a model of ``kind`` to every row of ``dataset`` (the paper's Sec. 5 statistics for ``angular``).
 
     ``angular`` and ``directional`` take one ray; ``fused`` and ``adaptive`` several. ``per_target``
@@ -644,34 +989,34 @@ def fit_model(
     """
     if kind not in KINDS:
         raise InputError(f"unknown model kind {kind!r}; expected one of {', '.join(KINDS)}")
-    names = [RaySpec.parse(r).name for r in rays]
+    names = [_check_ray(dataset, r) for r in rays]
     if not names:
         raise InputError("give at least one ray")
-    for r in names:
-        if not dataset.has_ray(r):
-            raise InputError(f"the dataset has no joints for ray {r!r}")
     if kind in ("angular", "directional") and len(names) != 1:
         raise InputError(f"kind {kind!r} models one ray, got {len(names)}; use --kind fused for several")
     if per_target and kind != "angular":
         raise InputError("--per-target applies to the angular kind only")
-    arm = _arm(dataset)
-    if kind == "angular":
-        angles, valid = angular_errors(dataset, names[0])
-        if valid.sum() < 2:
-            raise InputError(f"fewer than 2 usable trials for ray {names[0]!r}")
-        model = AngularErrorModel(names[0], per_target=per_target)
-        model.fit(angles[valid], dataset.target[valid])
-        model.source_ = f"fit on {int(valid.sum())} rows ({dataset.meta.source[:60] or 'trials dataset'})"
-        if (~valid).any():
-            model.notes_.append(f"{int((~valid).sum())} rows left out: target behind the hand")
-        return model
-    joints = _joints(dataset)
-    targets = dataset.target_positions()
-    if kind == "directional":
-        dm = DirectionalErrorModel(names[0], degree=1 if degree is None else degree)
-        return dm.fit(joints, targets, up=dataset.up, arm=arm)
-    if kind == "fused":
-        fm = FusedErrorModel(names, degree=0 if degree is None else degree)
-        return fm.fit(joints, targets, up=dataset.up, arm=arm)
-    am = AdaptiveErrorModel(names, degree=1 if degree is None else degree)
-    return am.fit(joints, targets, up=dataset.up, arm=arm, subjects=dataset.subject)
+    rows = _Rows.of(dataset)
+    template = _template(kind, tuple(names), per_target, degree)
+    missing = template.required_joints(rows.arm) - frozenset(dataset.joints)
+    if missing:
+        raise InputError(
+            f"a {kind} model needs joint(s) {_joints_text(missing)}, which the dataset lacks (it has "
+            f"{_joints_text(frozenset(dataset.joints))})"
+        )
+    model = rows.fit(template)
+    if isinstance(model, AngularErrorModel):
+        model.source_ = f"{model.source_} ({_source(dataset)})"
+    return model
+
+
+_TEMPLATES: Mapping[str, Callable[[tuple[str, ...], bool, int | None], ErrorModel]] = {
+    "angular": lambda r, pt, deg: AngularErrorModel(r[0], per_target=pt),
+    "directional": lambda r, pt, deg: DirectionalErrorModel(r[0], degree=1 if deg is None else deg),
+    "fused": lambda r, pt, deg: FusedErrorModel(r, degree=0 if deg is None else deg),
+    "adaptive": lambda r, pt, deg: AdaptiveErrorModel(r, degree=1 if deg is None else deg),
+}
+
+
+def _template(kind: str, rays: tuple[str, ...], per_target: bool, degree: int | None) -> ErrorModel:
+    return _TEMPLATES[kind](rays, per_target, degree)

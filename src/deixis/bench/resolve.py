@@ -28,8 +28,8 @@ def _scene(n_points: int, n_objects: int, seed: int):  # type: ignore[no-untyped
 def resolve_cloud_300k(ctx: BenchContext) -> BenchResult:
     """Resolve 20 objects of 300k points in total: deixis' path vs the plain numpy reference."""
     from deixis.geometry.frames import hand_frames
+    from deixis.model.kernel import angular_distances_numpy
     from deixis.resolve.decide import decide, resolve
-    from deixis.resolve.kernel import angular_distances_numpy
 
     n = 30_000 if ctx.quick else 300_000
     model, pose, cands = _scene(n, 20, ctx.seed)

@@ -92,7 +92,7 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
     """
     from deixis.gesture.pipeline import resolve_gesture
     from deixis.gesture.synthetic import scripted_stream
-    from deixis.model.base import load_model
+    from deixis.model import load_model
     from deixis.resolve.candidates import Candidates
     from deixis.resolve.decide import ResolverConfig
     from deixis.ros.node import JsonListener, NodeConfig, PointingNode, TFPublisher, play_stream

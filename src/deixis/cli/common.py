@@ -34,7 +34,7 @@ def model_for(ray: str | None, model: str | None, *, metric: str | None = None) 
     """The model a command resolves with: ``model`` (preset or JSON file), else the paper's ALL-targets
     OpenNI preset for ``ray`` (elbow-hand by default); checks that the model reads ``ray``."""
     from deixis.geometry.rays import RaySpec
-    from deixis.model.base import load_model
+    from deixis.model import load_model
 
     if model is None:
         spec = RaySpec.parse(ray or "elbow-hand")

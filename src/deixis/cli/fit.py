@@ -23,7 +23,8 @@ def register(app: typer.Typer) -> None:
         ray: Annotated[
             list[str] | None,
             typer.Option(
-                "--ray", help="Ray (repeat for fused/adaptive): elbow-hand, head-hand, head-index..."
+                "--ray",
+                help="Ray (repeat for fused/adaptive): head-hand (default), elbow-hand, head-index...",
             ),
         ] = None,
         kind: Annotated[
@@ -39,33 +40,41 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Fit an error model to every row of DATASET and write it to --out."""
         import numpy as np
+        from rich.markup import escape
 
-        from deixis.analysis.evaluate import fit_model
+        from deixis.analysis.evaluate import DEFAULT_RAY, fit_model
         from deixis.cli.common import echo_json
         from deixis.data.trials import read_trials
         from deixis.model.angular import AngularErrorModel
+        from deixis.outputs import check_output
 
-        rays = ray or ["elbow-hand"]
+        # Before any work: the model must not land on one of the dataset's files.
+        check_output(out, inputs=[dataset, *dataset.iterdir()], option="--out")
         ds = read_trials(dataset)
-        model = fit_model(ds, kind=kind, rays=rays, per_target=per_target, degree=degree)
-        model.save(out)  # type: ignore[attr-defined]
+        model = fit_model(ds, kind=kind, rays=ray or [DEFAULT_RAY], per_target=per_target, degree=degree)
+        model.save(out)
+        data = model.to_dict()
         if json_out:
-            echo_json(model.to_dict())
+            echo_json(data)
             return
         from rich.console import Console
         from rich.table import Table
 
         console = Console()
         if isinstance(model, AngularErrorModel):
-            table = Table(title=f"{model.rays[0]}: angular error (degrees), {model.n_samples_} rows")
+            table = Table(title=escape(f"{model.rays[0]}: angular error (degrees), {model.n_samples_} rows"))
             for col in ("target", "n", "theta mu", "theta sigma", "psi mu", "psi sigma"):
                 table.add_column(col, justify="left" if col == "target" else "right")
             rows = [("ALL", model.n_samples_, model.mean_, model.std_)]
             rows += [(k, s.n_samples, s.mean, s.std) for k, s in model.per_target_.items()]
             for name, n, mu, sd in rows:
                 m, s = np.rad2deg(mu), np.rad2deg(sd)
-                table.add_row(name, str(n), f"{m[0]:.1f}", f"{s[0]:.1f}", f"{m[1]:.1f}", f"{s[1]:.1f}")
+                table.add_row(
+                    escape(name), str(n), f"{m[0]:.1f}", f"{s[0]:.1f}", f"{m[1]:.1f}", f"{s[1]:.1f}"
+                )
             console.print(table)
+            for note in model.notes_:
+                console.print(escape(f"note: {note}"))
         else:
-            console.print(f"{model!r} fitted on {getattr(model, 'n_samples_', '?')} rows")
-        console.print(f"wrote {out}")
+            console.print(escape(f"{model!r} fitted on {data.get('n_samples', '?')} rows"))
+        console.print(escape(f"wrote {out}"))

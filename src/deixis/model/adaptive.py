@@ -26,36 +26,46 @@ Scoring
 
 from __future__ import annotations
 
-import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from deixis.errors import InputError, NotFittedError
+from deixis.errors import InputError
 from deixis.geometry.rays import RaySpec, as_points, unit
-from deixis.model.base import FORMAT, register_kind, write_json_atomic
-from deixis.model.directional import (
-    BatchDistances,
+from deixis.model.base import ErrorModel, ModelFields, Stream
+from deixis.model.batch import (
+    BODY_FRAME_JOINTS,
     JointArrays,
-    _array,
-    _check_fit_inputs,
     body_frames,
+    check_alpha,
+    check_error_bound,
+    check_fit_inputs,
+    check_origin,
     check_ray_params,
     direction_features,
     joints_of_pose,
+    left_out,
     n_features,
     ray_angles,
+    ray_joints,
+    ray_tuple,
     ridge,
+    row_labels,
     training_rows,
 )
+from deixis.skeleton.joints import Joint
 from deixis.skeleton.pose import Pose
 
 __all__ = ["DEFAULT_ADAPTIVE_RAYS", "AdaptiveErrorModel", "Prepared"]
 
-#: The pair of rays that adapts best on ATHCC (docs/RESULTS.md): eye-finger sighting and arm direction.
+#: Bound on the magnitude of a file's coefficients and covariances (radians): far beyond any pointing.
+_BOUND = 100.0
+
+#: The pair of rays chosen on ATHCC (docs/RESULTS.md, which also gives the nested-selection number):
+#: eye-finger sighting and arm direction.
 DEFAULT_ADAPTIVE_RAYS = ("head-index", "shoulder-index")
 
 
@@ -71,7 +81,7 @@ class Prepared:
     features: NDArray[np.float64]
 
 
-class AdaptiveErrorModel(BatchDistances):
+class AdaptiveErrorModel(ErrorModel):
     """A fused, direction-dependent error model with a per-person Bayesian update (module docstring).
 
     Parameters
@@ -92,9 +102,22 @@ class AdaptiveErrorModel(BatchDistances):
         Origin joint of the body frame.
     max_error_deg : float or None
         Training rows (and updates) with any |angle| above this are ignored as failed gestures.
+
+    Attributes
+    ----------
+    coef_ : ndarray of shape (n_features, 2 * n_rays)
+        The population's coefficients ``W``.
+    prior_covariance_ : ndarray of shape (n_features * 2 * n_rays,) * 2
+        ``P_0``, the spread of people.
+    within_covariance_ : ndarray of shape (2 * n_rays, 2 * n_rays)
+        ``S_w``, the spread of one person's gestures.
+    theta_, posterior_covariance_, n_updates_
+        The person at hand: posterior mean and covariance of ``dW``, and how many labels it learned.
+    n_samples_, n_people_, up_
     """
 
-    kind = "adaptive"
+    kind: ClassVar[str] = "adaptive"
+    rays: tuple[str, ...]
 
     def __init__(
         self,
@@ -108,7 +131,7 @@ class AdaptiveErrorModel(BatchDistances):
         origin: str = "head",
         max_error_deg: float | None = 60.0,
     ) -> None:
-        self.rays_param = tuple(rays)
+        self.rays = ray_tuple(rays)
         self.degree = degree
         self.alpha = alpha
         self.person_alpha = person_alpha
@@ -118,17 +141,22 @@ class AdaptiveErrorModel(BatchDistances):
         self.max_error_deg = max_error_deg
 
     def _check_params(self) -> None:
-        check_ray_params("an adaptive model", self.rays_param, self.degree, 4, self.shrinkage)
-        if not (np.isfinite(self.prior_scale) and self.prior_scale > 0):
-            raise InputError(f"prior_scale must be positive, got {self.prior_scale}")
+        check_ray_params("an adaptive model", self.rays, self.degree, 4, self.shrinkage)
+        check_alpha("alpha", self.alpha)
+        check_alpha("person_alpha", self.person_alpha)
+        ps = self.prior_scale
+        if isinstance(ps, bool) or not isinstance(ps, int | float) or not (np.isfinite(ps) and ps > 0):
+            raise InputError(f"prior_scale must be a positive number, got {ps!r}")
+        check_origin(self.origin)
+        check_error_bound(self.max_error_deg)
+
+    def required_joints(self, arm: str = "right") -> frozenset[Joint]:
+        """The rays' joints, both shoulders and the origin (the body frame)."""
+        return ray_joints(self.rays, arm) | {*BODY_FRAME_JOINTS, check_origin(self.origin)}
 
     @property
-    def rays(self) -> tuple[str, ...]:
-        return tuple(RaySpec.parse(r).name for r in self.rays_param)
-
-    @property
-    def dof(self) -> int:
-        return 2 * len(self.rays_param)
+    def adapts(self) -> bool:
+        return True
 
     # -- fitting -------------------------------------------------------------------------------------
     def fit(
@@ -139,18 +167,18 @@ class AdaptiveErrorModel(BatchDistances):
         up: ArrayLike = (0.0, 0.0, 1.0),
         arm: str = "right",
         subjects: ArrayLike | None = None,
-    ) -> AdaptiveErrorModel:
+        target_ids: ArrayLike | None = None,
+    ) -> Self:
         """Learn the population and the spread of people from postures of labelled ``subjects``.
 
         ``subjects`` (n,) names the person of every row; at least two people are needed.
+        ``target_ids`` is accepted like every model's and not used.
         """
         self._check_params()
-        js, t = _check_fit_inputs(joints, targets)
+        js, t = check_fit_inputs(joints, targets, model=type(self).__name__)
         if subjects is None:
             raise InputError("an adaptive model learns how people differ: pass subjects (one id per row)")
-        subj = np.asarray(subjects).astype(str)
-        if subj.shape != (t.shape[0],):
-            raise InputError(f"expected {t.shape[0]} subject ids, got shape {subj.shape}")
+        subj = row_labels(subjects, t.shape[0], "subject ids")
         angles, front = ray_angles(js, self.rays, t[:, None, :], up, arm=arm)
         a, f = angles[:, 0], front[:, 0]
         ok = training_rows(a, f, self.max_error_deg)
@@ -159,10 +187,15 @@ class AdaptiveErrorModel(BatchDistances):
         x, y, s = x_all[ok], a[ok], subj[ok]
         people = sorted(set(s.tolist()))
         p, q = x.shape[1], y.shape[1]
-        if len(people) < 2:
-            raise InputError(f"need trials of at least 2 people to learn how they differ, got {len(people)}")
-        if x.shape[0] < max(q + p + 1, 3):
-            raise InputError(f"need at least {max(q + p + 1, 3)} usable trials, got {x.shape[0]}")
+        if len(people) < 2 or x.shape[0] < max(q + p + 1, 3):
+            why = left_out(a, f, self.max_error_deg)
+            given = len(set(subj.tolist()))
+            detail = f" ({why}; {given} people in all)" if why else ""
+            if len(people) < 2:
+                raise InputError(
+                    f"need trials of at least 2 people to learn how they differ, got {len(people)}{detail}"
+                )
+            raise InputError(f"need at least {max(q + p + 1, 3)} usable trials, got {x.shape[0]}{detail}")
         self.coef_ = ridge(x, y, self.alpha)
         resid = y - x @ self.coef_
         devs = []
@@ -187,11 +220,7 @@ class AdaptiveErrorModel(BatchDistances):
         self.reset()
         return self
 
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "coef_"):
-            raise NotFittedError("this AdaptiveErrorModel is not fitted yet: call fit(...) first")
-
-    def reset(self) -> AdaptiveErrorModel:
+    def reset(self) -> Self:
         """Forget the current person: back to the population prior."""
         self._check_fitted()
         q, p = self.coef_.shape[1], self.coef_.shape[0]
@@ -264,6 +293,18 @@ class AdaptiveErrorModel(BatchDistances):
         prep = self.prepare(joints_of_pose(pose), t, up=pose.up, arm=arm)
         return self.update_prepared(prep, 0, 0)
 
+    def stream(
+        self,
+        joints: JointArrays,
+        points: ArrayLike,
+        *,
+        up: ArrayLike | None = None,
+        arm: str = "right",
+        target_ids: Sequence[str] | None = None,
+    ) -> Stream:
+        """Score the postures of one person in order, learning from the labels given in between."""
+        return _PreparedStream(self, self.prepare(joints, points, up=up, arm=arm))
+
     def distances_batch(
         self,
         joints: JointArrays,
@@ -272,6 +313,7 @@ class AdaptiveErrorModel(BatchDistances):
         up: ArrayLike | None = None,
         arm: str = "right",
         correction: bool = True,
+        target_ids: Sequence[str] | None = None,
     ) -> NDArray[np.float64]:
         """Distances ``(n, m)`` with the current person state (no updates between rows)."""
         prep = self.prepare(joints, points, up=up, arm=arm)
@@ -285,10 +327,8 @@ class AdaptiveErrorModel(BatchDistances):
     def to_dict(self) -> dict[str, Any]:
         self._check_fitted()
         return {
-            "format": FORMAT,
-            "version": 1,
-            "kind": self.kind,
-            "rays": list(self.rays),
+            **self._header(),
+            "rays": [RaySpec.parse(r).name for r in self.rays],
             "degree": self.degree,
             "alpha": self.alpha,
             "person_alpha": self.person_alpha,
@@ -310,42 +350,47 @@ class AdaptiveErrorModel(BatchDistances):
         }
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> AdaptiveErrorModel:
-        """Inverse of :meth:`to_dict` (the person state included)."""
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "model") -> Self:
+        """Inverse of :meth:`to_dict` (the person state included); a malformed ``data`` is a
+        :class:`DataFormatError` naming the field (``source`` names the file)."""
+        f = ModelFields(data, source)
+        f.check_units("radians")
         model = cls(
-            [str(r) for r in data["rays"]],
-            degree=int(data.get("degree", 1)),
-            alpha=float(data.get("alpha", 1e-3)),
-            person_alpha=float(data.get("person_alpha", 1e-2)),
-            shrinkage=float(data.get("shrinkage", 0.3)),
-            prior_scale=float(data.get("prior_scale", 1.0)),
-            origin=str(data.get("origin", "head")),
-            max_error_deg=data.get("max_error_deg"),
+            f.rays("rays"),
+            degree=f.integer("degree", 1, hi=4),
+            alpha=f.number("alpha", 1e-3, lo=0.0, hi=1e6),
+            person_alpha=f.number("person_alpha", 1e-2, lo=0.0, hi=1e6),
+            shrinkage=f.number("shrinkage", 0.3, lo=0.0, hi=1.0),
+            prior_scale=f.number("prior_scale", 1.0, lo=0.0, hi=1e6, lo_open=True),
+            origin=f.text("origin", "head"),
+            max_error_deg=f.optional_number("max_error_deg", None, lo=0.0, hi=180.0, lo_open=True),
         )
-        model._check_params()
+        f.params(model._check_params)
         q, p = model.dof, n_features(model.degree)
-        model.coef_ = _array(data["coef"], (p, q), "coef")
-        model.prior_covariance_ = _array(data["prior_covariance"], (p * q, p * q), "prior_covariance")
-        model.within_covariance_ = _array(data["within_covariance"], (q, q), "within_covariance")
-        if np.any(np.linalg.eigvalsh(model.within_covariance_) <= 0):
-            raise ValueError("within_covariance must be positive definite")
-        model.theta_ = _array(data.get("theta", np.zeros(p * q)), (p * q,), "theta")
-        model.posterior_covariance_ = _array(
-            data.get("posterior_covariance", data["prior_covariance"]), (p * q, p * q), "posterior_covariance"
+        model.coef_ = f.array("coef", (p, q), bound=_BOUND)
+        model.prior_covariance_ = f.covariance("prior_covariance", p * q, bound=_BOUND, tolerance=1e-9)
+        model.within_covariance_ = f.covariance("within_covariance", q, bound=_BOUND)
+        model.theta_ = f.array("theta", (p * q,), [0.0] * (p * q), bound=_BOUND)
+        model.posterior_covariance_ = f.covariance(
+            "posterior_covariance", p * q, data.get("prior_covariance"), bound=_BOUND, tolerance=1e-9
         )
-        model.n_updates_ = int(data.get("n_updates", 0))
-        model.n_samples_ = int(data.get("n_samples", 0))
-        model.n_people_ = int(data.get("n_people", 0))
-        model.up_ = unit(data.get("up", (0.0, 0.0, 1.0)), "up vector")
+        model.n_updates_ = f.integer("n_updates", 0)
+        model.n_samples_ = f.integer("n_samples", 0)
+        model.n_people_ = f.integer("n_people", 0)
+        model.up_ = f.direction("up", [0.0, 0.0, 1.0])
         return model
 
-    def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the model (and the current person state) as JSON, atomically."""
-        write_json_atomic(path, self.to_dict())
 
-    def __repr__(self) -> str:
-        updates = getattr(self, "n_updates_", 0)
-        return f"AdaptiveErrorModel(rays={self.rays!r}, degree={self.degree}, updates={updates})"
+class _PreparedStream:
+    """:meth:`AdaptiveErrorModel.stream`: the candidates' angles and features computed once."""
 
+    def __init__(self, model: AdaptiveErrorModel, prep: Prepared) -> None:
+        self._model = model
+        self._prep = prep
 
-register_kind("adaptive", AdaptiveErrorModel.from_dict)
+    def distances(self, row: int) -> NDArray[np.float64]:
+        out: NDArray[np.float64] = self._model.distances_prepared(self._prep, [row])[0]
+        return out
+
+    def update(self, row: int, target: int) -> bool:
+        return self._model.update_prepared(self._prep, row, target)

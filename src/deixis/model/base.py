@@ -1,53 +1,73 @@
-"""What every pointing error model offers, and the JSON file format they share.
+"""What every pointing error model offers: the resolver's protocol, and the estimator family's base.
 
 A model turns one pose and candidate points into Mahalanobis-like distances ``D`` (0 = exactly where
-the model expects the target; ``D`` around 1-2 = typical). The resolver only needs that, so the paper's
-single-ray model, the fused-ray model and the direction-dependent model are interchangeable.
+the model expects the target; ``D`` around 1-2 = typical). The resolver only needs that
+(:class:`PointingModel`), so the paper's single-ray model, the fused-ray model and the
+direction-dependent model are interchangeable.
 
-File format: a JSON object with ``"format": "deixis.model"``, ``"version": 1``, ``"kind"`` (which
-class reads it) and plain values (degrees at the edge). :func:`load_model` reads a file or a preset
-name; :func:`register_kind` lets each model class announce its kind.
+The estimator family (:class:`ErrorModel`), in scikit-learn's manner without depending on it
+    ``__init__`` stores hyper-parameters only, each under its own name, so :meth:`~ErrorModel.get_params`,
+    :meth:`~ErrorModel.set_params` and :func:`clone` need no per-model code; ``fit(joints, targets, *, up,
+    arm, subjects=None, target_ids=None)`` is the same on every model (batched postures, see
+    :mod:`deixis.model.batch`), validates, learns attributes ending in ``_`` and returns ``self``; use
+    before fitting raises :class:`~deixis.errors.NotFittedError`; :meth:`~ErrorModel.required_joints` says
+    what a dataset must hold; ``distances_batch`` scores many postures at once and the resolver's
+    ``distances`` is its batch of one. A model that learns the person at hand (``adapts``) also has
+    ``reset``, ``update`` and ``stream`` (labelled gestures, one at a time).
+File format
+    A JSON object with ``"format": "deixis.model"``, ``"version": 1``, ``"kind"`` (which class reads it),
+    the hyper-parameters under their names and the learned values (degrees at the edge where said).
+    :func:`deixis.model.io.read_model_file` picks the class from a fixed table of kinds; each class's
+    ``from_dict`` checks every field through :class:`ModelFields`, so a malformed file is one
+    :class:`~deixis.errors.DataFormatError` naming the file and the field.
 """
 
 from __future__ import annotations
 
-import json
+import copy
+import inspect
+import math
 import os
-import tempfile
-from collections.abc import Callable
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, Self, TypeVar, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from deixis.errors import DataFormatError, InputError
+from deixis.errors import DataFormatError, InputError, NotFittedError
+from deixis.geometry.rays import as_points
+from deixis.model.batch import JointArrays, joints_of_pose, ray_joints
+from deixis.outputs import write_json
+from deixis.skeleton.joints import Joint
 from deixis.skeleton.pose import Pose
 
 __all__ = [
     "FORMAT",
-    "METRICS",
+    "VERSION",
+    "ErrorModel",
+    "ModelFields",
     "PointingModel",
-    "chi_threshold",
-    "load_model",
-    "read_model_file",
-    "register_kind",
-    "write_json_atomic",
+    "Stream",
+    "clone",
 ]
 
 FORMAT = "deixis.model"
-#: ``mahalanobis``: covariance diag(sigma^2) (or full), unitless. ``paper``: the paper's literal
-#: S = diag(sigma) with angles and sigmas in degrees (D then has units of sqrt(degrees)).
-METRICS = ("mahalanobis", "paper")
+VERSION = 1
 
 
 @runtime_checkable
 class PointingModel(Protocol):
-    """The interface the resolver uses."""
+    """The interface the resolver (and the ROS node, the gesture and RGB-D pipelines) uses."""
 
     @property
     def rays(self) -> tuple[str, ...]:
         """The rays (``elbow-hand``...) this model reads from a pose."""
+        ...
+
+    @property
+    def dof(self) -> int:
+        """Dimensions of the residual: the chi-square degrees of freedom of ``D^2`` (2 per ray)."""
         ...
 
     def distances(
@@ -56,113 +76,384 @@ class PointingModel(Protocol):
         """Distances ``D`` of shape ``(n_points,)``; ``inf`` for points behind the hand."""
         ...
 
+    def update(self, pose: Pose, target: ArrayLike, *, arm: str = "right") -> bool:
+        """Learn from one labelled gesture (``pose`` pointed at ``target`` ``(3,)``); False when the
+        model does not learn, or the gesture cannot teach it (a failed gesture)."""
+        ...
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (see module docstring)."""
         ...
 
 
-def chi_threshold(dof: int, d_thresh: float = 2.0) -> float:
-    """The distance threshold in ``dof`` dimensions with the coverage ``d_thresh`` has in two.
+class Stream(Protocol):
+    """Scores the postures of one person in order and learns from labels between them (``stream``)."""
 
-    ``D <= 2`` holds ``1 - exp(-2) = 86.5%`` of a 2-D Gaussian; this returns the ``D`` that holds the
-    same share of a ``dof``-dimensional one (chi-square quantile).
-    """
-    from scipy.stats import chi2
+    def distances(self, row: int) -> NDArray[np.float64]:
+        """Distances ``(n_candidates,)`` of posture ``row`` with what was learned so far."""
+        ...
 
-    if dof == 2:
-        return float(d_thresh)
-    coverage = float(chi2.cdf(d_thresh**2, 2))
-    return float(np.sqrt(chi2.ppf(coverage, dof)))
+    def update(self, row: int, target: int) -> bool:
+        """Learn that posture ``row`` pointed at candidate ``target``; False if it teaches nothing."""
+        ...
 
 
-_KINDS: dict[str, Callable[[dict[str, Any]], PointingModel]] = {}
+class _Fixed:
+    """The stream of a model that does not learn: every row's distances, computed at once."""
+
+    def __init__(self, distances: NDArray[np.float64]) -> None:
+        self._d = distances
+
+    def distances(self, row: int) -> NDArray[np.float64]:
+        out: NDArray[np.float64] = self._d[row]
+        return out
+
+    def update(self, row: int, target: int) -> bool:
+        return False
 
 
-def register_kind(kind: str, reader: Callable[[dict[str, Any]], PointingModel]) -> None:
-    """Register ``reader(data) -> model`` for files whose ``"kind"`` is ``kind``."""
-    _KINDS[kind] = reader
+class ErrorModel:
+    """Base of the estimator family (module docstring). Subclasses define ``kind``, ``rays``, ``fit``,
+    ``distances_batch``, ``to_dict`` and ``from_dict``."""
+
+    #: The ``"kind"`` of this class's files.
+    kind: ClassVar[str] = ""
+
+    if TYPE_CHECKING:
+
+        @property
+        def rays(self) -> tuple[str, ...]:
+            """The rays this model reads (a hyper-parameter of multi-ray models)."""
+            ...
+
+    # -- hyper-parameters -----------------------------------------------------------------------------
+    @classmethod
+    def param_names(cls) -> tuple[str, ...]:
+        """The names of the ``__init__`` arguments, which are also the attributes holding them."""
+        sig = inspect.signature(cls.__init__)
+        names = []
+        for name, p in sig.parameters.items():
+            if name == "self":
+                continue
+            if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+                raise TypeError(f"{cls.__name__}.__init__ must name its parameters, not take *{name}")
+            names.append(name)
+        return tuple(names)
+
+    def get_params(self) -> dict[str, Any]:
+        """The hyper-parameters, by name (what :func:`clone` passes to ``__init__``)."""
+        return {name: getattr(self, name) for name in self.param_names()}
+
+    def set_params(self, **params: Any) -> Self:
+        """Set hyper-parameters by name (checked when the model is next fitted); returns ``self``."""
+        known = self.param_names()
+        for name, value in params.items():
+            if name not in known:
+                raise InputError(
+                    f"{type(self).__name__} has no parameter {name!r}; its parameters: {', '.join(known)}"
+                )
+            setattr(self, name, value)
+        return self
+
+    # -- fitted state ---------------------------------------------------------------------------------
+    @property
+    def is_fitted(self) -> bool:
+        """Whether learned attributes (names ending in ``_``) are set."""
+        return any(k.endswith("_") and not k.startswith("_") for k in vars(self))
+
+    def _check_fitted(self) -> None:
+        if not self.is_fitted:
+            raise NotFittedError(
+                f"this {type(self).__name__} is not fitted yet: call fit(...) first{self._not_fitted_hint}"
+            )
+
+    _not_fitted_hint: ClassVar[str] = ""
+
+    # -- what it reads --------------------------------------------------------------------------------
+    @property
+    def dof(self) -> int:
+        """Dimensions of the residual (the chi-square degrees of freedom of ``D^2``): 2 per ray."""
+        return 2 * len(self.rays)
+
+    def required_joints(self, arm: str = "right") -> frozenset[Joint]:
+        """The joints a posture must have for this model, pointing with ``arm`` (its rays' ends, and
+        what else it reads, such as the shoulders of a body frame)."""
+        return ray_joints(self.rays, arm)
+
+    # -- learning and scoring -------------------------------------------------------------------------
+    def fit(
+        self,
+        joints: JointArrays,
+        targets: ArrayLike,
+        *,
+        up: ArrayLike = (0.0, 0.0, 1.0),
+        arm: str = "right",
+        subjects: ArrayLike | None = None,
+        target_ids: ArrayLike | None = None,
+    ) -> Self:
+        """Learn from postures ``joints`` (joint -> ``(n, 3)``) pointing at ``targets`` ``(n, 3)``.
+
+        ``subjects`` (n,) names each row's person (models that learn how people differ need it);
+        ``target_ids`` (n,) names each row's target (models with per-target statistics need it).
+        """
+        raise NotImplementedError
+
+    def distances_batch(
+        self,
+        joints: JointArrays,
+        points: ArrayLike,
+        *,
+        up: ArrayLike | None = None,
+        arm: str = "right",
+        correction: bool = True,
+        target_ids: Sequence[str] | None = None,
+    ) -> NDArray[np.float64]:
+        """Distances ``(n, m)`` of ``points`` ``(n, m, 3)`` or ``(m, 3)``; ``inf`` behind a hand.
+
+        ``up`` defaults to the one of the training data; ``target_ids`` (m,) names the candidates, for
+        models with per-target statistics.
+        """
+        raise NotImplementedError
+
+    def distances(
+        self, pose: Pose, points: ArrayLike, *, arm: str = "right", correction: bool = True
+    ) -> NDArray[np.float64]:
+        """``D`` for every point ``(n_points, 3)`` (the resolver's interface): a batch of one."""
+        pts = as_points(points).reshape(-1, 3)
+        out: NDArray[np.float64] = self.distances_batch(
+            joints_of_pose(pose), pts, up=pose.up, arm=arm, correction=correction
+        )[0]
+        return out
+
+    @property
+    def adapts(self) -> bool:
+        """Whether the model learns the person at hand from labelled gestures (``update``)."""
+        return False
+
+    def reset(self) -> Self:
+        """Forget the person at hand (nothing, for a model that does not adapt)."""
+        return self
+
+    def update(self, pose: Pose, target: ArrayLike, *, arm: str = "right") -> bool:
+        """Learn from one labelled gesture; a model that does not adapt learns nothing (False)."""
+        return False
+
+    def stream(
+        self,
+        joints: JointArrays,
+        points: ArrayLike,
+        *,
+        up: ArrayLike | None = None,
+        arm: str = "right",
+        target_ids: Sequence[str] | None = None,
+    ) -> Stream:
+        """A :class:`Stream` over the postures ``joints`` of one person and candidates ``points``."""
+        return _Fixed(self.distances_batch(joints, points, up=up, arm=arm, target_ids=target_ids))
+
+    # -- persistence ----------------------------------------------------------------------------------
+    def _header(self) -> dict[str, Any]:
+        return {"format": FORMAT, "version": VERSION, "kind": self.kind}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form: header, hyper-parameters, learned values (see module docstring)."""
+        raise NotImplementedError
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "model") -> Self:
+        """Inverse of :meth:`to_dict`; ``source`` (the file) names the input in every error."""
+        raise NotImplementedError
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the model as JSON, atomically; returns the path."""
+        return write_json(path, self.to_dict())
+
+    def __repr__(self) -> str:
+        params = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({params})"
 
 
-def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
-    """Write ``data`` as JSON to ``path`` through a temporary file and a rename (never half-written)."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2)
-            fh.write("\n")
-        Path(tmp).chmod(0o644)
-        Path(tmp).replace(target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+M = TypeVar("M", bound=ErrorModel)
 
 
-def read_model_file(path: str | os.PathLike[str]) -> PointingModel:
-    """Read a model JSON file written by any model's ``save``."""
-    p = Path(path)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DataFormatError(f"{p}: no such model file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise DataFormatError(f"{p}: not a readable JSON model file ({err})") from err
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise DataFormatError(f'{p}: not a deixis model file (expected "format": "{FORMAT}")')
-    kind = data.get("kind")
-    if kind not in _KINDS:
-        _load_builtin_kinds()
-    if kind not in _KINDS:
-        raise DataFormatError(f"{p}: unknown model kind {kind!r}; known: {', '.join(sorted(_KINDS))}")
-    try:
-        return _KINDS[kind](data)
-    except (KeyError, TypeError, ValueError) as err:
-        raise DataFormatError(f"{p}: malformed {kind} model ({err})") from err
+def clone(model: M) -> M:
+    """A new, unfitted model with the hyper-parameters of ``model`` (copied, so none is shared)."""
+    params = {k: copy.deepcopy(v) for k, v in model.get_params().items()}
+    return type(model)(**params)
 
 
-def _load_builtin_kinds() -> None:
-    # Importing the modules registers their kinds.
-    import importlib
+# -- reading files ----------------------------------------------------------------------------------------
+_MISSING: Any = object()
 
-    for module in (
-        "deixis.model.angular",
-        "deixis.model.fused",
-        "deixis.model.directional",
-        "deixis.model.adaptive",
-    ):
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:59] + "…"
+
+
+class ModelFields:
+    """Typed reads of a model file's fields: every failure is one :class:`DataFormatError` that starts
+    with ``source`` (the file) and names the field (``per_target.T1.std_deg``)."""
+
+    def __init__(self, data: Any, source: str, *, prefix: str = "") -> None:
+        if not isinstance(data, Mapping):
+            where = f"field {prefix.rstrip('.')!r}: " if prefix else ""
+            raise DataFormatError(f"{source}: {where}expected a JSON object, got {type(data).__name__}")
+        self.data = data
+        self.source = source
+        self.prefix = prefix
+
+    def error(
+        self, key: str, expected: str, value: Any = _MISSING, *, got: str | None = None
+    ) -> DataFormatError:
+        """The error for field ``key``: what was expected, and what arrived (``value``, or ``got``)."""
+        if got is None:
+            got = "it is missing" if value is _MISSING else f"got {_shown(value)}"
+        return DataFormatError(f"{self.source}: field {self.prefix + key!r}: expected {expected}, {got}")
+
+    def get(self, key: str, default: Any = _MISSING, *, expected: str = "a value") -> Any:
+        if key in self.data:
+            return self.data[key]
+        if default is _MISSING:
+            raise self.error(key, expected)
+        return default
+
+    def check_units(self, units: str) -> None:
+        """Refuse a file whose ``"units"`` says its numbers are in other units than ``units``."""
+        value = self.data.get("units", units)
+        if value != units:
+            raise self.error("units", repr(units), value)
+
+    def text(self, key: str, default: Any = _MISSING) -> str:
+        value = self.get(key, default, expected="text")
+        if not isinstance(value, str):
+            raise self.error(key, "text", value)
+        return value
+
+    def flag(self, key: str, default: Any = _MISSING) -> bool:
+        value = self.get(key, default, expected="true or false")
+        if not isinstance(value, bool):
+            raise self.error(key, "true or false", value)
+        return value
+
+    def integer(self, key: str, default: Any = _MISSING, *, lo: int = 0, hi: int = 2**53) -> int:
+        expected = f"an integer in {lo}..{hi}"
+        value = self.get(key, default, expected=expected)
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise self.error(key, expected, value)
+        return value
+
+    def number(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        lo: float = -math.inf,
+        hi: float = math.inf,
+        lo_open: bool = False,
+        optional: bool = False,
+    ) -> float:
+        """A finite number in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``)."""
+        bracket = "(" if lo_open else "["
+        expected = f"a finite number in {bracket}{lo:g}, {hi:g}]" + (" or null" if optional else "")
+        value = self.get(key, default, expected=expected)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(key, expected, value)
+        x = float(value)
+        if not math.isfinite(x) or x > hi or x < lo or (lo_open and x == lo):
+            raise self.error(key, expected, value)
+        return x
+
+    def optional_number(self, key: str, default: Any = _MISSING, **bounds: Any) -> float | None:
+        """:meth:`number`, or None for a ``null`` (or a missing field whose default is None)."""
+        value = self.get(key, default, expected="a number or null")
+        if value is None:
+            return None
+        return self.number(key, value, optional=True, **bounds)
+
+    def array(
+        self,
+        key: str,
+        shape: tuple[int, ...],
+        default: Any = _MISSING,
+        *,
+        bound: float = 1e6,
+        positive: bool = False,
+    ) -> NDArray[np.float64]:
+        """Finite numbers of ``shape`` with magnitudes up to ``bound`` (and above 0 with ``positive``)."""
+        dims = " x ".join(str(s) for s in shape)
+        expected = f"{dims} finite {'positive ' if positive else ''}numbers of magnitude <= {bound:g}"
+        value = self.get(key, default, expected=expected)
+        if not _numbers_only(value):
+            raise self.error(key, expected, value)
         try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as err:
-            if err.name != module:
-                raise
+            out = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise self.error(key, expected, value) from None
+        if out.shape != shape:
+            raise self.error(key, expected, value, got=f"got shape {out.shape}" if out.ndim else None)
+        if not np.all(np.isfinite(out)) or np.any(np.abs(out) > bound) or (positive and np.any(out <= 0)):
+            raise self.error(key, expected, value)
+        return out
+
+    def covariance(
+        self, key: str, size: int, default: Any = _MISSING, *, bound: float = 1e6, tolerance: float = 0.0
+    ) -> NDArray[np.float64]:
+        """A symmetric ``size x size`` matrix whose eigenvalues are positive (above ``-tolerance``
+        times the largest, for the state of a filter that may have become nearly singular)."""
+        out = self.array(key, (size, size), default, bound=bound)
+        expected = f"a symmetric positive definite {size} x {size} matrix"
+        if not np.allclose(out, out.T, rtol=1e-9, atol=1e-15):
+            raise self.error(key, expected, got="got a matrix that is not symmetric")
+        eig = np.linalg.eigvalsh(0.5 * (out + out.T))
+        floor = -tolerance * max(float(np.max(np.abs(eig))), 1e-300) if tolerance else 0.0
+        if (tolerance and np.min(eig) < floor) or (not tolerance and np.min(eig) <= 0):
+            raise self.error(key, expected, got=f"got a matrix with eigenvalue {float(np.min(eig)):.3g}")
+        return out
+
+    def direction(self, key: str, default: Any = _MISSING) -> NDArray[np.float64]:
+        """A unit 3-vector (given as any non-zero finite vector)."""
+        v = self.array(key, (3,), default)
+        norm = float(np.linalg.norm(v))
+        if not norm > 1e-12:
+            raise self.error(key, "a non-zero 3-vector", self.data.get(key))
+        out: NDArray[np.float64] = v / norm
+        return out
+
+    def rays(self, key: str) -> list[str]:
+        value = self.get(key, expected="a list of ray names")
+        if not isinstance(value, list) or not value or not all(isinstance(r, str) for r in value):
+            raise self.error(key, "a non-empty list of ray names", value)
+        return list(value)
+
+    def strings(self, key: str, default: Any = _MISSING) -> list[str]:
+        value = self.get(key, default, expected="a list of text")
+        if not isinstance(value, list) or not all(isinstance(r, str) for r in value):
+            raise self.error(key, "a list of text", value)
+        return list(value)
+
+    def child(self, key: str, default: Any = _MISSING) -> ModelFields:
+        """The fields of the object ``key`` (``{}`` when missing and ``default`` is ``{}``)."""
+        value = self.get(key, default, expected="a JSON object")
+        return ModelFields(value, self.source, prefix=f"{self.prefix}{key}.")
+
+    def names(self) -> list[str]:
+        return [str(k) for k in self.data]
+
+    def params(self, check: Any) -> None:
+        """Run a model's ``_check_params`` on the parameters read, naming the file in its error."""
+        try:
+            check()
+        except InputError as err:
+            raise DataFormatError(f"{self.source}: {err}") from None
 
 
-def load_model(spec: str | os.PathLike[str], *, metric: str | None = None) -> PointingModel:
-    """A model from a preset name (``NI-Elbow-Hand/T2``) or a JSON file path.
-
-    ``metric`` overrides the metric of single-ray angular models (``mahalanobis`` or ``paper``).
-    """
-    from deixis.model.angular import AngularErrorModel
-    from deixis.model.presets import preset_row
-
-    text = str(spec)
-    try:
-        preset_row(text)
-        is_preset = True
-    except InputError:
-        is_preset = False
-    if is_preset:
-        model: PointingModel = AngularErrorModel.from_preset(text)
-    elif Path(text).suffix.lower() == ".json" or Path(text).exists():
-        model = read_model_file(text)
-    else:
-        raise InputError(
-            f"unknown model {text!r}: expected a model JSON file or a preset such as 'NI-Elbow-Hand' or "
-            f"'NI-Head-Hand/T2' (see `deixis presets`)"
-        )
-    if metric is not None:
-        if not isinstance(model, AngularErrorModel):
-            raise InputError(f"metric {metric!r} applies to single-ray angular models only")
-        model = model.with_metric(metric)
-    return model
+def _numbers_only(value: Any) -> bool:
+    """Whether ``value`` is a number or (nested) lists of numbers, booleans and text excluded."""
+    stack = [value]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, list):
+            stack.extend(item)
+        elif isinstance(item, bool) or not isinstance(item, int | float):
+            return False
+    return True

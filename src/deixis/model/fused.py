@@ -16,48 +16,57 @@ single corrected ray cannot do. Targets that lie on one line of sight from the p
 nearly the same angles in every ray, so they stay ambiguous, as they should.
 
 ``D^2`` has ``2k`` degrees of freedom (:attr:`FusedErrorModel.dof`): thresholds that mean "86% of
-true targets" are ``D <= 2`` for one ray but larger for several; :func:`chi_threshold` gives them.
+true targets" are ``D <= 2`` for one ray but larger for several;
+:func:`deixis.model.metric.chi_threshold` gives them.
 """
 
 from __future__ import annotations
 
-import os
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from deixis.errors import InputError, NotFittedError
+from deixis.errors import InputError
 from deixis.geometry.rays import RaySpec, as_points, unit
-from deixis.model.base import FORMAT, chi_threshold, register_kind, write_json_atomic
-from deixis.model.directional import (
-    BatchDistances,
+from deixis.model.base import ErrorModel, ModelFields
+from deixis.model.batch import (
+    BODY_FRAME_JOINTS,
     JointArrays,
-    _array,
-    _check_fit_inputs,
     body_frames,
+    check_alpha,
+    check_error_bound,
+    check_fit_inputs,
+    check_origin,
     check_ray_params,
     direction_features,
+    left_out,
     n_features,
     ray_angles,
+    ray_joints,
+    ray_tuple,
     ridge,
     training_rows,
 )
+from deixis.skeleton.joints import Joint
 
-__all__ = ["DEFAULT_FUSED_RAYS", "FusedErrorModel", "chi_threshold"]
+__all__ = ["DEFAULT_FUSED_RAYS", "FusedErrorModel"]
+
+#: Bound on the magnitude of a file's coefficients and covariances (radians): far beyond any pointing.
+_BOUND = 100.0
 
 #: A ray set that every full-arm-plus-head tracker (and ATHCC) has.
 DEFAULT_FUSED_RAYS = ("elbow-hand", "head-hand", "head-index", "shoulder-index")
 
 
-class FusedErrorModel(BatchDistances):
+class FusedErrorModel(ErrorModel):
     """Joint Gaussian error model of several rays (module docstring).
 
     Parameters
     ----------
     rays : sequence of str
-        The rays to stack, e.g. ``("elbow-hand", "head-index")``.
+        The rays to stack, e.g. ``("elbow-hand", "head-index")`` (stored as a tuple).
     degree : int
         Degree of the direction-dependent mean (0: a constant mean per ray and angle).
     alpha : float
@@ -74,9 +83,11 @@ class FusedErrorModel(BatchDistances):
     coef_ : ndarray of shape (n_features, 2 * n_rays)
     covariance_ : ndarray of shape (2 * n_rays, 2 * n_rays)
     n_samples_ : int
+    up_ : ndarray of shape (3,)
     """
 
-    kind = "fused"
+    kind: ClassVar[str] = "fused"
+    rays: tuple[str, ...]
 
     def __init__(
         self,
@@ -88,7 +99,7 @@ class FusedErrorModel(BatchDistances):
         origin: str = "head",
         max_error_deg: float | None = 60.0,
     ) -> None:
-        self.rays_param = tuple(rays)
+        self.rays = ray_tuple(rays)
         self.degree = degree
         self.alpha = alpha
         self.shrinkage = shrinkage
@@ -96,15 +107,17 @@ class FusedErrorModel(BatchDistances):
         self.max_error_deg = max_error_deg
 
     def _check_params(self) -> None:
-        check_ray_params("a fused model", self.rays_param, self.degree, 6, self.shrinkage)
+        check_ray_params("a fused model", self.rays, self.degree, 6, self.shrinkage)
+        check_alpha("alpha", self.alpha)
+        check_origin(self.origin)
+        check_error_bound(self.max_error_deg)
 
-    @property
-    def rays(self) -> tuple[str, ...]:
-        return tuple(RaySpec.parse(r).name for r in self.rays_param)
-
-    @property
-    def dof(self) -> int:
-        return 2 * len(self.rays_param)
+    def required_joints(self, arm: str = "right") -> frozenset[Joint]:
+        """The rays' joints, and with a direction-dependent mean the body frame's."""
+        joints = ray_joints(self.rays, arm)
+        if self.degree > 0:
+            joints |= {*BODY_FRAME_JOINTS, check_origin(self.origin)}
+        return joints
 
     def fit(
         self,
@@ -114,17 +127,25 @@ class FusedErrorModel(BatchDistances):
         up: ArrayLike = (0.0, 0.0, 1.0),
         arm: str = "right",
         subjects: ArrayLike | None = None,
-    ) -> FusedErrorModel:
-        """Learn from postures ``joints`` (joint -> ``(n, 3)``) pointing at ``targets`` ``(n, 3)``."""
+        target_ids: ArrayLike | None = None,
+    ) -> Self:
+        """Learn from postures ``joints`` (joint -> ``(n, 3)``) pointing at ``targets`` ``(n, 3)``.
+
+        ``subjects`` and ``target_ids`` are accepted like every model's and not used.
+        """
         self._check_params()
-        js, t = _check_fit_inputs(joints, targets)
+        js, t = check_fit_inputs(joints, targets, model=type(self).__name__)
         angles, front = ray_angles(js, self.rays, t[:, None, :], up, arm=arm)
         a, f = angles[:, 0], front[:, 0]
         ok = training_rows(a, f, self.max_error_deg)
         q = a.shape[1]
         p = n_features(self.degree)
         if ok.sum() < max(q + p + 1, 3):
-            raise InputError(f"need at least {max(q + p + 1, 3)} usable trials, got {int(ok.sum())}")
+            why = left_out(a, f, self.max_error_deg)
+            raise InputError(
+                f"need at least {max(q + p + 1, 3)} usable trials, got {int(ok.sum())}"
+                + (f" ({why})" if why else "")
+            )
         if self.degree > 0:
             origins, rot = body_frames(js, up, origin=self.origin)
             x = direction_features(origins[ok], rot[ok], t[ok][:, None, :], self.degree)[:, 0]
@@ -139,10 +160,6 @@ class FusedErrorModel(BatchDistances):
         self.n_samples_ = int(ok.sum())
         self.up_ = unit(up, "up vector")
         return self
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "coef_"):
-            raise NotFittedError("this FusedErrorModel is not fitted yet: call fit(...) first")
 
     def predict_mean(
         self, joints: JointArrays, points: ArrayLike, up: ArrayLike | None = None
@@ -166,6 +183,7 @@ class FusedErrorModel(BatchDistances):
         up: ArrayLike | None = None,
         arm: str = "right",
         correction: bool = True,
+        target_ids: Sequence[str] | None = None,
     ) -> NDArray[np.float64]:
         """Distances ``(n, m)`` of ``points`` ``(n, m, 3)`` or ``(m, 3)``; ``inf`` behind a hand."""
         self._check_fitted()
@@ -180,10 +198,8 @@ class FusedErrorModel(BatchDistances):
     def to_dict(self) -> dict[str, Any]:
         self._check_fitted()
         return {
-            "format": FORMAT,
-            "version": 1,
-            "kind": self.kind,
-            "rays": list(self.rays),
+            **self._header(),
+            "rays": [RaySpec.parse(r).name for r in self.rays],
             "degree": self.degree,
             "alpha": self.alpha,
             "shrinkage": self.shrinkage,
@@ -198,34 +214,23 @@ class FusedErrorModel(BatchDistances):
         }
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> FusedErrorModel:
-        """Inverse of :meth:`to_dict`."""
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "model") -> Self:
+        """Inverse of :meth:`to_dict`; a malformed ``data`` is a :class:`DataFormatError` naming the
+        field (``source`` names the file)."""
+        f = ModelFields(data, source)
+        f.check_units("radians")
         model = cls(
-            [str(r) for r in data["rays"]],
-            degree=int(data.get("degree", 0)),
-            alpha=float(data.get("alpha", 1e-3)),
-            shrinkage=float(data.get("shrinkage", 0.0)),
-            origin=str(data.get("origin", "head")),
-            max_error_deg=data.get("max_error_deg"),
+            f.rays("rays"),
+            degree=f.integer("degree", 0, hi=6),
+            alpha=f.number("alpha", 1e-3, lo=0.0, hi=1e6),
+            shrinkage=f.number("shrinkage", 0.0, lo=0.0, hi=1.0),
+            origin=f.text("origin", "head"),
+            max_error_deg=f.optional_number("max_error_deg", None, lo=0.0, hi=180.0, lo_open=True),
         )
-        model._check_params()
+        f.params(model._check_params)
         q = model.dof
-        model.coef_ = _array(data["coef"], (n_features(model.degree), q), "coef")
-        model.covariance_ = _array(data["covariance"], (q, q), "covariance")
-        if not np.allclose(model.covariance_, model.covariance_.T) or np.any(
-            np.linalg.eigvalsh(model.covariance_) <= 0
-        ):
-            raise ValueError("covariance must be symmetric positive definite")
-        model.n_samples_ = int(data.get("n_samples", 0))
-        model.up_ = unit(data.get("up", (0.0, 0.0, 1.0)), "up vector")
+        model.coef_ = f.array("coef", (n_features(model.degree), q), bound=_BOUND)
+        model.covariance_ = f.covariance("covariance", q, bound=_BOUND)
+        model.n_samples_ = f.integer("n_samples", 0)
+        model.up_ = f.direction("up", [0.0, 0.0, 1.0])
         return model
-
-    def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the model as JSON (atomically)."""
-        write_json_atomic(path, self.to_dict())
-
-    def __repr__(self) -> str:
-        return f"FusedErrorModel(rays={self.rays!r}, degree={self.degree})"
-
-
-register_kind("fused", FusedErrorModel.from_dict)

@@ -193,6 +193,6 @@ def load_intrinsics(path: str | os.PathLike[str]) -> Intrinsics:
 
 def save_intrinsics(path: str | os.PathLike[str], intrinsics: Intrinsics) -> None:
     """Write the simple JSON form (atomically)."""
-    from deixis.model.base import write_json_atomic
+    from deixis.outputs import write_json
 
-    write_json_atomic(path, intrinsics.to_dict())
+    write_json(path, intrinsics.to_dict())

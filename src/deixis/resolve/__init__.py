@@ -1,7 +1,15 @@
 """Target resolution (paper Sec. 5): candidates, distances, decisions, probabilities, questions."""
 
 from deixis.resolve.candidates import Candidates
-from deixis.resolve.decide import CandidateScore, Resolution, ResolverConfig, decide, probabilities, resolve
+from deixis.resolve.decide import (
+    CandidateScore,
+    Resolution,
+    ResolverConfig,
+    decide,
+    decide_batch,
+    probabilities,
+    resolve,
+)
 from deixis.resolve.question import clarification_question
 
 __all__ = [
@@ -11,6 +19,7 @@ __all__ = [
     "ResolverConfig",
     "clarification_question",
     "decide",
+    "decide_batch",
     "probabilities",
     "resolve",
 ]

@@ -19,7 +19,10 @@ shows the sweep behind it.
 
 Models over several rays (``model.dof > 2``): ``d_thresh`` and ``none_distance`` keep their 2-D
 meaning — the share of true targets inside (86.5% for 2) — and are converted to the distance with the
-same coverage in ``dof`` dimensions (:func:`deixis.model.base.chi_threshold`).
+same coverage in ``dof`` dimensions (:func:`deixis.model.metric.chi_threshold`).
+
+One implementation: :func:`decide_batch` applies the rule to many trials at once (the evaluation's
+case); :func:`decide` and :func:`resolve` are its batch of one.
 
 Probabilities: each candidate's likelihood is ``exp(-D^2 / 2)`` (a Gaussian in the corrected angles;
 its normalising constant is shared by all candidates of one model), and an explicit "none of these"
@@ -30,20 +33,36 @@ Probabilities are the likelihoods normalised over the candidates plus "none".
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from deixis.errors import GeometryError, InputError
 from deixis.geometry.rays import Ray
-from deixis.model.base import PointingModel, chi_threshold
+from deixis.model.base import PointingModel
+from deixis.model.metric import chi_threshold
 from deixis.resolve.candidates import Candidates
 from deixis.skeleton.pose import Pose
 
-__all__ = ["RULES", "CandidateScore", "Decision", "Resolution", "ResolverConfig", "decide", "resolve"]
+__all__ = [
+    "DECISIONS",
+    "RULES",
+    "CandidateScore",
+    "Decision",
+    "Decisions",
+    "Resolution",
+    "ResolverConfig",
+    "decide",
+    "decide_batch",
+    "probabilities",
+    "probabilities_batch",
+    "resolve",
+]
 
 Decision = Literal["none", "unique", "ambiguous"]
+#: The decisions, in the order of their codes in :class:`Decisions` (0, 1, 2).
+DECISIONS: tuple[Decision, ...] = ("none", "unique", "ambiguous")
 Rule = Literal["ratio", "threshold", "probability"]
 RULES: tuple[Rule, ...] = ("ratio", "threshold", "probability")
 
@@ -135,44 +154,93 @@ class Resolution:
         }
 
 
-def probabilities(distances: NDArray[np.float64], none_distance: float) -> tuple[NDArray[np.float64], float]:
-    """Normalised likelihoods ``exp(-D^2/2)`` of the candidates and of "none" (see module docstring)."""
+class Decisions(NamedTuple):
+    """The decision rule applied to many trials at once (:func:`decide_batch`)."""
+
+    #: ``(n_trials,)``: 0 = none, 1 = unique, 2 = ambiguous (the index into :data:`DECISIONS`).
+    decision: NDArray[np.int8]
+    #: ``(n_trials,)``: the nearest candidate, -1 when every candidate is behind the hand.
+    best: NDArray[np.int64]
+    #: ``(n_trials, n_candidates)``: the candidates' probabilities.
+    probabilities: NDArray[np.float64]
+    #: ``(n_trials,)``: the probability of "none of these".
+    p_none: NDArray[np.float64]
+    #: ``(n_trials, n_candidates)``: the candidates an ambiguous decision asks about (False elsewhere).
+    ambiguous: NDArray[np.bool_]
+
+
+def probabilities_batch(
+    distances: NDArray[np.float64], none_distance: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Normalised likelihoods ``exp(-D^2/2)`` of the candidates ``(n, m)`` and of "none" ``(n,)``."""
     d = np.asarray(distances, dtype=np.float64)
-    logl = np.where(np.isfinite(d), -0.5 * d**2, -np.inf)
+    finite = np.isfinite(d)
+    logl = np.where(finite, -0.5 * np.where(finite, d, 0.0) ** 2, -np.inf)
     log_none = -0.5 * none_distance**2
-    top = max(float(np.max(logl)) if logl.size else -np.inf, log_none)
-    w = np.exp(logl - top)
-    w_none = float(np.exp(log_none - top))
-    total = float(w.sum()) + w_none
-    return w / total, w_none / total
+    top = np.maximum(np.max(logl, axis=1, initial=-np.inf), log_none)
+    w = np.exp(logl - top[:, None])
+    w_none = np.exp(log_none - top)
+    total = w.sum(axis=1) + w_none
+    return w / total[:, None], w_none / total
+
+
+def probabilities(distances: NDArray[np.float64], none_distance: float) -> tuple[NDArray[np.float64], float]:
+    """:func:`probabilities_batch` for one trial: candidates ``(m,)`` and "none" (see module docstring)."""
+    probs, p_none = probabilities_batch(np.asarray(distances, dtype=np.float64).reshape(1, -1), none_distance)
+    return probs[0], float(p_none[0])
+
+
+def decide_batch(distances: NDArray[np.float64], config: ResolverConfig = ResolverConfig()) -> Decisions:
+    """Apply the decision rule (module docstring) to the distances ``(n_trials, n_candidates)``.
+
+    The one implementation of the rule: :func:`decide` is its batch of one.
+    """
+    d = np.asarray(distances, dtype=np.float64)
+    if d.ndim != 2 or d.shape[1] == 0:
+        raise InputError(f"expected distances of shape (n_trials, n_candidates), got {d.shape}")
+    n, m = d.shape
+    finite = np.isfinite(d)
+    probs, p_none = probabilities_batch(d, config.none_d)
+    order = np.argsort(d, axis=1, kind="stable")
+    rows = np.arange(n)
+    best = np.where(finite[rows, order[:, 0]], order[:, 0], -1).astype(np.int64)
+    d1 = d[rows, order[:, 0]]
+    d2 = d[rows, order[:, 1]] if m > 1 else np.full(n, np.inf)
+    decision = np.zeros(n, dtype=np.int8)
+    if config.rule == "probability":
+        p_best = np.where(best >= 0, probs[rows, np.maximum(best, 0)], 0.0)
+        is_none = (best < 0) | (p_none >= p_best)
+        decision[~is_none & (p_best >= config.p_unique)] = 1
+        decision[~is_none & (p_best < config.p_unique)] = 2
+        amb = (probs >= config.p_min) & (decision == 2)[:, None]
+    else:
+        count = np.sum(d <= config.d_thresh, axis=1)
+        decision[count == 1] = 1
+        several = count >= 2
+        if config.rule == "threshold":
+            decision[several] = 2
+        else:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ratio = np.where(d2 > 0, d1 / np.where(d2 > 0, d2, 1.0), 1.0)
+            decision[several & (ratio > config.ratio)] = 2
+            decision[several & (ratio <= config.ratio)] = 1
+        amb = (d <= config.d_thresh) & (decision == 2)[:, None]
+    return Decisions(decision, best, probs, p_none, amb)
 
 
 def decide(
     distances: NDArray[np.float64], config: ResolverConfig = ResolverConfig()
 ) -> tuple[Decision, int | None, NDArray[np.float64], float]:
-    """Apply the decision rule to per-candidate ``distances``.
+    """Apply the decision rule to one trial's per-candidate ``distances`` ``(n_candidates,)``.
 
-    Returns ``(decision, index of the chosen/best candidate or None, probabilities, p_none)``.
+    Returns ``(decision, index of the chosen/best candidate or None when the decision is none,
+    probabilities, p_none)``.
     """
-    d = np.asarray(distances, dtype=np.float64)
-    probs, p_none = probabilities(d, config.none_d)
-    order = np.argsort(d, kind="stable")
-    best = int(order[0]) if d.size and np.isfinite(d[order[0]]) else None
-    if config.rule == "probability":
-        if best is None or p_none >= probs[best]:
-            return "none", None, probs, p_none
-        if probs[best] >= config.p_unique:
-            return "unique", best, probs, p_none
-        return "ambiguous", best, probs, p_none
-    under = d[order][d[order] <= config.d_thresh]
-    if under.size == 0:
-        return "none", None, probs, p_none
-    if under.size == 1:
-        return "unique", best, probs, p_none
-    if config.rule == "threshold":
-        return "ambiguous", best, probs, p_none
-    ratio = under[0] / under[1] if under[1] > 0 else 1.0
-    return ("ambiguous" if ratio > config.ratio else "unique"), best, probs, p_none
+    d = np.asarray(distances, dtype=np.float64).reshape(1, -1)
+    out = decide_batch(d, config)
+    decision = DECISIONS[int(out.decision[0])]
+    best = None if decision == "none" else int(out.best[0])
+    return decision, best, out.probabilities[0], float(out.p_none[0])
 
 
 def resolve(
@@ -193,7 +261,7 @@ def resolve(
     from deixis.resolve.question import clarification_question
 
     arm = arm or pose.pointing_arm()
-    dof = int(getattr(model, "dof", 2))
+    dof = model.dof
     if dof != 2:
         # D_thresh is given with its 2-D meaning (the share of true targets it keeps); a model over
         # several rays gets the threshold with the same coverage in its dimension.

@@ -1,9 +1,10 @@
-"""The fast scoring kernel: angular Mahalanobis distance of every cloud point, fused in one pass.
+"""The fast scoring kernel of the angular model: ``D`` of every cloud point, fused in one pass.
 
 :func:`angular_distances` (numba, compiled on first use and cached) and :func:`angular_distances_numpy`
 (the plain reference) compute the same thing: for each point, transform to the hand frame, take
-(theta, psi), subtract the mean, and return ``D`` (``inf`` behind the hand). Conventions:
-:mod:`deixis.geometry`; metrics: :mod:`deixis.model.angular`.
+(theta, psi), subtract the mean, and return ``D`` (``inf`` behind the hand). It lives beside the model
+that uses it (:class:`deixis.model.angular.AngularErrorModel`, for clouds of 4096 points and more).
+Conventions: :mod:`deixis.geometry`; metrics: :mod:`deixis.model.metric`.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from deixis.geometry.angles import angles_from_points
-from deixis.model.angular import mahalanobis
+from deixis.model.metric import mahalanobis
 
 __all__ = ["angular_distances", "angular_distances_numpy"]
 
