@@ -2,10 +2,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from deixis.errors import GeometryError, InputError
 from deixis.model import AngularErrorModel
-from deixis.resolve import Candidates, ResolverConfig, decide, probabilities, resolve
+from deixis.resolve import Candidates, ResolverConfig, decide, decide_batch, probabilities, resolve
 from deixis.skeleton import Pose
 
 from strategies import rotations
@@ -52,6 +53,70 @@ def test_decision_rules(distances, rule, expected, best):
     assert decision == expected
     assert idx == best or expected == "none"
     assert np.isclose(probs.sum() + p_none, 1.0)
+
+
+def reference_decision(d: list[float], cfg: ResolverConfig) -> tuple[str, int | None, list[float], float]:
+    """The rule of the module docstring, written out for one trial in plain Python (an independent
+    reference for the one numpy implementation)."""
+    import math
+
+    logl = [-0.5 * x * x if math.isfinite(x) else -math.inf for x in d]
+    log_none = -0.5 * cfg.none_d**2
+    top = max([*logl, log_none])
+    w = [math.exp(v - top) for v in logl]
+    w_none = math.exp(log_none - top)
+    total = sum(w) + w_none
+    probs, p_none = [v / total for v in w], w_none / total
+    order = sorted(range(len(d)), key=lambda i: d[i])
+    best = order[0] if math.isfinite(d[order[0]]) else None
+    if cfg.rule == "probability":
+        if best is None or p_none >= probs[best]:
+            return "none", None, probs, p_none
+        return ("unique" if probs[best] >= cfg.p_unique else "ambiguous"), best, probs, p_none
+    under = [d[i] for i in order if d[i] <= cfg.d_thresh]
+    if not under:
+        return "none", None, probs, p_none
+    if len(under) == 1:
+        return "unique", best, probs, p_none
+    if cfg.rule == "threshold":
+        return "ambiguous", best, probs, p_none
+    ratio = under[0] / under[1] if under[1] > 0 else 1.0
+    return ("ambiguous" if ratio > cfg.ratio else "unique"), best, probs, p_none
+
+
+distance_arrays = hnp.arrays(
+    np.float64,
+    st.tuples(st.integers(1, 6), st.integers(1, 6)),
+    elements=st.one_of(st.floats(0.0, 6.0), st.just(np.inf)),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(distance_arrays, st.sampled_from(["ratio", "threshold", "probability"]), st.floats(0.5, 3.0))
+def test_the_batch_rule_matches_the_plain_reference_and_decide_is_its_batch_of_one(d, rule, d_thresh):
+    cfg = ResolverConfig(d_thresh=d_thresh, rule=rule, none_distance=2.5)  # type: ignore[arg-type]
+    out = decide_batch(d, cfg)
+    names = ("none", "unique", "ambiguous")
+    for i in range(d.shape[0]):
+        ref, ref_best, ref_probs, ref_none = reference_decision(d[i].tolist(), cfg)
+        assert names[out.decision[i]] == ref
+        assert np.allclose(out.probabilities[i], ref_probs) and np.isclose(out.p_none[i], ref_none)
+        if ref_best is not None:  # ties: any candidate at the least distance
+            assert d[i, out.best[i]] == d[i, ref_best]
+        elif np.all(np.isinf(d[i])):
+            assert out.best[i] == -1
+        single = decide(d[i], cfg)
+        assert single[0] == ref and (single[1] is None) == (ref == "none")
+        assert np.array_equal(single[2], out.probabilities[i])
+
+
+def test_the_ambiguous_set_is_what_the_resolution_asks_about():
+    d = np.array([[1.0, 1.2, 5.0], [0.3, 4.0, 5.0]])
+    out = decide_batch(d, ResolverConfig())
+    assert out.decision.tolist() == [2, 1]
+    assert out.ambiguous.tolist() == [[True, True, False], [False, False, False]]
+    with pytest.raises(InputError, match="n_candidates"):
+        decide_batch(np.zeros((2, 0)))
 
 
 def test_probability_rule():

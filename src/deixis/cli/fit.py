@@ -42,7 +42,7 @@ def register(app: typer.Typer) -> None:
         import numpy as np
         from rich.markup import escape
 
-        from deixis.analysis.evaluate import DEFAULT_RAY, fit_model
+        from deixis.analysis.evaluate import fit_model
         from deixis.cli.common import echo_json
         from deixis.data.trials import read_trials
         from deixis.model.angular import AngularErrorModel
@@ -51,7 +51,7 @@ def register(app: typer.Typer) -> None:
         # Before any work: the model must not land on one of the dataset's files.
         check_output(out, inputs=[dataset, *dataset.iterdir()], option="--out")
         ds = read_trials(dataset)
-        model = fit_model(ds, kind=kind, rays=ray or [DEFAULT_RAY], per_target=per_target, degree=degree)
+        model = fit_model(ds, kind=kind, rays=ray or None, per_target=per_target, degree=degree)
         model.save(out)
         data = model.to_dict()
         if json_out:

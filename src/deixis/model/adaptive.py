@@ -35,7 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import InputError
 from deixis.geometry.rays import RaySpec, as_points, unit
-from deixis.model.base import ErrorModel, ModelFields, Stream
+from deixis.model.base import ErrorModel, Stream
 from deixis.model.batch import (
     BODY_FRAME_JOINTS,
     JointArrays,
@@ -56,6 +56,7 @@ from deixis.model.batch import (
     row_labels,
     training_rows,
 )
+from deixis.model.fields import ModelFields
 from deixis.skeleton.joints import Joint
 from deixis.skeleton.pose import Pose
 

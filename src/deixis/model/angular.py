@@ -39,8 +39,9 @@ from deixis.errors import InputError
 from deixis.geometry.angles import angles_from_points
 from deixis.geometry.frames import FRAMES, Frame, hand_frames
 from deixis.geometry.rays import RaySpec, as_points, unit
-from deixis.model.base import ErrorModel, ModelFields
+from deixis.model.base import ErrorModel
 from deixis.model.batch import JointArrays, check_fit_inputs, check_ray, left_out, ray_angles, row_labels
+from deixis.model.fields import ModelFields
 from deixis.model.metric import Metric, check_metric, mahalanobis
 from deixis.model.presets import preset_row
 from deixis.skeleton.pose import Pose

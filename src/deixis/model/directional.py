@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import InputError
 from deixis.geometry.rays import RaySpec, unit
-from deixis.model.base import ErrorModel, ModelFields
+from deixis.model.base import ErrorModel
 from deixis.model.batch import (
     BODY_FRAME_JOINTS,
     JointArrays,
@@ -54,6 +54,7 @@ from deixis.model.batch import (
     ridge,
     training_rows,
 )
+from deixis.model.fields import ModelFields
 from deixis.skeleton.joints import Joint
 
 __all__ = ["DirectionalErrorModel"]

@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import InputError
 from deixis.geometry.rays import RaySpec, as_points, unit
-from deixis.model.base import ErrorModel, ModelFields
+from deixis.model.base import ErrorModel
 from deixis.model.batch import (
     BODY_FRAME_JOINTS,
     JointArrays,
@@ -49,6 +49,7 @@ from deixis.model.batch import (
     ridge,
     training_rows,
 )
+from deixis.model.fields import ModelFields
 from deixis.skeleton.joints import Joint
 
 __all__ = ["DEFAULT_FUSED_RAYS", "FusedErrorModel"]
