@@ -144,7 +144,7 @@ def test_a_dataset_with_only_a_head_and_a_fingertip():
     assert {m.name for m in ev.methods} == {"uncorrected", "perpendicular", "paper", "per-target"}
     skipped = dict(ev.skipped)
     assert set(skipped) == {"directional:head-index", "fused", "fused-directional", "adaptive:head-index"}
-    assert "left_shoulder, right_shoulder" in skipped["directional:head-index"]
+    assert "left_shoulder, right_shoulder (its body frame)" in skipped["directional:head-index"]
     assert "needs at least 2 of its rays" in skipped["fused"] and "has 1: head-index" in skipped["fused"]
     assert "right_shoulder" in skipped["adaptive:head-index"]
     with pytest.raises(InputError, match=r"no method applies.*fused: needs at least 2 of its rays"):

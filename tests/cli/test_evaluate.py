@@ -127,7 +127,10 @@ def test_methods_that_cannot_apply_are_listed_with_the_reason(tmp_path):
     result = CliRunner().invoke(app, ["evaluate", str(small), "--ray", "head-index", "--markdown", str(md)])
     assert result.exit_code == 0, result.output
     assert "skipped fused: needs at least 2 of its rays" in " ".join(result.stdout.split())
-    assert "- skipped directional:head-index: needs joint(s) left_shoulder, right_shoulder" in md.read_text()
+    assert (
+        "- skipped directional:head-index: needs joint(s) left_shoulder, right_shoulder (its body"
+        in md.read_text()
+    )
     data = json.loads(
         CliRunner().invoke(app, ["evaluate", str(small), "--ray", "head-index", "--json"]).stdout
     )
@@ -161,3 +164,12 @@ def test_fixed_model_notes_print_user_text_as_written(folder, tmp_path):
     assert result.exit_code == 0, result.output
     flat = " ".join(result.stdout.split())
     assert "(targets [bold]T00[/bold]" in flat and "scored with the pooled statistics" in flat
+
+
+def test_a_figures_folder_of_other_files_is_refused_before_any_work(folder, tmp_path, capsys):
+    figs = tmp_path / "figs"
+    figs.mkdir()
+    (figs / "notes.txt").write_text("mine")
+    code, _, err = run_main(["evaluate", str(folder), "--figures", str(figs)], capsys)
+    assert code == 1 and "holds files deixis did not write (notes.txt)" in err
+    assert (figs / "notes.txt").read_text() == "mine"

@@ -278,7 +278,9 @@ def evaluate(
         your own. Methods whose model needs joints the dataset lacks are skipped (see ``skipped``).
     model : PointingModel, optional
         Evaluate this fitted model on the whole dataset instead of cross-validating (``cv`` ignored);
-        its version without correction and the ``perpendicular`` baseline run beside it.
+        its version without correction, its per-target statistics (if it has any for this dataset's
+        targets) and the ``perpendicular`` baseline run beside it. An adaptive model starts from its
+        population state for every person (``reset``), as in cross-validation.
     cv : {"subject", "none"}
         ``subject``: leave one subject out. ``none`` without ``model``: fit and test on all trials
         (optimistic; for comparison only).
@@ -426,6 +428,15 @@ def _evaluate_fixed(
 
 
 # -- fitting from a dataset ---------------------------------------------------------------------------------
+#: ``deixis fit``'s model of each kind, for its rays, ``per_target`` and ``degree``.
+_TEMPLATES: Mapping[str, Callable[[tuple[str, ...], bool, int | None], ErrorModel]] = {
+    "angular": lambda r, pt, deg: AngularErrorModel(r[0], per_target=pt),
+    "directional": lambda r, pt, deg: DirectionalErrorModel(r[0], degree=1 if deg is None else deg),
+    "fused": lambda r, pt, deg: FusedErrorModel(r, degree=0 if deg is None else deg),
+    "adaptive": lambda r, pt, deg: AdaptiveErrorModel(r, degree=1 if deg is None else deg),
+}
+
+
 def _source(dataset: TrialsDataset) -> str:
     return textwrap.shorten(dataset.meta.source, 80, placeholder=" …") or "trials dataset"
 
@@ -440,10 +451,10 @@ def fit_model(
 ) -> ErrorModel:
     """Fit a model of ``kind`` to every row of ``dataset`` (the paper's Sec. 5 statistics for ``angular``).
 
-    ``angular`` and ``directional`` take one ray (default :data:`DEFAULT_RAY`); ``fused`` and ``adaptive``
-    several. ``per_target``
-    (``angular`` only) also learns the statistics of every target (the columns of Tables 1-2).
-    ``degree`` sets the direction features' degree (defaults: directional 1, fused 0, adaptive 1).
+    ``angular`` and ``directional`` take one ray (default :data:`DEFAULT_RAY`); ``fused`` and
+    ``adaptive`` several. ``per_target`` (``angular`` only) also learns the statistics of every target
+    (the columns of Tables 1-2). ``degree`` sets the direction features' degree (defaults: directional
+    1, fused 0, adaptive 1).
     """
     if kind not in KINDS:
         raise InputError(f"unknown model kind {kind!r}; expected one of {', '.join(KINDS)}")
@@ -453,7 +464,7 @@ def fit_model(
     if per_target and kind != "angular":
         raise InputError("--per-target applies to the angular kind only")
     rows = Rows.of(dataset)
-    template = _template(kind, tuple(names), per_target, degree)
+    template = _TEMPLATES[kind](tuple(names), per_target, degree)
     missing = template.required_joints(rows.arm) - frozenset(dataset.joints)
     if missing:
         raise InputError(
@@ -464,15 +475,3 @@ def fit_model(
     if isinstance(model, AngularErrorModel):
         model.source_ = f"{model.source_} ({_source(dataset)})"
     return model
-
-
-_TEMPLATES: Mapping[str, Callable[[tuple[str, ...], bool, int | None], ErrorModel]] = {
-    "angular": lambda r, pt, deg: AngularErrorModel(r[0], per_target=pt),
-    "directional": lambda r, pt, deg: DirectionalErrorModel(r[0], degree=1 if deg is None else deg),
-    "fused": lambda r, pt, deg: FusedErrorModel(r, degree=0 if deg is None else deg),
-    "adaptive": lambda r, pt, deg: AdaptiveErrorModel(r, degree=1 if deg is None else deg),
-}
-
-
-def _template(kind: str, rays: tuple[str, ...], per_target: bool, degree: int | None) -> ErrorModel:
-    return _TEMPLATES[kind](rays, per_target, degree)

@@ -31,7 +31,12 @@ from deixis.errors import InputError, MissingDependencyError
 from deixis.outputs import atomic_file, staged_directory
 from deixis.resolve.decide import decide_batch, probabilities_batch
 
-__all__ = ["confusion_figure", "evaluation_figures", "reliability_figure", "targets_figure"]
+__all__ = ["confusion_figure", "evaluation_figures", "is_figure", "reliability_figure", "targets_figure"]
+
+
+def is_figure(name: str) -> bool:
+    """Whether a file of that name may be in a figures folder (an older run's): a PNG."""
+    return name.endswith(".png")
 
 
 def _pyplot() -> Any:
@@ -97,7 +102,7 @@ def reliability_figure(evaluation: Evaluation, path: str | os.PathLike[str], *, 
     ax.set_ylabel("share that was the true target", fontsize=8)
     ax.set_title("Reliability of the probabilities", fontsize=9)
     ax.tick_params(labelsize=7)
-    ax.legend(fontsize=5, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     hist.set_yscale("log")
     hist.set_xlim(0, 1)
     hist.set_xlabel("probability given", fontsize=8)
@@ -180,8 +185,8 @@ def confusion_figure(
     fig, ax = plt.subplots(figsize=(size + 1.0, size))
     image = ax.imshow(shown, cmap="viridis", vmin=0.0, vmax=1.0)
     labels = [_plain(t) for t in evaluation.target_ids]
-    ax.set_yticks(range(n), labels, fontsize=5)
-    ax.set_xticks(range(shown.shape[1]), labels + (["behind"] if behind else []), fontsize=5, rotation=90)
+    ax.set_yticks(range(n), labels, fontsize=6)
+    ax.set_xticks(range(shown.shape[1]), labels + (["behind"] if behind else []), fontsize=6, rotation=90)
     ax.set_ylabel("true target", fontsize=8)
     ax.set_xlabel("nearest candidate", fontsize=8)
     ax.set_title(_plain(f"{method.key}: confusion (rows sum to 1)"), fontsize=9)
@@ -197,7 +202,7 @@ def evaluation_figures(
     all (:func:`deixis.outputs.staged_directory`); returns the files' final paths."""
     target = Path(folder)
     names: list[str] = []
-    with staged_directory(target, names=lambda name: name.endswith(".png")) as tmp:
+    with staged_directory(target, names=is_figure) as tmp:
         reliability_figure(evaluation, tmp / "reliability.png", dpi=dpi)
         names.append("reliability.png")
         for m in evaluation.methods:

@@ -48,7 +48,7 @@ from deixis.geometry.rays import RaySpec, unit
 from deixis.model.adaptive import AdaptiveErrorModel
 from deixis.model.angular import AngularErrorModel
 from deixis.model.base import ErrorModel
-from deixis.model.batch import JointArrays, check_fit_inputs, joint_positions, row_labels
+from deixis.model.batch import JointArrays, check_fit_inputs, joint_positions, ray_joints, row_labels
 from deixis.model.directional import DirectionalErrorModel
 from deixis.model.fused import FusedErrorModel
 from deixis.skeleton.joints import Joint
@@ -354,11 +354,15 @@ def plan(
             skipped.append((method.key, str(err)))
             return
         if missing:
+            of_rays = missing & ray_joints(method.template.rays, arm)
+            why = [f"{joints_text(of_rays)} (its rays)"] if of_rays else []
+            if missing - of_rays:
+                why.append(f"{joints_text(missing - of_rays)} (its body frame)")
             skipped.append(
                 (
                     method.key,
-                    f"needs joint(s) {joints_text(missing)}, which the dataset lacks (it has "
-                    f"{joints_text(have)})",
+                    f"needs joint(s) {' and '.join(why)}, which the dataset lacks "
+                    f"(it has {joints_text(have)})",
                 )
             )
             return

@@ -154,7 +154,9 @@ def register(app: typer.Typer) -> None:
         if len(files) == 2 and files[0][0].resolve() == files[1][0].resolve():
             raise OutputError(f"--markdown and --csv name the same file {files[0][0]}")
         if figures is not None:
-            check_output(figures, kind="folder", inputs=inputs, option="--figures")
+            from deixis.analysis.evaluation_figures import is_figure
+
+            check_output(figures, kind="folder", inputs=inputs, option="--figures", names=is_figure)
             for path, option in files:
                 if path.resolve().is_relative_to(figures.resolve()):
                     raise OutputError(
