@@ -44,11 +44,18 @@ from deixis.analysis.protocol import (
 )
 from deixis.data.trials import TrialsDataset
 from deixis.errors import InputError
-from deixis.geometry.rays import RaySpec, unit
+from deixis.geometry.rays import MIN_RAY_LENGTH, RaySpec, unit
 from deixis.model.adaptive import AdaptiveErrorModel
 from deixis.model.angular import AngularErrorModel
 from deixis.model.base import ErrorModel
-from deixis.model.batch import JointArrays, check_fit_inputs, joint_positions, ray_joints, row_labels
+from deixis.model.batch import (
+    JointArrays,
+    check_fit_inputs,
+    check_ray,
+    joint_positions,
+    ray_joints,
+    row_labels,
+)
 from deixis.model.directional import DirectionalErrorModel
 from deixis.model.fused import FusedErrorModel
 from deixis.skeleton.joints import Joint
@@ -88,7 +95,7 @@ class PerpendicularBaseline(ErrorModel):
         origin = joint_positions(joints, spec.to_joint, arm)
         d = origin - start
         norm = np.linalg.norm(d, axis=1)
-        valid = norm >= 1e-3
+        valid = norm >= MIN_RAY_LENGTH
         direction = np.where(
             valid[:, None], d / np.where(valid, norm, 1.0)[:, None], np.array([1.0, 0.0, 0.0])
         )
@@ -109,6 +116,7 @@ class PerpendicularBaseline(ErrorModel):
         subjects: ArrayLike | None = None,
         target_ids: ArrayLike | None = None,
     ) -> Self:
+        check_ray("ray", self.ray)
         js, t = check_fit_inputs(joints, targets, model=type(self).__name__)
         true_d = self._dist(js, t[:, None, :], arm)[:, 0]
         true_d = true_d[np.isfinite(true_d)]

@@ -40,6 +40,7 @@ from deixis.model.fused import DEFAULT_FUSED_RAYS
 from deixis.model.metric import chi_threshold
 from deixis.resolve.decide import RULES, ResolverConfig, decide_batch
 from deixis.skeleton.joints import Joint
+from deixis.skeleton.pose import Pose
 
 __all__ = [
     "DEFAULT_CONFIG",
@@ -112,6 +113,7 @@ DEFAULT_CONFIG = EvalConfig()
 
 
 def top1_hits(distances: NDArray[np.float64], truth: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Per trial, whether the nearest candidate (in front of the hand) is the true one."""
     best = np.argmin(np.where(np.isfinite(distances), distances, np.inf), axis=1)
     hit: NDArray[np.bool_] = (best == truth) & np.isfinite(distances[np.arange(len(truth)), best])
     return hit
@@ -209,8 +211,6 @@ def score(
     learning from the labels the robot would get (module docstring); the others score all at once."""
     target_ids = list(ids) if per_target else None
     if not isinstance(model, ErrorModel):  # any PointingModel: one pose at a time
-        from deixis.skeleton.pose import Pose
-
         poses = (Pose({j: p[i] for j, p in rows.joints.items()}, up=rows.up) for i in range(rows.n))
         return np.stack(
             [model.distances(pose, points, arm=rows.arm, correction=correction) for pose in poses]
@@ -248,6 +248,8 @@ def available_rays(dataset: TrialsDataset) -> tuple[str, ...]:
 
 
 def check_ray(dataset: TrialsDataset, ray: str, *, default: bool = False) -> str:
+    """The canonical name of ``ray``, or an error listing the rays the dataset has (``default``: the
+    ray was not asked for, so the error says how to ask for another)."""
     name = RaySpec.parse(ray).name
     if not dataset.has_ray(name):
         have = ", ".join(available_rays(dataset)) or "none of the named rays"
@@ -257,4 +259,5 @@ def check_ray(dataset: TrialsDataset, ray: str, *, default: bool = False) -> str
 
 
 def joints_text(joints: frozenset[Joint]) -> str:
+    """Joint names for a message, sorted."""
     return ", ".join(sorted(j.value for j in joints))
