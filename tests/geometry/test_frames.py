@@ -41,7 +41,7 @@ def test_gravity_frame_vertical_ray_falls_back_without_nan():
 def test_axis_angle_frame_matches_scipy(d):
     z = np.array([0.0, 0.0, 1.0])
     axis = np.cross(z, d)
-    angle = np.arccos(np.clip(np.dot(z, d), -1, 1))
+    angle = np.arctan2(np.linalg.norm(axis), np.dot(z, d))  # arccos loses the angle of near-z rays
     if np.linalg.norm(axis) < 1e-12:
         expected = np.eye(3)
     else:
