@@ -1,123 +1,85 @@
 """Cross-validated evaluation of pointing error models on a trials dataset (paper Secs. 5 and 8).
 
-Protocol
-    Every trial is resolved against *every* target of the dataset as a point candidate (on ATHCC, 27
-    targets on a 3 x 3 x 3 grid 1 m apart). Leave-one-subject-out (``cv="subject"``): for each person,
-    the models are fitted on everyone else and tested on that person, so no one is scored by a model
-    that saw them. Or a fixed, already fitted model (``model=...``) scored on the whole dataset.
-    Frame datasets are first reduced to one posture per trial (the mean of its rows, see
-    :meth:`TrialsDataset.endpoints`).
-Methods (all in one run, so they share folds)
-    ``uncorrected``  the paper's distance without the mean correction (sigma from training);
-    ``perpendicular``  nearest target by perpendicular distance to the ray, scaled by the training
-    RMS so its decision rules have a 2-D Mahalanobis-like meaning;
-    ``paper``  the paper's corrected model: one global mean and sigma per ray (Sec. 5);
-    ``directional``  :class:`~deixis.model.directional.DirectionalErrorModel` (one ray);
-    ``fused``  :class:`~deixis.model.fused.FusedErrorModel`, constant mean, full covariance;
-    ``fused-directional``  the same with a direction-dependent mean;
-    ``adaptive``  :class:`~deixis.model.adaptive.AdaptiveErrorModel`, starting from the population
-    for each test person and updated, in the dataset's row order, from the true target of every trial
-    on which the robot *asked* (its decision under ``adapt_rule``, the ratio rule by default, was not
-    unique: the answer to the clarification question); each trial is scored before its own update.
-    ``adapt_labels="all"`` updates after every trial, ``"none"`` never.
-Decisions
-    Each method's distances go through the resolver's three rules (:mod:`deixis.resolve.decide`):
-    ``ratio`` and ``threshold`` with ``d_thresh`` (2 in two dimensions, the chi-square equivalent for
-    models with more, see :func:`~deixis.model.fused.chi_threshold`), and ``probability`` with
-    ``p_unique``. Probabilities are the resolver's (normalised ``exp(-D^2/2)``) with the "none of these"
-    hypothesis at the ``none_coverage`` quantile of the model's chi-square distribution.
+:func:`evaluate` runs the methods of :mod:`deixis.analysis.methods` under the protocol of
+:mod:`deixis.analysis.protocol`: leave-one-subject-out (``cv="subject"``), every method's template
+cloned and fitted on everyone else and tested on the person left out, so no one is scored by a model
+that saw them; or a fixed, already fitted model (``model=...``) scored on the whole dataset, with its own
+rays. Frame datasets are first reduced to one posture per trial (the mean of its rows, see
+:meth:`TrialsDataset.endpoints`). :func:`fit_model` fits one model to a whole dataset (``deixis fit``).
+
 Metrics (:class:`Metrics`)
     ``accuracy_top1`` (the nearest candidate is the true one), the rates of ``unique``, ``ambiguous``
     and ``none`` decisions, ``accuracy_unique`` (right among unique decisions), how often an ambiguous
-    set contains the truth, and calibration of the probabilities: the multi-class Brier score (over the
-    candidates and "none"), the expected calibration error of the top candidate's probability (10
-    equal-width bins), the log loss, and the mean top probability (``mean_confidence``; below
-    ``accuracy_top1`` means under-confident).
+    set contains the truth, and calibration of the probabilities (:mod:`deixis.analysis.calibration`):
+    the multi-class Brier score (over the candidates and "none"), the expected calibration error of the
+    top candidate's probability (10 equal-width bins), the log loss, and the mean top probability
+    (``mean_confidence``; below ``accuracy_top1`` means under-confident).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import textwrap
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from deixis.analysis.errors import angular_errors, perpendicular_distances
+from deixis.analysis.calibration import brier_score, expected_calibration_error, log_loss
+from deixis.analysis.methods import (
+    BUILTINS,
+    DEFAULT_METHODS,
+    METHODS,
+    Method,
+    PerpendicularBaseline,
+    SelectedModel,
+    plan,
+)
+from deixis.analysis.protocol import (
+    DEFAULT_CONFIG,
+    DEFAULT_RAY,
+    EvalConfig,
+    Rows,
+    available_rays,
+    check_ray,
+    headline_rule,
+    joints_text,
+    score,
+    top1_hits,
+)
 from deixis.data.trials import TrialsDataset
 from deixis.errors import InputError
-from deixis.geometry.angles import angles_from_points
-from deixis.geometry.frames import hand_frames
 from deixis.geometry.rays import RaySpec
-from deixis.model.adaptive import DEFAULT_ADAPTIVE_RAYS, AdaptiveErrorModel
+from deixis.model.adaptive import AdaptiveErrorModel
 from deixis.model.angular import AngularErrorModel
-from deixis.model.base import PointingModel
+from deixis.model.base import ErrorModel, PointingModel
 from deixis.model.directional import DirectionalErrorModel
-from deixis.model.fused import DEFAULT_FUSED_RAYS, FusedErrorModel, chi_threshold
-from deixis.resolve.decide import RULES, ResolverConfig
+from deixis.model.fused import FusedErrorModel
+from deixis.model.io import KINDS
+from deixis.resolve.decide import RULES, ResolverConfig, decide_batch
 
 __all__ = [
-    "BASELINES",
+    "DEFAULT_METHODS",
+    "DEFAULT_RAY",
+    "KINDS",
     "METHODS",
     "EvalConfig",
     "Evaluation",
+    "Method",
     "MethodResult",
     "Metrics",
-    "decide_batch",
+    "PerpendicularBaseline",
+    "SelectedModel",
+    "available_rays",
     "evaluate",
     "fit_model",
+    "headline_rule",
     "metrics_from_distances",
 ]
 
 Progress = Callable[[int, int, str], None]
-
-#: Methods that need one ray (evaluated for each ``--ray``), and the multi-ray ones.
-BASELINES = ("uncorrected", "perpendicular", "paper")
-SINGLE_RAY = (*BASELINES, "directional")
-MULTI_RAY = ("fused", "fused-directional", "adaptive")
-METHODS = (*SINGLE_RAY, *MULTI_RAY)
-
-_DECISION_NAMES = ("none", "unique", "ambiguous")
-
-
-@dataclass(frozen=True)
-class EvalConfig:
-    """Decision and protocol settings (module docstring)."""
-
-    d_thresh: float = 2.0
-    ratio: float = 0.5
-    p_unique: float = 0.95
-    p_min: float = 0.05
-    none_coverage: float = 0.99
-    aggregate: Literal["mean", "median", "last"] = "mean"
-    adapt_labels: Literal["asked", "all", "none"] = "asked"
-    adapt_rule: Literal["ratio", "threshold", "probability"] = "ratio"
-    fused_rays: tuple[str, ...] = DEFAULT_FUSED_RAYS
-    adaptive_rays: tuple[str, ...] = DEFAULT_ADAPTIVE_RAYS
-    directional_degree: int = 1
-    fused_degree: int = 1
-    adaptive_degree: int = 1
-
-    def __post_init__(self) -> None:
-        ResolverConfig(d_thresh=self.d_thresh, ratio=self.ratio, p_unique=self.p_unique, p_min=self.p_min)
-        if not 0.5 < self.none_coverage < 1:
-            raise InputError(f"none_coverage must be in (0.5, 1), got {self.none_coverage}")
-        if self.adapt_labels not in ("asked", "all", "none"):
-            raise InputError(f"adapt_labels must be 'asked', 'all' or 'none', got {self.adapt_labels!r}")
-
-    def resolver(self, rule: str, dof: int) -> ResolverConfig:
-        """The resolver settings for ``rule`` and a model whose ``D^2`` has ``dof`` dimensions."""
-        from scipy.stats import chi2
-
-        return ResolverConfig(
-            d_thresh=chi_threshold(dof, self.d_thresh),
-            rule=rule,  # type: ignore[arg-type]
-            ratio=self.ratio,
-            none_distance=float(np.sqrt(chi2.ppf(self.none_coverage, dof))),
-            p_unique=self.p_unique,
-            p_min=self.p_min,
-        )
 
 
 @dataclass(frozen=True)
@@ -144,7 +106,10 @@ class Metrics:
 
 @dataclass(frozen=True)
 class MethodResult:
-    """One method's results: a headline ``rule`` and every rule's :class:`Metrics`."""
+    """One method's results: a headline ``rule`` and every rule's :class:`Metrics`.
+
+    ``distances`` ``(n_trials, n_targets)`` are the scores behind them (for figures; not in ``to_dict``).
+    """
 
     name: str
     rays: tuple[str, ...]
@@ -154,6 +119,7 @@ class MethodResult:
     per_subject_top1: dict[str, float] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     per_target: dict[str, dict[str, float]] = field(default_factory=dict)
+    distances: NDArray[np.float64] | None = field(default=None, repr=False, compare=False)
 
     @property
     def ray(self) -> str:
@@ -184,7 +150,11 @@ class MethodResult:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """All methods' results on one dataset under one protocol."""
+    """All methods' results on one dataset under one protocol.
+
+    ``skipped`` lists ``(method, reason)`` for the methods that could not apply; ``target_ids`` and
+    ``truth`` (each trial's true target index) go with the methods' ``distances``.
+    """
 
     protocol: str
     n_trials: int
@@ -192,6 +162,9 @@ class Evaluation:
     n_subjects: int
     config: EvalConfig
     methods: tuple[MethodResult, ...]
+    skipped: tuple[tuple[str, str], ...] = ()
+    target_ids: tuple[str, ...] = ()
+    truth: NDArray[np.int64] | None = field(default=None, repr=False, compare=False)
 
     def method(self, name: str, ray: str | None = None) -> MethodResult:
         """The result of ``name`` (for ``ray``, if several)."""
@@ -209,81 +182,11 @@ class Evaluation:
             "n_subjects": self.n_subjects,
             "config": {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()},
             "methods": [m.to_dict() for m in self.methods],
+            "skipped": [{"method": k, "reason": r} for k, r in self.skipped],
         }
 
 
 # -- decisions and metrics --------------------------------------------------------------------------------
-def decide_batch(
-    distances: NDArray[np.float64], config: ResolverConfig
-) -> tuple[NDArray[np.int8], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    """:func:`deixis.resolve.decide` for many trials at once.
-
-    Parameters
-    ----------
-    distances : ndarray of shape (n_trials, n_candidates)
-
-    Returns
-    -------
-    decision : ndarray of shape (n_trials,)
-        0 = none, 1 = unique, 2 = ambiguous.
-    best : ndarray of shape (n_trials,)
-        Index of the nearest candidate, -1 when every candidate is behind the hand.
-    probabilities : ndarray of shape (n_trials, n_candidates)
-    p_none : ndarray of shape (n_trials,)
-    ambiguous : ndarray of shape (n_trials, n_candidates)
-        The candidates an ambiguous decision would ask about (False elsewhere).
-    """
-    d = np.asarray(distances, dtype=np.float64)
-    if d.ndim != 2 or d.shape[1] == 0:
-        raise InputError(f"expected distances of shape (n_trials, n_candidates), got {d.shape}")
-    n, m = d.shape
-    finite = np.isfinite(d)
-    logl = np.where(finite, -0.5 * np.where(finite, d, 0.0) ** 2, -np.inf)
-    log_none = -0.5 * config.none_d**2
-    top = np.maximum(np.max(logl, axis=1), log_none)
-    w = np.exp(logl - top[:, None])
-    w_none = np.exp(log_none - top)
-    total = w.sum(axis=1) + w_none
-    probs = w / total[:, None]
-    p_none = w_none / total
-    order = np.argsort(d, axis=1, kind="stable")
-    rows = np.arange(n)
-    best = np.where(finite[rows, order[:, 0]], order[:, 0], -1).astype(np.int64)
-    d1 = d[rows, order[:, 0]]
-    d2 = d[rows, order[:, 1]] if m > 1 else np.full(n, np.inf)
-    decision = np.zeros(n, dtype=np.int8)
-    if config.rule == "probability":
-        p_best = np.where(best >= 0, probs[rows, np.maximum(best, 0)], 0.0)
-        is_none = (best < 0) | (p_none >= p_best)
-        decision[~is_none & (p_best >= config.p_unique)] = 1
-        decision[~is_none & (p_best < config.p_unique)] = 2
-        amb = (probs >= config.p_min) & (decision == 2)[:, None]
-    else:
-        count = np.sum(d <= config.d_thresh, axis=1)
-        decision[count == 1] = 1
-        several = count >= 2
-        if config.rule == "threshold":
-            decision[several] = 2
-        else:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                ratio = np.where(d2 > 0, d1 / np.where(d2 > 0, d2, 1.0), 1.0)
-            decision[several & (ratio > config.ratio)] = 2
-            decision[several & (ratio <= config.ratio)] = 1
-        amb = (d <= config.d_thresh) & (decision == 2)[:, None]
-    return decision, best, probs, p_none, amb
-
-
-def _ece(confidence: NDArray[np.float64], correct: NDArray[np.bool_], bins: int = 10) -> float:
-    edges = np.linspace(0.0, 1.0, bins + 1)
-    idx = np.clip(np.digitize(confidence, edges[1:-1]), 0, bins - 1)
-    total = 0.0
-    for b in range(bins):
-        sel = idx == b
-        if np.any(sel):
-            total += abs(float(correct[sel].mean()) - float(confidence[sel].mean())) * sel.sum()
-    return total / max(len(confidence), 1)
-
-
 def metrics_from_distances(
     distances: NDArray[np.float64], truth: NDArray[np.int64], config: ResolverConfig
 ) -> Metrics:
@@ -298,10 +201,6 @@ def metrics_from_distances(
     correct = best == y
     unique = decision == 1
     ambiguous = decision == 2
-    onehot = np.zeros_like(probs)
-    onehot[rows, y] = 1.0
-    brier = float(np.mean(np.sum((probs - onehot) ** 2, axis=1) + p_none**2))
-    p_true = probs[rows, y]
     conf = np.where(best >= 0, probs[rows, np.maximum(best, 0)], 0.0)
 
     def share(mask: NDArray[np.bool_], of: NDArray[np.bool_]) -> float | None:
@@ -317,143 +216,17 @@ def metrics_from_distances(
         rate_wrong_unique=float((unique & ~correct).mean()),
         ambiguous_contains_true=share(amb[rows, y], ambiguous),
         mean_ambiguous_size=float(amb[ambiguous].sum(axis=1).mean()) if np.any(ambiguous) else None,
-        brier=brier,
-        ece=_ece(conf, correct),
-        log_loss=float(-np.mean(np.log(np.clip(p_true, 1e-12, 1.0)))),
+        brier=brier_score(probs, p_none, y),
+        ece=expected_calibration_error(conf, correct),
+        log_loss=log_loss(probs, p_none, y),
         mean_confidence=float(conf.mean()),
     )
-
-
-# -- scoring one fold -------------------------------------------------------------------------------------
-def _joints(ds: TrialsDataset) -> dict[Any, NDArray[np.float64]]:
-    return dict(ds.joints)
-
-
-def _arm(ds: TrialsDataset) -> str:
-    arms = {str(a) for a in ds.arms.tolist()}
-    if len(arms) != 1:
-        raise InputError("the models are fitted per pointing arm: evaluate a dataset with one arm at a time")
-    return arms.pop()
-
-
-def _candidate_angles(
-    ds: TrialsDataset, ray: str, points: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    origin, direction, ok = ds.ray_arrays(ray)
-    safe = np.where(ok[:, None], direction, np.array([1.0, 0.0, 0.0]))
-    rot = hand_frames(safe, ds.up)
-    angles, front = angles_from_points(np.broadcast_to(points, (ds.n_rows, *points.shape)), origin, rot)
-    return angles, front & ok[:, None]
-
-
-def _fit_angular(train: TrialsDataset, ray: str) -> AngularErrorModel:
-    angles, valid = angular_errors(train, ray)
-    if valid.sum() < 2:
-        raise InputError(f"fewer than 2 usable training trials for ray {ray!r}")
-    return AngularErrorModel(ray).fit(angles[valid])
-
-
-def _angular_distances(
-    model: AngularErrorModel, test: TrialsDataset, points: NDArray[np.float64], correction: bool
-) -> NDArray[np.float64]:
-    angles, front = _candidate_angles(test, model.ray, points)
-    d = model.distance_from_angles(angles, correction=correction)
-    return np.where(front, d, np.inf)
-
-
-def _perpendicular(
-    train: TrialsDataset | None, test: TrialsDataset, ray: str, points: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    def dist(ds: TrialsDataset, pts: NDArray[np.float64]) -> NDArray[np.float64]:
-        o, d, ok = ds.ray_arrays(ray)
-        safe = np.where(ok[:, None], d, np.array([1.0, 0.0, 0.0]))
-        out = perpendicular_distances(o, safe, pts)
-        return np.where(ok[:, None], out, np.inf)
-
-    ref = train if train is not None else test
-    true_d = dist(ref, ref.target_positions()[:, None, :])[:, 0]
-    true_d = true_d[np.isfinite(true_d)]
-    sigma = float(np.sqrt(np.mean(true_d**2) / 2.0)) if true_d.size else 1.0
-    return dist(test, points) / max(sigma, 1e-6)
-
-
-def _stream_adaptive(
-    model: AdaptiveErrorModel,
-    test: TrialsDataset,
-    points: NDArray[np.float64],
-    truth: NDArray[np.int64],
-    config: EvalConfig,
-) -> NDArray[np.float64]:
-    """Score each trial in row order, updating from the labels the robot would get (module docstring)."""
-    arm = _arm(test)
-    resolver = config.resolver(config.adapt_rule, model.dof)
-    out = np.empty((test.n_rows, points.shape[0]))
-    for subject in test.subjects:
-        model.reset()
-        rows = np.flatnonzero(test.subject == subject)
-        prep = model.prepare({j: p[rows] for j, p in test.joints.items()}, points, up=test.up, arm=arm)
-        for k, row in enumerate(rows):
-            d = model.distances_prepared(prep, [k])
-            out[row] = d[0]
-            if config.adapt_labels == "none":
-                continue
-            if config.adapt_labels == "asked":
-                decision = decide_batch(d, resolver)[0][0]
-                if decision == 1:
-                    continue
-            model.update_prepared(prep, k, int(truth[row]))
-    return out
-
-
-def _available_rays(ds: TrialsDataset, rays: Sequence[str]) -> tuple[str, ...]:
-    return tuple(RaySpec.parse(r).name for r in rays if ds.has_ray(r))
-
-
-def _score_method(
-    name: str,
-    ray: str | None,
-    train: TrialsDataset,
-    test: TrialsDataset,
-    points: NDArray[np.float64],
-    truth: NDArray[np.int64],
-    config: EvalConfig,
-) -> tuple[NDArray[np.float64], int]:
-    arm = _arm(train)
-    if name in ("uncorrected", "paper"):
-        assert ray is not None
-        model = _fit_angular(train, ray)
-        return _angular_distances(model, test, points, correction=name == "paper"), 2
-    if name == "perpendicular":
-        assert ray is not None
-        return _perpendicular(train, test, ray, points), 2
-    if name == "directional":
-        assert ray is not None
-        dm = DirectionalErrorModel(ray, degree=config.directional_degree)
-        dm.fit(_joints(train), train.target_positions(), up=train.up, arm=arm)
-        return dm.distances_batch(_joints(test), points, up=test.up, arm=arm), dm.dof
-    if name in ("fused", "fused-directional"):
-        rays = _available_rays(train, config.fused_rays)
-        fm = FusedErrorModel(rays, degree=0 if name == "fused" else config.fused_degree)
-        fm.fit(_joints(train), train.target_positions(), up=train.up, arm=arm)
-        return fm.distances_batch(_joints(test), points, up=test.up, arm=arm), fm.dof
-    if name == "adaptive":
-        rays = _available_rays(train, config.adaptive_rays)
-        am = AdaptiveErrorModel(rays, degree=config.adaptive_degree)
-        am.fit(_joints(train), train.target_positions(), up=train.up, arm=arm, subjects=train.subject)
-        return _stream_adaptive(am, test, points, truth, config), am.dof
-    raise InputError(f"unknown method {name!r}; expected one of {', '.join(METHODS)}")
-
-
-def _method_rays(name: str, ray: str | None, ds: TrialsDataset, config: EvalConfig) -> tuple[str, ...]:
-    if name in SINGLE_RAY:
-        assert ray is not None
-        return (RaySpec.parse(ray).name,)
-    return _available_rays(ds, config.adaptive_rays if name == "adaptive" else config.fused_rays)
 
 
 def _result(
     name: str,
     rays: tuple[str, ...],
+    rule: str,
     dof: int,
     distances: NDArray[np.float64],
     truth: NDArray[np.int64],
@@ -463,15 +236,11 @@ def _result(
     target_ids: Sequence[str] = (),
 ) -> MethodResult:
     by_rule: dict[str, Metrics] = {
-        rule: metrics_from_distances(distances, truth, config.resolver(rule, dof)) for rule in RULES
+        r: metrics_from_distances(distances, truth, config.resolver(r, dof)) for r in RULES
     }
-    best = np.argmin(np.where(np.isfinite(distances), distances, np.inf), axis=1)
-    hit = (best == truth) & np.isfinite(distances[np.arange(len(truth)), best])
+    hit = top1_hits(distances, truth)
     per_subject = {str(s): float(hit[subjects == s].mean()) for s in dict.fromkeys(subjects.tolist())}
-    rule = "ratio" if name in BASELINES else "probability"
-    if name == "adaptive":
-        rule = config.adapt_rule
-    decision = decide_batch(distances, config.resolver(rule, dof))[0]
+    decision = decide_batch(distances, config.resolver(rule, dof)).decision
     per_target = {}
     for k, tid in enumerate(target_ids):
         rows = truth == k
@@ -483,17 +252,17 @@ def _result(
                 "rate_wrong_unique": float(((decision == 1) & ~hit)[rows].mean()),
                 "rate_ambiguous": float((decision[rows] == 2).mean()),
             }
-    return MethodResult(name, rays, rule, dof, by_rule, per_subject, notes, per_target)
+    return MethodResult(name, rays, rule, dof, by_rule, per_subject, notes, per_target, distances)
 
 
 def evaluate(
     dataset: TrialsDataset,
     *,
-    rays: Sequence[str] = ("head-hand",),
-    methods: Sequence[str] | None = None,
+    rays: Sequence[str] | None = None,
+    methods: Sequence[str | Method] | None = None,
     model: PointingModel | None = None,
     cv: Literal["subject", "none"] = "subject",
-    config: EvalConfig = EvalConfig(),
+    config: EvalConfig = DEFAULT_CONFIG,
     progress: Progress | None = None,
 ) -> Evaluation:
     """Evaluate pointing models on ``dataset`` (module docstring).
@@ -501,14 +270,17 @@ def evaluate(
     Parameters
     ----------
     dataset : TrialsDataset
-    rays : sequence of str
-        Rays for the single-ray methods (each is evaluated for every ray).
-    methods : sequence of str, optional
-        Subset of :data:`METHODS` (default: all; the fused methods are skipped when the dataset has
-        fewer than two of their rays, the adaptive one when it has none).
+    rays : sequence of str, optional
+        Rays for the single-ray methods (each is evaluated for every ray); default :data:`DEFAULT_RAY`.
+        With ``model``, the baselines run on the model's own rays (default) or those given among them.
+    methods : sequence of str or Method, optional
+        Names from :data:`METHODS` (default :data:`DEFAULT_METHODS`), or :class:`Method` templates of
+        your own. Methods whose model needs joints the dataset lacks are skipped (see ``skipped``).
     model : PointingModel, optional
         Evaluate this fitted model on the whole dataset instead of cross-validating (``cv`` ignored);
-        the ``perpendicular`` baseline runs beside it.
+        its version without correction, its per-target statistics (if it has any for this dataset's
+        targets) and the ``perpendicular`` baseline run beside it. An adaptive model starts from its
+        population state for every person (``reset``), as in cross-validation.
     cv : {"subject", "none"}
         ``subject``: leave one subject out. ``none`` without ``model``: fit and test on all trials
         (optimistic; for comparison only).
@@ -516,162 +288,190 @@ def evaluate(
         ``progress(done, total, label)`` after each fold.
     """
     ds = dataset.endpoints(config.aggregate)
-    _arm(ds)
+    rows = Rows.of(ds)
     points = ds.target_points
-    truth = ds.target_index()
-    for r in rays:
-        if not ds.has_ray(r):
-            raise InputError(f"the dataset has no joints for ray {RaySpec.parse(r).name!r}")
+    ids = tuple(ds.target_ids)
     if model is not None:
-        return _evaluate_fixed(ds, model, rays, points, truth, config)
-    names = list(METHODS if methods is None else methods)
+        return _evaluate_fixed(ds, rows, model, rays, points, config)
+    names = list(DEFAULT_METHODS if methods is None else methods)
     for name in names:
-        if name not in METHODS:
+        if not isinstance(name, Method) and name not in BUILTINS:
             raise InputError(f"unknown method {name!r}; expected one of {', '.join(METHODS)}")
-    jobs: list[tuple[str, str | None]] = []
-    for name in names:
-        if name in SINGLE_RAY:
-            jobs.extend((name, r) for r in rays)
-        else:
-            avail = _method_rays(name, None, ds, config)
-            if len(avail) < (1 if name == "adaptive" else 2):
-                continue
-            jobs.append((name, None))
+    if any(isinstance(n, str) and BUILTINS[n].per_ray for n in names):
+        ray_names = [check_ray(ds, r) for r in rays] if rays else [check_ray(ds, DEFAULT_RAY, default=True)]
+    else:
+        ray_names = []
+    jobs, skipped = plan(names, ray_names, ds, rows.arm, config)
     if not jobs:
-        raise InputError("nothing to evaluate: no method applies to this dataset")
-    subjects = ds.subjects
+        reasons = "; ".join(f"{k}: {why}" for k, why in skipped)
+        raise InputError(f"nothing to evaluate: no method applies to this dataset ({reasons})")
+    people = rows.people
     if cv == "subject":
-        if len(subjects) < 2:
-            raise InputError(f"leave-one-subject-out needs at least 2 subjects, got {len(subjects)}")
-        folds = [(ds.subject != s, ds.subject == s) for s in subjects]
+        if len(people) < 2:
+            raise InputError(f"leave-one-subject-out needs at least 2 subjects, got {len(people)}")
+        folds = [rows.subjects == s for s in people]
         protocol = "leave-one-subject-out"
     elif cv == "none":
-        everyone = np.ones(ds.n_rows, dtype=bool)
-        folds = [(everyone, everyone)]
+        folds = [None]
         protocol = "fit and test on all trials (optimistic)"
     else:
         raise InputError(f"unknown cv {cv!r}; expected 'subject' or 'none'")
-    dist = {job: np.full((ds.n_rows, points.shape[0]), np.inf) for job in jobs}
-    dofs: dict[tuple[str, str | None], int] = {}
+    dist = [np.full((rows.n, points.shape[0]), np.inf) for _ in jobs]
+    dofs = [2] * len(jobs)
+    fitted_rays: list[tuple[str, ...]] = [j.template.rays for j in jobs]
+    choices: list[Counter[str]] = [Counter() for _ in jobs]
     total = len(folds) * len(jobs)
     done = 0
-    for train_mask, test_mask in folds:
-        train, test = ds.select(train_mask), ds.select(test_mask)
-        for job in jobs:
-            d, dof = _score_method(job[0], job[1], train, test, points, truth[test_mask], config)
-            dist[job][test_mask] = d
-            dofs[job] = dof
+    for test_mask in folds:
+        train = rows if test_mask is None else rows.select(~test_mask)
+        test = rows if test_mask is None else rows.select(test_mask)
+        for k, job in enumerate(jobs):
+            fitted = train.fit(job.template)
+            d = score(fitted, test, points, ids, config, correction=job.correction, per_target=job.per_target)
+            if test_mask is None:
+                dist[k][:] = d
+            else:
+                dist[k][test_mask] = d
+            dofs[k] = fitted.dof
+            fitted_rays[k] = fitted.rays
+            if isinstance(fitted, SelectedModel):
+                choices[k][fitted.choice_] += 1
             done += 1
             if progress is not None:
-                progress(done, total, f"{job[0]}{':' + job[1] if job[1] else ''}")
-    results = tuple(
-        _result(
-            job[0],
-            _method_rays(job[0], job[1], ds, config),
-            dofs[job],
-            dist[job],
-            truth,
-            ds.subject,
-            config,
-            (),
-            ds.target_ids,
+                progress(done, total, job.key)
+    results = []
+    for k, job in enumerate(jobs):
+        notes: tuple[str, ...] = ()
+        if choices[k]:
+            chosen = ", ".join(f"{c} ({n} of {len(folds)} folds)" for c, n in choices[k].most_common())
+            notes = (f"chosen inside each training fold: {chosen}",)
+        job_rays = fitted_rays[k] if not choices[k] else job.template.rays
+        rule = headline_rule(job.template, config)
+        results.append(
+            _result(job.name, job_rays, rule, dofs[k], dist[k], rows.truth, rows.subjects, config, notes, ids)
         )
-        for job in jobs
+    return Evaluation(
+        protocol,
+        ds.n_trials,
+        len(points),
+        len(people),
+        config,
+        tuple(results),
+        tuple(skipped),
+        ids,
+        rows.truth,
     )
-    return Evaluation(protocol, ds.n_trials, len(points), len(subjects), config, results)
 
 
 def _evaluate_fixed(
     ds: TrialsDataset,
+    rows: Rows,
     model: PointingModel,
-    rays: Sequence[str],
+    rays: Sequence[str] | None,
     points: NDArray[np.float64],
-    truth: NDArray[np.int64],
     config: EvalConfig,
 ) -> Evaluation:
-    arm = _arm(ds)
-    dof = int(getattr(model, "dof", 2))
-    if isinstance(model, AdaptiveErrorModel):
-        d = _stream_adaptive(model, ds, points, truth, config)
-    elif isinstance(model, AngularErrorModel):
-        d = _angular_distances(model, ds, points, correction=True)
-    elif hasattr(model, "distances_batch"):
-        d = model.distances_batch(_joints(ds), points, up=ds.up, arm=arm)
-    else:  # any PointingModel: one pose at a time
-        d = np.stack([model.distances(ds.pose(i), points, arm=arm) for i in range(ds.n_rows)])
-    kind = str(model.to_dict().get("kind", "model"))
-    ids = ds.target_ids
-    results = [_result(f"model ({kind})", tuple(model.rays), dof, d, truth, ds.subject, config, (), ids)]
-    if isinstance(model, AngularErrorModel):
-        d_unc = _angular_distances(model, ds, points, correction=False)
-        results.append(
-            _result("uncorrected", tuple(model.rays), 2, d_unc, truth, ds.subject, config, (), ids)
-        )
-    for r in rays:
-        results.append(
-            _result(
-                "perpendicular",
-                (RaySpec.parse(r).name,),
-                2,
-                _perpendicular(None, ds, r, points),
-                truth,
-                ds.subject,
-                config,
-                ("scaled by the RMS perpendicular distance of this dataset's own trials",),
-                ids,
+    ids = tuple(ds.target_ids)
+    model_rays = tuple(model.rays)
+    for r in model_rays:
+        check_ray(ds, r)
+    if isinstance(model, ErrorModel):
+        missing = model.required_joints(rows.arm) - frozenset(ds.joints)
+        if missing:
+            raise InputError(f"the model needs joint(s) {joints_text(missing)}, which the dataset lacks")
+    if rays:
+        chosen = tuple(RaySpec.parse(r).name for r in rays)
+        other = [r for r in chosen if r not in model_rays]
+        if other:
+            raise InputError(
+                f"the model reads {', '.join(model_rays)}, not {', '.join(other)}: the baselines beside a "
+                f"fixed model use its rays (leave out --ray)"
             )
-        )
-    return Evaluation("fixed model", ds.n_trials, len(points), len(ds.subjects), config, tuple(results))
+    else:
+        chosen = model_rays
+    kind = model.kind if isinstance(model, ErrorModel) else str(model.to_dict().get("kind", "model"))
+    rule = headline_rule(model, config)
+    name = f"model ({kind})"
+    runs: list[tuple[str, tuple[str, ...], str, int, NDArray[np.float64], tuple[str, ...]]] = []
+    pooled = score(model, rows, points, ids, config)
+    if isinstance(model, AngularErrorModel) and model.per_target_:
+        covered = model.per_target_coverage(ids)
+        if covered:
+            note = f"per-target statistics for {len(covered)} of the {len(ids)} targets; the others pooled"
+            d = score(model, rows, points, ids, config, per_target=True)
+            runs += [
+                (name, model_rays, rule, model.dof, pooled, ()),
+                (f"{name}, per target", model_rays, rule, model.dof, d, (note,)),
+            ]
+        else:
+            some = ", ".join(list(model.per_target_)[:5])
+            note = (
+                f"the model's per-target statistics (targets {some}...) name none of this dataset's targets: "
+                f"scored with the pooled statistics"
+            )
+            runs.append((name, model_rays, rule, model.dof, pooled, (note,)))
+    else:
+        runs.append((name, model_rays, rule, model.dof, pooled, ()))
+    d_unc = score(model, rows, points, ids, config, correction=False)
+    runs.append(("uncorrected", model_rays, rule, model.dof, d_unc, ()))
+    for r in chosen:
+        baseline = rows.fit(PerpendicularBaseline(r))
+        note = "scaled by the RMS perpendicular distance of this dataset's own trials"
+        runs.append(("perpendicular", (r,), "ratio", 2, score(baseline, rows, points, ids, config), (note,)))
+    results = tuple(
+        _result(n, r, rule_, dof, d, rows.truth, rows.subjects, config, notes, ids)
+        for n, r, rule_, dof, d, notes in runs
+    )
+    return Evaluation(
+        "fixed model", ds.n_trials, len(points), len(rows.people), config, results, (), ids, rows.truth
+    )
 
 
 # -- fitting from a dataset ---------------------------------------------------------------------------------
-KINDS = ("angular", "directional", "fused", "adaptive")
+#: ``deixis fit``'s model of each kind, for its rays, ``per_target`` and ``degree``.
+_TEMPLATES: Mapping[str, Callable[[tuple[str, ...], bool, int | None], ErrorModel]] = {
+    "angular": lambda r, pt, deg: AngularErrorModel(r[0], per_target=pt),
+    "directional": lambda r, pt, deg: DirectionalErrorModel(r[0], degree=1 if deg is None else deg),
+    "fused": lambda r, pt, deg: FusedErrorModel(r, degree=0 if deg is None else deg),
+    "adaptive": lambda r, pt, deg: AdaptiveErrorModel(r, degree=1 if deg is None else deg),
+}
+
+
+def _source(dataset: TrialsDataset) -> str:
+    return textwrap.shorten(dataset.meta.source, 80, placeholder=" …") or "trials dataset"
 
 
 def fit_model(
     dataset: TrialsDataset,
     *,
     kind: str = "angular",
-    rays: Sequence[str] = ("elbow-hand",),
+    rays: Sequence[str] | None = None,
     per_target: bool = False,
     degree: int | None = None,
-) -> PointingModel:
+) -> ErrorModel:
     """Fit a model of ``kind`` to every row of ``dataset`` (the paper's Sec. 5 statistics for ``angular``).
 
-    ``angular`` and ``directional`` take one ray; ``fused`` and ``adaptive`` several. ``per_target``
-    (``angular`` only) also learns the statistics of every target (the columns of Tables 1-2).
-    ``degree`` sets the direction features' degree (defaults: directional 1, fused 0, adaptive 1).
+    ``angular`` and ``directional`` take one ray (default :data:`DEFAULT_RAY`); ``fused`` and
+    ``adaptive`` several. ``per_target`` (``angular`` only) also learns the statistics of every target
+    (the columns of Tables 1-2). ``degree`` sets the direction features' degree (defaults: directional
+    1, fused 0, adaptive 1).
     """
     if kind not in KINDS:
         raise InputError(f"unknown model kind {kind!r}; expected one of {', '.join(KINDS)}")
-    names = [RaySpec.parse(r).name for r in rays]
-    if not names:
-        raise InputError("give at least one ray")
-    for r in names:
-        if not dataset.has_ray(r):
-            raise InputError(f"the dataset has no joints for ray {r!r}")
+    names = [check_ray(dataset, r) for r in rays] if rays else [check_ray(dataset, DEFAULT_RAY, default=True)]
     if kind in ("angular", "directional") and len(names) != 1:
         raise InputError(f"kind {kind!r} models one ray, got {len(names)}; use --kind fused for several")
     if per_target and kind != "angular":
         raise InputError("--per-target applies to the angular kind only")
-    arm = _arm(dataset)
-    if kind == "angular":
-        angles, valid = angular_errors(dataset, names[0])
-        if valid.sum() < 2:
-            raise InputError(f"fewer than 2 usable trials for ray {names[0]!r}")
-        model = AngularErrorModel(names[0], per_target=per_target)
-        model.fit(angles[valid], dataset.target[valid])
-        model.source_ = f"fit on {int(valid.sum())} rows ({dataset.meta.source[:60] or 'trials dataset'})"
-        if (~valid).any():
-            model.notes_.append(f"{int((~valid).sum())} rows left out: target behind the hand")
-        return model
-    joints = _joints(dataset)
-    targets = dataset.target_positions()
-    if kind == "directional":
-        dm = DirectionalErrorModel(names[0], degree=1 if degree is None else degree)
-        return dm.fit(joints, targets, up=dataset.up, arm=arm)
-    if kind == "fused":
-        fm = FusedErrorModel(names, degree=0 if degree is None else degree)
-        return fm.fit(joints, targets, up=dataset.up, arm=arm)
-    am = AdaptiveErrorModel(names, degree=1 if degree is None else degree)
-    return am.fit(joints, targets, up=dataset.up, arm=arm, subjects=dataset.subject)
+    rows = Rows.of(dataset)
+    template = _TEMPLATES[kind](tuple(names), per_target, degree)
+    missing = template.required_joints(rows.arm) - frozenset(dataset.joints)
+    if missing:
+        raise InputError(
+            f"a {kind} model needs joint(s) {joints_text(missing)}, which the dataset lacks (it has "
+            f"{joints_text(frozenset(dataset.joints))})"
+        )
+    model = rows.fit(template)
+    if isinstance(model, AngularErrorModel):
+        model.source_ = f"{model.source_} ({_source(dataset)})"
+    return model
