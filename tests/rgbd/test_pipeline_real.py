@@ -65,10 +65,8 @@ def test_deixis_run_cli_json_and_annotations(first_frames, tmp_path, capsys):
     from deixis.cli.app import main
 
     out = tmp_path / "ann"
-    with pytest.raises(SystemExit) as exc:  # main() ends the process with its exit code
-        main(["run", str(first_frames), "--pose-model", str(MODEL), "--sensor", "realsense", "--fps", "5",
-              "--hold-time", "0.3", "--json", "--annotate", str(out)])  # fmt: skip
-    assert exc.value.code == 0
+    main(["run", str(first_frames), "--pose-model", str(MODEL), "--sensor", "realsense", "--fps", "5",
+          "--hold-time", "0.3", "--json", "--annotate", str(out)])  # fmt: skip
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert [e["event"] for e in lines] == ["gesture"]
     g = lines[0]

@@ -19,7 +19,7 @@ import pytest
 
 from deixis.errors import InputError
 from deixis.gesture.synthetic import pointing_script, scripted_stream
-from deixis.model.base import load_model
+from deixis.model import load_model
 from deixis.resolve.candidates import Candidates
 from deixis.resolve.decide import ResolverConfig
 from deixis.ros.session import (
@@ -133,7 +133,7 @@ def test_the_session_runs_without_cyclonedds() -> None:
     code = (
         "import sys; sys.modules['cyclonedds'] = None\n"
         "from deixis.ros.session import PointingSession, RequestReceived\n"
-        "from deixis.model.base import load_model\n"
+        "from deixis.model import load_model\n"
         "s = PointingSession(load_model('NI-Head-Hand'), clock=lambda: 5.0)\n"
         "assert s.handle(RequestReceived('which one?')) == [] and s.window_open\n"
         "assert 'cyclonedds' not in {m.split('.')[0] for m in sys.modules if sys.modules[m] is not None}\n"

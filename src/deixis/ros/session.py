@@ -922,10 +922,10 @@ class PointingSession:
         self._asked = None
         positions = {str(c["id"]): c.get("position") for c in payload.get("candidates", [])}
         adapted = False
-        update = getattr(self.model, "update", None)
         position = positions.get(choice)
-        if callable(update) and position is not None:
-            adapted = bool(update(gesture.pose, np.asarray(position, dtype=np.float64), arm=gesture.arm))
+        if position is not None:
+            target = np.asarray(position, dtype=np.float64)
+            adapted = bool(self.model.update(gesture.pose, target, arm=gesture.arm))
             self.stats["adaptations"] += int(adapted)
         self.stats["answers"] += 1
         answered = {**payload, "decision": "unique", "target": choice, "answered": True, "adapted": adapted}
