@@ -92,7 +92,12 @@ def test_staged_folder_replaces_its_own_output_but_never_foreign_files(tmp_path)
         (tmp / "old.csv").write_text("1")
     with staged_directory(ours) as tmp:
         (tmp / "new.csv").write_text("2")
-    assert not (ours / "old.csv").exists()  # the marker says deixis wrote the folder
+    assert not (ours / "old.csv").exists()  # the marker says deixis wrote it
+    (ours / "notes.txt").write_text("the user's, added later")
+    with pytest.raises(OutputError, match=r"notes\.txt"), staged_directory(ours) as tmp:
+        (tmp / "new.csv").write_text("3")
+    assert (ours / "notes.txt").exists() and (ours / "new.csv").read_text() == "2"
+    (ours / "notes.txt").unlink()
     plain = tmp_path / "plain"
     plain.mkdir()
     (plain / "a.csv").write_text("same name as the new output")

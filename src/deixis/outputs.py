@@ -9,9 +9,9 @@ One helper for the whole package, so every writer behaves the same:
   0600 files).
 - :func:`staged_directory` does the same for a multi-file output: its files are written into a hidden
   temporary sibling folder, which replaces the target folder as a whole once every file is there. An
-  existing target folder is replaced only when it is empty, was written by deixis (it holds the
-  :data:`MARKER` file every staged folder gets), or holds nothing but files of the new output: deixis
-  never deletes a file it did not write.
+  existing target folder is replaced only when every entry in it is one deixis wrote there (listed in
+  the :data:`MARKER` file every staged folder gets) or one of the new output's: deixis never deletes a
+  file it did not write, such as notes a user added to an output folder.
 - :func:`check_output` checks an output path before any long computation: that it can be written, that
   it is of the right kind (file or folder), and that it would not overwrite one of the command's inputs.
 
@@ -44,9 +44,10 @@ __all__ = [
     "write_text",
 ]
 
-#: The file every folder written through :func:`staged_directory` holds, so that a later run may replace
-#: the folder as a whole (and no folder without it, unless it holds only that run's own file names).
+#: The file every folder written through :func:`staged_directory` holds: it lists the entries deixis wrote,
+#: so that a later run may replace the folder as a whole while it holds nothing else.
 MARKER = ".deixis-output"
+_MARKER_HEADER = "# written by deixis; a later run replaces this folder when it holds nothing but these:\n"
 
 _umask_lock = threading.Lock()
 
@@ -170,14 +171,21 @@ def _entries(folder: Path) -> list[str]:
         raise OutputError(f"{folder}: cannot read the existing folder: {_describe(err)}") from err
 
 
+def _written_before(folder: Path) -> set[str]:
+    """The entries the :data:`MARKER` of ``folder`` says deixis wrote there (after its header line)."""
+    try:
+        lines = (folder / MARKER).read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return set()
+    return {line for line in lines[1:] if line and "/" not in line}
+
+
 def _replaceable(folder: Path, names: Callable[[str], bool] | None) -> list[str]:
-    """The entries of an existing ``folder`` that forbid replacing it (empty: it may be replaced)."""
-    entries = _entries(folder)
-    if not entries or MARKER in entries:
-        return []
-    if names is None:
-        return entries
-    return [name for name in entries if not names(name)]
+    """The entries of an existing ``folder`` that forbid replacing it (empty: it may be replaced):
+    those that are neither listed in its :data:`MARKER` (deixis wrote them) nor accepted by ``names``."""
+    entries = [name for name in _entries(folder) if name != MARKER]
+    ours = _written_before(folder)
+    return [name for name in entries if name not in ours and (names is None or not names(name))]
 
 
 def _refuse_folder(folder: Path, foreign: Sequence[str]) -> OutputError:
@@ -195,7 +203,8 @@ def staged_directory(
     """Yield a hidden temporary folder beside ``path``; move it onto ``path`` as a whole on success.
 
     ``names`` says which file names the output may hold (a collection, or a predicate): an existing
-    ``path`` without :data:`MARKER` is replaced only if it is empty or holds nothing else. On any
+    ``path`` is replaced only if each of its entries is listed in its :data:`MARKER` or accepted by
+    ``names`` (or, at the commit, is one of the new output's). On any
     exception the temporary folder is removed and ``path`` is untouched.
     """
     target = Path(path)
@@ -211,8 +220,9 @@ def staged_directory(
         raise OutputError(f"{target}: cannot create a folder in {target.parent}: {_describe(err)}") from err
     try:
         tmp.chmod(0o777 & ~_umask())  # mkdtemp makes 0700 folders
-        (tmp / MARKER).write_text("written by deixis; a later run may replace this folder as a whole\n")
         yield tmp
+        written = "".join(f"{name}\n" for name in _entries(tmp) if name != MARKER)
+        (tmp / MARKER).write_text(_MARKER_HEADER + written, encoding="utf-8")
         _commit_folder(tmp, target, accept)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
