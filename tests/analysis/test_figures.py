@@ -4,6 +4,7 @@ from data.synthetic_trials import constant_errors, make_dataset
 from deixis.analysis.figures import figure5, figure6
 from deixis.analysis.tables import analyze
 from deixis.errors import InputError
+from deixis.outputs import MARKER
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +31,9 @@ def test_analyze_writes_tables_and_figures(tmp_path, dataset):
         assert p.stat().st_size > 100
     assert (tmp_path / "report" / "figure6.png").read_bytes()[:4] == b"\x89PNG"
     assert seen[-1][0] == seen[-1][1]
-    assert not list((tmp_path / "report").glob(".*"))
+    # Only the marker that lets a later run replace the folder; no temporary file anywhere.
+    assert [p.name for p in (tmp_path / "report").glob(".*")] == [MARKER]
+    assert not list(tmp_path.glob(".*"))
 
 
 def test_figures_directly(tmp_path, dataset):

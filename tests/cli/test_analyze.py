@@ -6,6 +6,7 @@ from typer.testing import CliRunner
 from data.synthetic_trials import constant_errors, make_dataset
 from deixis.cli.app import app, main
 from deixis.data.trials import write_trials
+from deixis.outputs import MARKER
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +21,7 @@ def test_analyze_json(folder, tmp_path):
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert data["rays"] == ["head-hand"]
-    assert {"angular_errors.md", "angular_errors.csv", "figure5_head-hand.png", "figure6.png"} == {
+    assert {"angular_errors.md", "angular_errors.csv", "figure5_head-hand.png", "figure6.png", MARKER} == {
         p.name for p in out.iterdir()
     }
     (row,) = data["all_targets"]

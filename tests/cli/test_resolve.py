@@ -100,7 +100,7 @@ def test_malformed_files_and_options(tmp_path, capsys, scene):
     code, _, err = run_main(["resolve", "-j", str(bad), "-t", str(t)], capsys)
     assert code == 1 and "not valid JSON" in err
     code, _, err = run_main(["resolve", "-j", str(j), "-t", str(t), "--up", "0,0"], capsys)
-    assert code == 1 and "--up" in err
+    assert code == 2 and "Invalid value for '--up'" in err
     code, _, err = run_main(["resolve", "-j", str(j), "-t", str(t), "--model", "nope"], capsys)
     assert code == 1 and "unknown model" in err
     code, _, err = run_main(["resolve", "-j", str(j)], capsys)

@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 from deixis.cli.app import app, main
 from deixis.perception.cloud import write_color, write_depth
 from deixis.perception.intrinsics import KINECT_V1, save_intrinsics
+from deixis.outputs import MARKER
 from deixis.perception.objects import Scene
 from deixis.sim.render import render, robot_camera, tabletop_scene
 
@@ -100,7 +101,7 @@ def test_segment_sequence_directory(tmp_path: Path, frame_files: tuple[Path, Pat
     assert result.exit_code == 0, result.output
     assert "3 frames; 2 object(s): 3 frame(s)" in result.stdout
     assert "tracked" in result.stdout and "RANSAC" in result.stdout
-    assert sorted(p.name for p in out.iterdir()) == ["00000.npz", "00001.npz", "00002.npz"]
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, "00000.npz", "00001.npz", "00002.npz"]
     import cv2
 
     assert cv2.imread(str(tmp_path / "ov" / "00001.png")).shape == (240, 320, 3)

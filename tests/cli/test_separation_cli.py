@@ -9,6 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from deixis.cli.app import app, main
+from deixis.outputs import MARKER
 
 
 def test_separation_json(tmp_path: Path) -> None:
@@ -19,6 +20,7 @@ def test_separation_json(tmp_path: Path) -> None:
     data = json.loads(result.stdout)
     assert data["config"]["separations"] == [0.03, 0.3] and data["config"]["gestures"] == 1
     assert {p.name for p in out.iterdir()} == {
+        MARKER,
         "figure7.png",
         "separation.csv",
         "separation.md",
@@ -37,5 +39,5 @@ def test_separation_table(tmp_path: Path) -> None:
 def test_bad_separations(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["separation", "-o", str(tmp_path), "--separations", "2,x"])
-    assert exc.value.code == 1
-    assert "--separations" in capsys.readouterr().err
+    assert exc.value.code == 2  # a usage error, naming the option
+    assert "Invalid value for '--separations'" in capsys.readouterr().err

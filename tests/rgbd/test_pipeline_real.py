@@ -65,8 +65,10 @@ def test_deixis_run_cli_json_and_annotations(first_frames, tmp_path, capsys):
     from deixis.cli.app import main
 
     out = tmp_path / "ann"
-    main(["run", str(first_frames), "--pose-model", str(MODEL), "--sensor", "realsense", "--fps", "5",
-          "--hold-time", "0.3", "--json", "--annotate", str(out)])  # fmt: skip
+    with pytest.raises(SystemExit) as exc:
+        main(["run", str(first_frames), "--pose-model", str(MODEL), "--sensor", "realsense", "--fps", "5",
+              "--hold-time", "0.3", "--json", "--annotate", str(out)])  # fmt: skip
+    assert exc.value.code == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert [e["event"] for e in lines] == ["gesture"]
     g = lines[0]
@@ -74,6 +76,7 @@ def test_deixis_run_cli_json_and_annotations(first_frames, tmp_path, capsys):
     assert {"onset", "end", "ray", "candidates", "question"} <= set(g)
     pngs = sorted(out.glob("*.png"))
     assert len(pngs) == 16
+    assert not list(tmp_path.glob(".*.tmp"))
     import cv2
 
     img = cv2.imread(str(pngs[8]))

@@ -13,7 +13,6 @@ Figure 6 (:func:`figure6`)
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -24,6 +23,7 @@ from deixis.analysis.errors import angular_errors, sight_plane_intersections
 from deixis.data.trials import TrialsDataset
 from deixis.errors import InputError, MissingDependencyError
 from deixis.geometry.rays import RaySpec
+from deixis.outputs import atomic_file
 
 __all__ = ["figure5", "figure6"]
 
@@ -40,17 +40,11 @@ def _pyplot() -> Any:
 
 
 def _save(fig: Any, path: str | os.PathLike[str], dpi: int) -> Path:
+    """Save ``fig`` to ``path`` atomically (:func:`deixis.outputs.atomic_file`), in the format its suffix
+    names (PNG without one)."""
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix or ".png", dir=target.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
-        Path(tmp).chmod(0o644)  # mkstemp makes 0600 files
-        Path(tmp).replace(target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(target, "wb") as fh:
+        fig.savefig(fh, format=target.suffix.lstrip(".") or "png", dpi=dpi, bbox_inches="tight")
     return target
 
 

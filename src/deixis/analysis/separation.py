@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -46,6 +45,7 @@ from deixis.errors import InputError
 __all__ = [
     "PRESETS",
     "SEPARATIONS",
+    "SEPARATION_FILES",
     "SeparationConfig",
     "SeparationResult",
     "SeparationRow",
@@ -55,6 +55,13 @@ __all__ = [
 
 #: The paper's separations (metres): 2-15 cm by 1 cm, then 20, 25, 30 cm.
 SEPARATIONS: tuple[float, ...] = tuple(round(c / 100, 2) for c in [*range(2, 16), 20, 25, 30])
+#: The files :func:`write_separation` writes, by kind.
+SEPARATION_FILES: dict[str, str] = {
+    "figure": "figure7.png",
+    "csv": "separation.csv",
+    "markdown": "separation.md",
+    "json": "separation.json",
+}
 #: The error model of each ray: the paper's Target-2 rows for OpenNI (the tracker of its Sec. 8).
 PRESETS: dict[str, str] = {"elbow-hand": "NI-Elbow-Hand/T2", "head-hand": "NI-Head-Hand/T2"}
 
@@ -289,7 +296,7 @@ class SeparationResult:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        rays = self.rays
+        rays = self.rays or tuple(self.models)  # no rows: perception missed a can at every separation
         fig, axes = plt.subplots(1, len(rays), figsize=(5.2 * len(rays), 4.0), squeeze=False, sharey=True)
         summ = self.summary()
         for ax, ray, letter in zip(axes[0], rays, "abcdefgh", strict=False):
@@ -319,12 +326,12 @@ class SeparationResult:
             "Object separation test (simulation: rendered Kinect frames, synthetic person)", fontsize=10
         )
         fig.tight_layout()
-        from deixis.perception.io import atomic_write_bytes
+        from deixis.outputs import write_bytes
 
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=110)
         plt.close(fig)
-        atomic_write_bytes(path, [buf.getvalue()])
+        write_bytes(path, buf.getvalue())
 
 
 def _match(scene: Any, truth_in_camera: NDArray[np.float64], max_dist: float = 0.06) -> list[int] | None:
@@ -439,19 +446,17 @@ def run_separation(
 
 def write_separation(result: SeparationResult, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
     """Write ``figure7.png``, ``separation.csv`` (every gesture), ``separation.md`` (summary) and
-    ``separation.json`` into ``out_dir``; returns the paths by kind."""
-    from deixis.perception.io import atomic_write_bytes
+    ``separation.json`` into ``out_dir``; returns the paths by kind.
+
+    The folder appears whole, once the four files are written (:func:`deixis.outputs.staged_directory`);
+    an existing ``out_dir`` is replaced only if deixis wrote it or it holds nothing but these files.
+    """
+    from deixis.outputs import staged_directory, write_json, write_text
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {
-        "figure": out / "figure7.png",
-        "csv": out / "separation.csv",
-        "markdown": out / "separation.md",
-        "json": out / "separation.json",
-    }
-    result.figure(paths["figure"])
-    atomic_write_bytes(paths["csv"], [result.csv_text().encode()])
-    atomic_write_bytes(paths["markdown"], [result.markdown().encode()])
-    atomic_write_bytes(paths["json"], [(json.dumps(result.to_dict(), indent=2) + "\n").encode()])
-    return paths
+    with staged_directory(out, names=SEPARATION_FILES.values()) as staging:
+        result.figure(staging / SEPARATION_FILES["figure"])
+        write_text(staging / SEPARATION_FILES["csv"], result.csv_text())
+        write_text(staging / SEPARATION_FILES["markdown"], result.markdown())
+        write_json(staging / SEPARATION_FILES["json"], result.to_dict())
+    return {kind: out / name for kind, name in SEPARATION_FILES.items()}

@@ -9,7 +9,8 @@ Evaluation (:func:`evaluation_markdown`, :func:`evaluation_csv`)
     One row per method x ray x decision rule: top-1, unique / ambiguous / none rates, accuracy when
     unique, Brier score, expected calibration error.
 Report (:func:`analyze`)
-    Writes the tables and Figures 5-6 (:mod:`deixis.analysis.figures`) for a dataset into a folder.
+    Writes the tables and Figures 5-6 (:mod:`deixis.analysis.figures`) for a dataset into a folder, as
+    a whole (:func:`deixis.outputs.staged_directory`): the folder appears once every file is written.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from __future__ import annotations
 import csv
 import io
 import os
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +29,7 @@ from deixis.analysis.evaluate import Evaluation
 from deixis.data.trials import TrialsDataset
 from deixis.errors import InputError
 from deixis.geometry.rays import RaySpec
+from deixis.outputs import staged_directory, write_text
 
 __all__ = [
     "ANALYSIS_RAYS",
@@ -38,27 +39,18 @@ __all__ = [
     "angular_markdown",
     "evaluation_csv",
     "evaluation_markdown",
-    "write_text_atomic",
+    "is_analysis_file",
 ]
 
 #: Rays analysed by default, when the dataset has their joints.
 ANALYSIS_RAYS = ("elbow-hand", "head-hand", "head-index", "shoulder-index")
 
 
-def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        Path(tmp).chmod(0o644)  # mkstemp makes 0600 files
-        Path(tmp).replace(target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
+def is_analysis_file(name: str) -> bool:
+    """Whether ``name`` is a file :func:`analyze` writes (so an earlier report's folder may be replaced)."""
+    return name in ("angular_errors.md", "angular_errors.csv", "figure6.png") or (
+        name.startswith("figure5_") and name.endswith(".png")
+    )
 
 
 def _num(x: float, decimals: int) -> str:
@@ -222,6 +214,8 @@ def analyze(
     ``rays`` defaults to those of :data:`ANALYSIS_RAYS` the dataset has. Every row is used (for frame
     datasets, every frame, as the paper used its 30 frames per gesture). Files:
     ``angular_errors.md``, ``angular_errors.csv``, ``figure5_<ray>.png`` per ray, ``figure6.png``.
+    ``out`` appears whole once every file is written; an existing ``out`` is replaced only if deixis
+    wrote it or it holds nothing but these files (:func:`deixis.outputs.staged_directory`).
     """
     names = (
         [RaySpec.parse(r).name for r in rays]
@@ -236,8 +230,6 @@ def analyze(
         if not dataset.has_ray(r):
             raise InputError(f"the dataset has no joints for ray {r!r}")
     folder = Path(out)
-    if folder.exists() and not folder.is_dir():
-        raise InputError(f"{folder}: exists and is not a folder")
     steps = 2 + (len(names) + 1 if figures else 0)
     done = 0
 
@@ -247,21 +239,21 @@ def analyze(
         if progress is not None:
             progress(done, steps, label)
 
-    stats = angular_statistics(dataset, names)
-    files = [
-        write_text_atomic(
-            folder / "angular_errors.md", angular_markdown(stats, targets_per_block=targets_per_block)
-        )
-    ]
-    tick("Tables 1-2 (Markdown)")
-    files.append(write_text_atomic(folder / "angular_errors.csv", angular_csv(stats)))
-    tick("Tables 1-2 (CSV)")
-    if figures:
-        from deixis.analysis.figures import figure5, figure6
+    written: list[str] = []
+    with staged_directory(folder, names=is_analysis_file) as staging:
+        stats = angular_statistics(dataset, names)
+        markdown = angular_markdown(stats, targets_per_block=targets_per_block)
+        written.append(write_text(staging / "angular_errors.md", markdown).name)
+        tick("Tables 1-2 (Markdown)")
+        written.append(write_text(staging / "angular_errors.csv", angular_csv(stats)).name)
+        tick("Tables 1-2 (CSV)")
+        if figures:
+            from deixis.analysis.figures import figure5, figure6
 
-        for r in names:
-            files.append(figure5(dataset, r, folder / f"figure5_{r}.png"))
-            tick(f"Figure 5 ({r})")
-        files.append(figure6(dataset, names, folder / "figure6.png"))
-        tick("Figure 6")
+            for r in names:
+                written.append(figure5(dataset, r, staging / f"figure5_{r}.png").name)
+                tick(f"Figure 5 ({r})")
+            written.append(figure6(dataset, names, staging / "figure6.png").name)
+            tick("Figure 6")
+    files = [folder / name for name in written]
     return AnalysisOutputs(folder, tuple(files), tuple(names), tuple(stats))

@@ -16,8 +16,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from deixis.errors import InputError
+
 __all__ = [
     "BENCH_MODULES",
+    "MAX_REPEAT",
+    "MAX_THREADS",
     "BenchContext",
     "BenchResult",
     "all_benchmarks",
@@ -32,6 +36,10 @@ BENCH_MODULES = (
     "deixis.bench.ros",
 )
 
+#: Most timed runs per benchmark, and most threads, a context accepts (beyond them: a typo).
+MAX_REPEAT = 100_000
+MAX_THREADS = 1024
+
 
 @dataclass(frozen=True)
 class BenchContext:
@@ -40,6 +48,14 @@ class BenchContext:
     repeat: int = 20
     seed: int = 0
     quick: bool = False
+
+    def __post_init__(self) -> None:
+        if isinstance(self.repeat, bool) or not isinstance(self.repeat, int):
+            raise InputError(f"repeat must be an integer, got {self.repeat!r}")
+        if not 1 <= self.repeat <= MAX_REPEAT:
+            raise InputError(f"repeat must be between 1 and {MAX_REPEAT} timed runs, got {self.repeat}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError(f"seed must be a non-negative integer, got {self.seed!r}")
 
 
 @dataclass(frozen=True)

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+
+from deixis.cli.options import Json, OutputFolder, integer
 
 __all__ = ["register"]
 
@@ -19,23 +22,28 @@ def register(app: typer.Typer) -> None:
                 help="A trials dataset folder (see `deixis convert`).", exists=True, file_okay=False
             ),
         ],
-        out: Annotated[
-            Path, typer.Option("--out", "-o", help="Folder for tables and figures.", file_okay=False)
-        ],
+        output: OutputFolder,
         ray: Annotated[
             list[str] | None, typer.Option("--ray", help="Rays to analyse (repeatable; default: all it has).")
         ] = None,
         figures: Annotated[bool, typer.Option(help="Draw Figures 5-6 (PNG).")] = True,
-        block: Annotated[int, typer.Option(help="Targets per Markdown table block.")] = 4,
-        json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary.")] = False,
+        block: Annotated[
+            int, typer.Option(parser=integer(ge=1), help="Targets per Markdown table block (>= 1).")
+        ] = 4,
+        json_out: Json = False,
     ) -> None:
-        """Write angular error tables (Markdown, CSV) and Figures 5-6 for DATASET into --out."""
+        """Write angular error tables (Markdown, CSV) and Figures 5-6 for DATASET into --output.
+
+        --json prints a summary; a statistic without valid rows (NaN) is written as null.
+        """
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        from deixis.analysis.tables import analyze
-        from deixis.cli.common import echo_json
+        from deixis.analysis.tables import analyze, is_analysis_file
+        from deixis.cli.common import echo_json, esc
         from deixis.data.trials import read_trials
+        from deixis.outputs import check_output
 
+        check_output(output, kind="folder", inputs=[dataset], names=is_analysis_file)
         ds = read_trials(dataset)
         with Progress(
             TextColumn("{task.description}"),
@@ -49,7 +57,7 @@ def register(app: typer.Typer) -> None:
             def step(done: int, total: int, label: str) -> None:
                 bar.update(task, completed=done, total=total, description=label)
 
-            result = analyze(ds, out, rays=ray, figures=figures, targets_per_block=block, progress=step)
+            result = analyze(ds, output, rays=ray, figures=figures, targets_per_block=block, progress=step)
         all_rows: list[dict[str, Any]] = [
             {
                 "ray": s.method,
@@ -81,8 +89,9 @@ def register(app: typer.Typer) -> None:
             table.add_column(col, justify="left" if col == "ray" else "right")
         keys = ("theta_mean_deg", "theta_std_deg", "psi_mean_deg", "psi_std_deg")
         for row in all_rows:
-            table.add_row(str(row["ray"]), *(f"{row[k]:.1f}" for k in keys), str(row["n_invalid"]))
+            cells = ("-" if not math.isfinite(row[k]) else f"{row[k]:.1f}" for k in keys)
+            table.add_row(esc(row["ray"]), *cells, str(row["n_invalid"]))
         console = Console()
         console.print(table)
         for f in result.files:
-            console.print(f"wrote {f}")
+            console.print(f"wrote {esc(f)}")

@@ -11,13 +11,15 @@ import importlib
 import signal
 import sys
 import threading
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import typer
+from rich.markup import escape
+from typer.core import TyperCommand, TyperGroup
 
 from deixis.errors import DeixisError
 
-__all__ = ["COMMAND_MODULES", "Terminated", "app", "main", "one_line"]
+__all__ = ["COMMAND_MODULES", "DeixisCommand", "DeixisGroup", "Terminated", "app", "main", "one_line"]
 
 #: Command-group modules, in help order. Each must exist: a missing one is a broken install.
 COMMAND_MODULES = (
@@ -36,8 +38,52 @@ COMMAND_MODULES = (
     "deixis.cli.ros",
 )
 
+
+def _literal_help(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """Escape the command's own help texts (rich markup) so they print as written."""
+    for key in ("help", "short_help", "epilog"):
+        if kwargs.get(key):
+            kwargs[key] = escape(kwargs[key])
+    for param in kwargs.get("params") or ():
+        if getattr(param, "help", None):
+            param.help = escape(param.help)
+    return kwargs
+
+
+def _untyped_flags(params: list[Any]) -> list[Any]:
+    for param in params:
+        if getattr(param, "is_flag", False) and param.metavar is None:
+            param.metavar = ""
+    return params
+
+
+class DeixisCommand(TyperCommand):
+    """A Typer command whose rich help prints flags without a type and help texts literally.
+
+    Typer's rich help puts ``<bool>`` beside every flag (``--json``, ``--help``) and reads help texts as
+    rich markup, so ``{joint: [x, y, z]}`` lost its ``[x, y, z]``. No deixis help text is markup.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **_literal_help(kwargs))
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        return _untyped_flags(super().get_params(ctx))
+
+
+class DeixisGroup(TyperGroup):
+    """:class:`DeixisCommand`'s help conventions for a command group."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **_literal_help(kwargs))
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        return _untyped_flags(super().get_params(ctx))
+
+
 app = typer.Typer(
     name="deixis",
+    cls=DeixisGroup,
     help="Which object is a person pointing at, and when is it ambiguous? (Cosgun et al. 2015, today.)",
     no_args_is_help=True,
     add_completion=False,
@@ -45,9 +91,23 @@ app = typer.Typer(
 )
 
 
+def _adopt(typer_app: typer.Typer) -> None:
+    """Build every command and group of ``typer_app`` with :class:`DeixisCommand` / :class:`DeixisGroup`
+    (command modules register with the plain ``@app.command``; the help conventions are the app's)."""
+    for command in typer_app.registered_commands:
+        if command.cls is None or command.cls is TyperCommand:
+            command.cls = DeixisCommand
+    for group in typer_app.registered_groups:
+        if not isinstance(group.cls, type):  # unset (Typer's default placeholder)
+            group.cls = DeixisGroup
+        if group.typer_instance is not None:
+            _adopt(group.typer_instance)
+
+
 def _register_all() -> None:
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(app)
+    _adopt(app)
 
 
 _register_all()

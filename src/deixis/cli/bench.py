@@ -6,6 +6,9 @@ from typing import Annotated
 
 import typer
 
+from deixis.bench import MAX_REPEAT, MAX_THREADS
+from deixis.cli.options import Json, integer
+
 __all__ = ["register"]
 
 
@@ -15,12 +18,21 @@ def register(app: typer.Typer) -> None:
         names: Annotated[
             list[str] | None, typer.Argument(help="Benchmarks to run (prefix match); default all.")
         ] = None,
-        repeat: Annotated[int, typer.Option(help="Timed runs per benchmark (median reported).")] = 20,
+        repeat: Annotated[
+            int,
+            typer.Option(
+                parser=integer(ge=1, le=MAX_REPEAT), help="Timed runs per benchmark (median reported; >= 1)."
+            ),
+        ] = 20,
         quick: Annotated[bool, typer.Option(help="Smaller inputs (for smoke tests).")] = False,
         threads: Annotated[
-            int, typer.Option(help="numba/BLAS threads (1 = single-threaded, the default).")
+            int,
+            typer.Option(
+                parser=integer(ge=1, le=MAX_THREADS),
+                help="numba/BLAS threads (1 = single-threaded, the default).",
+            ),
         ] = 1,
-        json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+        json_out: Json = False,
         list_only: Annotated[bool, typer.Option("--list", help="List the benchmarks and exit.")] = False,
     ) -> None:
         """Run the benchmarks: median seconds, and the speed-up over each in-process reference."""
@@ -29,13 +41,13 @@ def register(app: typer.Typer) -> None:
         for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ[var] = str(threads)
         from deixis.bench import BenchContext, all_benchmarks
-        from deixis.cli.common import echo_json
+        from deixis.cli.common import echo_json, esc
         from deixis.errors import InputError
 
         found = all_benchmarks()
         chosen = [n for n in found if not names or any(n.startswith(p) for p in names)]
         if names and not chosen:
-            raise InputError(f"no benchmark matches {names}; have: {', '.join(found)}")
+            raise InputError(f"no benchmark matches {', '.join(names)}; have: {', '.join(found)}")
         if list_only:
             for n in chosen:
                 typer.echo(n)
@@ -76,11 +88,11 @@ def register(app: typer.Typer) -> None:
             table.add_column(col, justify="right" if "ms" in col or col == "speed-up" else "left")
         for r in results:
             table.add_row(
-                r.name,
-                r.description,
+                esc(r.name),
+                esc(r.description),
                 f"{r.seconds * 1e3:.3f}",
                 "" if r.reference_seconds is None else f"{r.reference_seconds * 1e3:.2f}",
                 "" if r.speedup is None else f"{r.speedup:.1f}x",
-                r.reference or "",
+                esc(r.reference),
             )
         Console(width=160).print(table)

@@ -7,7 +7,12 @@ from typing import Annotated
 
 import typer
 
+from deixis.cli.options import Json, integer, number
+
 __all__ = ["register"]
+
+#: The files of a trials dataset folder (an earlier conversion's folder may be replaced).
+TRIALS_FILES = ("trials.csv", "targets.csv", "meta.json")
 
 
 def register(app: typer.Typer) -> None:
@@ -23,39 +28,51 @@ def register(app: typer.Typer) -> None:
             Path,
             typer.Argument(help="The ATHCC folder (endpoints/, raw_data/).", exists=True, file_okay=False),
         ],
-        out: Annotated[Path, typer.Argument(help="Output folder for the trials dataset.", file_okay=False)],
+        out: Annotated[
+            Path,
+            typer.Argument(
+                help="Output folder for the trials dataset; it appears whole, once every file is written.",
+                file_okay=False,
+            ),
+        ],
         hold: Annotated[
             float | None,
             typer.Option(
-                help="Write every raw 50 Hz frame of the last HOLD seconds (default: endpoints only)."
+                parser=number(gt=0),
+                help="Write every raw 50 Hz frame of the last HOLD seconds (default: endpoints only).",
             ),
         ] = None,
         subject: Annotated[
-            list[int] | None, typer.Option("--subject", help="Only these participant ids (repeatable).")
+            list[int] | None,
+            typer.Option("--subject", parser=integer(ge=0), help="Only these participant ids (repeatable)."),
         ] = None,
         target_radius: Annotated[
-            float | None, typer.Option("--target-radius", help="Targets' radius in metres, if known.")
+            float | None,
+            typer.Option("--target-radius", parser=number(gt=0), help="Targets' radius in metres, if known."),
         ] = None,
-        json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary.")] = False,
+        json_out: Json = False,
     ) -> None:
         """Convert the ATHCC VR pointing dataset (endpoints, or hold frames with --hold)."""
         from deixis.cli.common import echo_json
         from deixis.data.convert import convert_athcc
+        from deixis.outputs import check_output, staged_directory
 
-        if hold is None or json_out:
-            ds = convert_athcc(src, out, hold=hold, subjects=subject, target_radius=target_radius)
-        else:
-            from rich.progress import Progress
+        check_output(out, kind="folder", inputs=[src], names=TRIALS_FILES, option="OUT")
+        with staged_directory(out, names=TRIALS_FILES) as staging:
+            if hold is None or json_out:
+                ds = convert_athcc(src, staging, hold=hold, subjects=subject, target_radius=target_radius)
+            else:
+                from rich.progress import Progress
 
-            with Progress(transient=True) as bar:
-                task = bar.add_task("reading trajectories", total=None)
+                with Progress(transient=True) as bar:
+                    task = bar.add_task("reading trajectories", total=None)
 
-                def step(done: int, total: int) -> None:
-                    bar.update(task, completed=done, total=total)
+                    def step(done: int, total: int) -> None:
+                        bar.update(task, completed=done, total=total)
 
-                ds = convert_athcc(
-                    src, out, hold=hold, subjects=subject, target_radius=target_radius, progress=step
-                )
+                    ds = convert_athcc(
+                        src, staging, hold=hold, subjects=subject, target_radius=target_radius, progress=step
+                    )
         summary: dict[str, object] = {
             "out": str(out),
             "rows": ds.n_rows,

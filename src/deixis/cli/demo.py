@@ -7,33 +7,41 @@ from typing import Annotated
 
 import typer
 
+from deixis.cli.options import OutputFolder, PaperMetric, Seed, integer
+
 __all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
     @app.command("demo")
     def demo_cmd(
-        out: Annotated[
-            Path, typer.Option("--out", "-o", help="Folder for the figure and tables.", file_okay=False)
-        ] = Path("demo-output"),
-        gestures: Annotated[int, typer.Option(help="Gestures per can and separation (the paper: 5).")] = 5,
-        seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
-        paper_metric: Annotated[
-            bool, typer.Option("--paper-metric", help="The paper's literal S = diag(sigma).")
-        ] = False,
+        output: OutputFolder = Path("demo-output"),
+        gestures: Annotated[
+            int, typer.Option(parser=integer(ge=1), help="Gestures per can and separation (the paper: 5).")
+        ] = 5,
+        seed: Seed = 0,
+        paper_metric: PaperMetric = False,
     ) -> None:
         """Two cans on a table between robot and person, 2-30 cm apart; both rays, corrected and not.
 
         A simulated person (errors drawn from the paper's Target-2 statistics) points 5 times at each can;
         the robot renders its RGB-D view, finds the cans by segmentation, and resolves every gesture.
-        Prints the distances and decisions, writes Figure 7 and the tables into --out.
+        Prints the distances and decisions, writes Figure 7 and the tables into --output.
         """
         from rich.console import Console
         from rich.progress import Progress
         from rich.table import Table
 
-        from deixis.analysis.separation import SeparationConfig, run_separation, write_separation
+        from deixis.analysis.separation import (
+            SEPARATION_FILES,
+            SeparationConfig,
+            run_separation,
+            write_separation,
+        )
+        from deixis.cli.common import esc
+        from deixis.outputs import check_output
 
+        check_output(output, kind="folder", names=SEPARATION_FILES.values())
         console = Console(width=120)
         config = SeparationConfig(
             gestures=gestures, seed=seed, metric="paper" if paper_metric else "mahalanobis"
@@ -49,7 +57,7 @@ def register(app: typer.Typer) -> None:
             result = run_separation(
                 config, progress=lambda done, total: progress.update(task, completed=done)
             )
-        paths = write_separation(result, out)
+        paths = write_separation(result, output)
         rows = {(r["separation_cm"], r["ray"], r["corrected"]): r for r in result.summary()}
         table = Table(
             title="Mean D of the intended / the other can, and the share of gestures decided ambiguous"
@@ -78,9 +86,9 @@ def register(app: typer.Typer) -> None:
             first = asked[0]
             console.print(
                 f"\nAt {first.separation * 100:.0f} cm the robot could not tell with the {first.ray} ray and "
-                f"asks: [bold yellow]{first.question}[/bold yellow]"
+                f"asks: [bold yellow]{esc(first.question)}[/bold yellow]"
             )
         missed = [f for f in result.frames if not f.matched]
         if missed:
             console.print(f"[red]perception missed a can at {len(missed)} separation(s)[/red]")
-        console.print(f"\nWrote {', '.join(str(p) for p in paths.values())}")
+        console.print(f"\nWrote {esc(', '.join(str(p) for p in paths.values()))}")

@@ -80,11 +80,12 @@ def register(app: typer.Typer) -> None:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
         from deixis.analysis.evaluate import EvalConfig, evaluate
-        from deixis.analysis.tables import evaluation_markdown, write_text_atomic
+        from deixis.analysis.tables import evaluation_markdown
         from deixis.cli.common import echo_json
         from deixis.data.trials import read_trials
         from deixis.errors import InputError
         from deixis.model.base import load_model
+        from deixis.outputs import write_text
 
         if cv not in ("subject", "none"):
             raise InputError(f"--cv must be 'subject' or 'none', got {cv!r}")
@@ -134,7 +135,7 @@ def register(app: typer.Typer) -> None:
                 progress=step,
             )
         if markdown is not None:
-            write_text_atomic(markdown, evaluation_markdown(result))
+            write_text(markdown, evaluation_markdown(result))
         if json_out:
             data = result.to_dict()
             data["dataset"] = str(dataset)

@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from deixis.cli.options import HoldTime, Json, Up, choice, number
+
 __all__ = ["register"]
 
 
@@ -25,10 +27,7 @@ def register(app: typer.Typer) -> None:
             str | None,
             typer.Option("--format", help="csv, jsonl, rosbag, azure or athcc (default: from the file)."),
         ] = None,
-        up: Annotated[
-            str | None,
-            typer.Option(help="Up vector of the recording's frame, e.g. 0,0,1 (default: the file's)."),
-        ] = None,
+        up: Up = None,
         tracker: Annotated[
             str | None,
             typer.Option(
@@ -47,32 +46,53 @@ def register(app: typer.Typer) -> None:
         ] = None,
         at: Annotated[
             float | None,
-            typer.Option(help="Request mode: the first gesture within --window seconds after this time."),
+            typer.Option(
+                parser=number(),
+                help="Request mode: the first gesture within --window seconds after this time (s).",
+            ),
         ] = None,
-        window: Annotated[float, typer.Option(help="T: the request window (s).")] = 30.0,
+        window: Annotated[
+            float, typer.Option(parser=number(gt=0), help="T: the request window (s, > 0).")
+        ] = 30.0,
         phi_g_deg: Annotated[
-            float, typer.Option("--phi-g-deg", help="phi_g: least forearm angle from the vertical (deg).")
+            float,
+            typer.Option(
+                "--phi-g-deg",
+                parser=number(gt=0, lt=90),
+                help="phi_g: least forearm angle from the vertical (deg, 0-90).",
+            ),
         ] = 45.0,
-        hold_time: Annotated[
-            float, typer.Option("--hold-time", help="Delta t_g: how long elbow and hand stay still (s).")
-        ] = 0.5,
+        hold_time: HoldTime = 0.5,
         hold_radius: Annotated[
             float,
-            typer.Option("--hold-radius", help="How still: elbow and hand within this of their median (m)."),
+            typer.Option(
+                "--hold-radius",
+                parser=number(gt=0),
+                help="How still: elbow and hand within this of their median (m, > 0).",
+            ),
         ] = 0.05,
         min_elbow_angle_deg: Annotated[
-            float, typer.Option("--min-elbow-angle-deg", help="Extra: least elbow extension (deg).")
+            float,
+            typer.Option(
+                "--min-elbow-angle-deg",
+                parser=number(ge=0, le=180),
+                help="Extra: least elbow extension (deg, 0-180).",
+            ),
         ] = 100.0,
         min_hand_offset: Annotated[
             float,
             typer.Option(
-                "--min-hand-offset", help="Extra: least hand distance from the body axis (arm lengths)."
+                "--min-hand-offset",
+                parser=number(ge=0),
+                help="Extra: least hand distance from the body axis (arm lengths, >= 0).",
             ),
         ] = 0.45,
         max_hand_drop: Annotated[
             float,
             typer.Option(
-                "--max-hand-drop", help="Extra: most the hand may be below the shoulder (arm lengths)."
+                "--max-hand-drop",
+                parser=number(),
+                help="Extra: most the hand may be below the shoulder (arm lengths).",
             ),
         ] = 0.55,
         no_elbow: Annotated[bool, typer.Option("--no-elbow", help="Switch the elbow condition off.")] = False,
@@ -86,17 +106,29 @@ def register(app: typer.Typer) -> None:
             bool, typer.Option("--paper", help="The paper's two conditions only (all extra conditions off).")
         ] = False,
         min_confidence: Annotated[
-            float, typer.Option("--min-confidence", help="Joints below this confidence count as missing.")
+            float,
+            typer.Option(
+                "--min-confidence",
+                parser=number(ge=0, le=1),
+                help="Joints below this confidence (0-1) count as missing.",
+            ),
         ] = 0.3,
         fusion: Annotated[
-            str, typer.Option(help="Fuse the hold by: median (default), mean, first, last.")
+            str,
+            typer.Option(
+                parser=choice("median", "mean", "first", "last"),
+                help="Fuse the hold by: median (default), mean, first, last.",
+            ),
         ] = "median",
-        json_out: Annotated[bool, typer.Option("--json", help="Print one JSON line per gesture.")] = False,
+        json_out: Json = False,
     ) -> None:
-        """List the pointing gestures (paper Sec. 3.2) in a recording: person, arm, onset, end, ray."""
+        """List the pointing gestures (paper Sec. 3.2) in a recording: person, arm, onset, end, ray.
+
+        --json prints one JSON object per gesture, one per line.
+        """
         import numpy as np
 
-        from deixis.cli.common import echo_json, parse_vector
+        from deixis.cli.common import echo_json, esc
         from deixis.gesture.pipeline import detect_recording
         from deixis.gesture.recognizer import GestureConfig
 
@@ -113,7 +145,7 @@ def register(app: typer.Typer) -> None:
             fusion=fusion,  # type: ignore[arg-type]
         )
         options: dict[str, object] = {
-            "up": parse_vector(up, "--up") if up is not None else None,
+            "up": up,
             "tracker": tracker,
             "mirrored": mirrored,
             "topic": topic,
@@ -129,9 +161,10 @@ def register(app: typer.Typer) -> None:
         console = Console()
         console = Console(width=max(console.width, 100))  # the table needs 100 columns
         summary = stream.describe()
+        people, frames, duration = len(summary["people"]), summary["frames"], summary["duration"]
         console.print(
-            f"[bold]{recording.name}[/bold]: {len(summary['people'])} people, {summary['frames']} frames, "
-            f"{summary['duration']:.2f} s, frame {summary['frame']}, up {np.round(stream.up, 3).tolist()}"
+            f"[bold]{esc(recording.name)}[/bold]: {people} people, {frames} frames, {duration:.2f} s, "
+            f"frame {esc(summary['frame'])}, up {np.round(stream.up, 3).tolist()}"
         )
         if not gestures:
             console.print("no pointing gesture detected")
@@ -148,7 +181,7 @@ def register(app: typer.Typer) -> None:
             direction = "" if d["ray"] is None else " ".join(f"{v:+.2f}" for v in d["ray"]["direction"])
             table.add_row(
                 str(k),
-                g.person,
+                esc(g.person),
                 g.arm,
                 f"{g.onset:.2f}",
                 f"{g.fired:.2f}",

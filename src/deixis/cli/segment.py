@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import typer
+
+from deixis.cli.options import Json, Seed, integer, number
+from deixis.errors import InputError
+from deixis.outputs import check_output
 
 __all__ = ["register"]
 
@@ -32,26 +37,39 @@ def register(app: typer.Typer) -> None:
         ],
         output: Annotated[
             Path,
-            typer.Option("--output", "-o", help="Scene file to write (.npz); a directory for a sequence."),
+            typer.Option(
+                "--output",
+                "-o",
+                help="Scene file to write (.npz); a folder for a sequence (it appears whole, once every "
+                "frame is written).",
+            ),
         ],
         color: Annotated[
             Path | None,
             typer.Option("--color", "-c", help="Aligned colour image (a directory for a sequence)."),
         ] = None,
         overlay: Annotated[
-            Path | None, typer.Option("--overlay", help="Write an overlay PNG of the plane and objects.")
+            Path | None,
+            typer.Option(
+                "--overlay", help="Write an overlay PNG of the plane and objects (a folder for a sequence)."
+            ),
         ] = None,
         overlay_scale: Annotated[
-            float, typer.Option("--overlay-scale", help="Resize the overlay by this factor.")
+            float,
+            typer.Option(
+                "--overlay-scale", parser=number(gt=0, le=4), help="Resize the overlay by this factor (0-4]."
+            ),
         ] = 1.0,
         preset: Annotated[
             str, typer.Option(help="Sensor settings: kinect (default) or realsense.")
         ] = "kinect",
         plane_threshold: Annotated[
-            float | None, typer.Option("--plane-threshold", help="Plane inlier band in metres.")
+            float | None,
+            typer.Option("--plane-threshold", parser=number(gt=0), help="Plane inlier band in metres (> 0)."),
         ] = None,
         min_points: Annotated[
-            int | None, typer.Option("--min-points", help="Smallest object, in points.")
+            int | None,
+            typer.Option("--min-points", parser=integer(ge=1), help="Smallest object, in points (>= 1)."),
         ] = None,
         any_plane: Annotated[
             bool,
@@ -59,15 +77,26 @@ def register(app: typer.Typer) -> None:
                 "--any-plane", help="Take the largest plane of any orientation (default: roughly level)."
             ),
         ] = False,
-        seed: Annotated[int, typer.Option(help="RANSAC seed.")] = 0,
-        json_out: Annotated[bool, typer.Option("--json", help="Print the scene summary as JSON.")] = False,
+        seed: Seed = 0,
+        json_out: Json = False,
     ) -> None:
-        """Find the dominant (roughly level) plane and the objects standing on it in one depth frame."""
+        """Find the dominant (roughly level) plane and the objects standing on it in one depth frame.
+
+        --json prints the scene summary, one JSON object per frame and line.
+        """
         from dataclasses import replace
 
         from deixis.cli.common import echo_json
         from deixis.perception.segment import preset as get_preset
-        from deixis.perception.segment import segment_files
+
+        sequence = depth.is_dir()
+        kind: Literal["file", "folder"] = "folder" if sequence else "file"
+        inputs = [p for p in (depth, color, intrinsics) if p is not None]
+        check_output(output, kind=kind, inputs=inputs, names=_is_scene)
+        if overlay is not None:
+            if _same(overlay, output):
+                raise InputError(f"--overlay {overlay}: the same path as --output")
+            check_output(overlay, kind=kind, inputs=[*inputs, output], option="--overlay", names=_is_png)
 
         config = get_preset(preset)
         plane_cfg = config.plane
@@ -78,16 +107,7 @@ def register(app: typer.Typer) -> None:
         config = replace(config, plane=plane_cfg)
         if min_points is not None:
             config = replace(config, min_points=min_points)
-        results = segment_files(
-            depth,
-            intrinsics,
-            output,
-            color_path=color,
-            overlay_path=overlay,
-            overlay_scale=overlay_scale,
-            config=config,
-            rng=seed,
-        )
+        results = _segment(depth, intrinsics, output, color, overlay, overlay_scale, config, seed)
         if json_out:
             for r in results:
                 summary = r.scene.to_dict()
@@ -98,14 +118,67 @@ def register(app: typer.Typer) -> None:
         from rich.console import Console
 
         console = Console()
-        if len(results) > 1 or depth.is_dir():
+        if len(results) > 1 or sequence:
             _print_sequence(console, results)
         else:
             _print_frame(console, results[0])
 
 
+def _is_scene(name: str) -> bool:
+    return name.endswith(".npz")
+
+
+def _is_png(name: str) -> bool:
+    return name.endswith(".png")
+
+
+def _same(a: Path, b: Path) -> bool:
+    return a.resolve() == b.resolve()
+
+
+def _segment(
+    depth: Path,
+    intrinsics: Path,
+    output: Path,
+    color: Path | None,
+    overlay: Path | None,
+    overlay_scale: float,
+    config: Any,
+    seed: int,
+) -> list[Any]:
+    """:func:`deixis.perception.segment.segment_files`; a sequence's folders are staged, so that they
+    appear whole (a bad 4th frame leaves no 3 outputs behind) and replace an earlier run's as a whole."""
+    from dataclasses import replace
+
+    from deixis.outputs import staged_directory
+    from deixis.perception.segment import segment_files
+
+    if not depth.is_dir():
+        return segment_files(
+            depth, intrinsics, output, color_path=color, overlay_path=overlay, overlay_scale=overlay_scale,
+            config=config, rng=seed,
+        )  # fmt: skip
+    with contextlib.ExitStack() as stack:
+        scenes = stack.enter_context(staged_directory(output, names=_is_scene))
+        overlays = None if overlay is None else stack.enter_context(staged_directory(overlay, names=_is_png))
+        results = segment_files(
+            depth, intrinsics, scenes, color_path=color, overlay_path=overlays, overlay_scale=overlay_scale,
+            config=config, rng=seed,
+        )  # fmt: skip
+    return [
+        replace(
+            r,
+            output=output / r.output.name,
+            overlay=None if overlay is None or r.overlay is None else overlay / r.overlay.name,
+        )
+        for r in results
+    ]
+
+
 def _print_frame(console: Any, result: Any) -> None:
     from rich.table import Table
+
+    from deixis.cli.common import esc
 
     plane = result.scene.plane
     if plane is not None:
@@ -120,7 +193,7 @@ def _print_frame(console: Any, result: Any) -> None:
     for o in result.scene.objects:
         c = o.centroid
         table.add_row(
-            o.id,
+            esc(o.id),
             str(o.n_points),
             f"({c[0]:+.3f}, {c[1]:+.3f}, {c[2]:+.3f})",
             f"{o.extent[0] * 100:.0f} x {o.extent[1] * 100:.0f} x {o.height * 100:.0f}",
@@ -128,14 +201,16 @@ def _print_frame(console: Any, result: Any) -> None:
         )
     console.print(table)
     for r in result.scene.rejected:
-        console.print(f"[dim]rejected: {r.n_points} points, {r.reason}[/dim]")
-    console.print(f"wrote {result.output}" + (f" and {result.overlay}" if result.overlay else ""))
+        console.print(f"[dim]rejected: {r.n_points} points, {esc(r.reason)}[/dim]")
+    console.print(f"wrote {esc(result.output)}" + (f" and {esc(result.overlay)}" if result.overlay else ""))
 
 
 def _print_sequence(console: Any, results: list[Any]) -> None:
     from collections import Counter
 
     from rich.table import Table
+
+    from deixis.cli.common import esc
 
     table = Table(show_header=True, header_style="bold")
     for col in ("frame", "plane", "objects", "sizes w x h (cm)", "rejected"):
@@ -146,7 +221,7 @@ def _print_sequence(console: Any, results: list[Any]) -> None:
         counts[len(s)] += 1
         tracked = "tracked" if str(s.meta.get("plane_tracked")) == "1" else "RANSAC"
         sizes = " ".join(f"{max(o.extent[:2]) * 100:.0f}x{o.height * 100:.0f}" for o in s.objects)
-        table.add_row(r.output.stem, tracked, str(len(s)), sizes, str(len(s.rejected)))
+        table.add_row(esc(r.output.stem), tracked, str(len(s)), sizes, str(len(s.rejected)))
     console.print(table)
     summary = ", ".join(f"{n} object(s): {c} frame(s)" for n, c in sorted(counts.items()))
     console.print(f"{len(results)} frames; {summary}")

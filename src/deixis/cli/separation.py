@@ -2,48 +2,70 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
-__all__ = ["register"]
+from deixis.cli.options import DThresh, Json, OutputFolder, PaperMetric, Seed, integer
+from deixis.parsing import strict_float
+
+__all__ = ["register", "separations_cm"]
+
+#: Largest separation the simulated table holds (cm): two cans 2 r + separation apart on a 1.2 m table.
+MAX_SEPARATION_CM = 100.0
+
+
+def separations_cm(text: str | tuple[float, ...]) -> tuple[float, ...]:
+    """Parse ``"2,3,10"`` (centimetres, each in (0, 100]) into separations in metres."""
+    if isinstance(text, tuple):
+        return text
+    try:
+        values = [strict_float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise typer.BadParameter(f"expected comma-separated centimetres like 2,5,10, got {text!r}") from None
+    if not values or not all(0 < v <= MAX_SEPARATION_CM for v in values):
+        raise typer.BadParameter(
+            f"expected centimetres in (0, {MAX_SEPARATION_CM:g}], comma-separated, got {text!r}"
+        )
+    return tuple(round(v / 100, 4) for v in values)
 
 
 def register(app: typer.Typer) -> None:
     @app.command("separation")
     def separation_cmd(
-        output: Annotated[
-            Path,
-            typer.Option("--output", "-o", help="Directory for figure7.png and the tables.", file_okay=False),
-        ],
-        gestures: Annotated[int, typer.Option(help="Gestures to each can per separation.")] = 5,
+        output: OutputFolder,
+        gestures: Annotated[
+            int, typer.Option(parser=integer(ge=1), help="Gestures to each can per separation (>= 1).")
+        ] = 5,
         separations: Annotated[
-            str | None,
-            typer.Option(help="Separations in cm, comma-separated (default: 2-15 by 1, then 20, 25, 30)."),
+            Any,  # tuple[float, ...] | None: Typer would read a tuple annotation as several values
+            typer.Option(
+                parser=separations_cm,
+                metavar="CM,CM,...",
+                help="Separations in cm, comma-separated (default: 2-15 by 1, then 20, 25, 30).",
+            ),
         ] = None,
-        paper_metric: Annotated[
-            bool, typer.Option("--paper-metric", help="Use the paper's literal S = diag(sigma) in degrees.")
-        ] = False,
-        d_thresh: Annotated[
-            float, typer.Option("--d-thresh", help="The candidate threshold D_thresh.")
-        ] = 2.0,
-        seed: Annotated[int, typer.Option(help="Seed of the noise and the gestures.")] = 0,
-        json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+        paper_metric: PaperMetric = False,
+        d_thresh: DThresh = 2.0,
+        seed: Seed = 0,
+        json_out: Json = False,
     ) -> None:
-        """Render two cans at each separation, find them by perception, point at each, and report D."""
-        from deixis.analysis.separation import SEPARATIONS, SeparationConfig, run_separation, write_separation
-        from deixis.cli.common import echo_json
-        from deixis.errors import InputError
+        """Render two cans at each separation, find them by perception, point at each, and report D.
 
-        seps = SEPARATIONS
-        if separations is not None:
-            try:
-                seps = tuple(round(float(v) / 100, 4) for v in separations.split(",") if v.strip())
-            except ValueError:
-                raise InputError(
-                    f"--separations: expected comma-separated centimetres, got {separations!r}"
-                ) from None
+        Writes figure7.png, separation.csv, separation.md and separation.json into --output.
+        """
+        from deixis.analysis.separation import (
+            SEPARATION_FILES,
+            SEPARATIONS,
+            SeparationConfig,
+            run_separation,
+            write_separation,
+        )
+        from deixis.cli.common import echo_json, esc
+        from deixis.outputs import check_output
+
+        check_output(output, kind="folder", names=SEPARATION_FILES.values())
+        seps = SEPARATIONS if separations is None else separations
         config = SeparationConfig(
             separations=seps,
             gestures=gestures,
@@ -85,4 +107,4 @@ def register(app: typer.Typer) -> None:
         if missed:
             where = ", ".join(f"{f.separation * 100:g} cm" for f in missed)
             console.print(f"[yellow]perception did not separate the cans at {where}[/yellow]")
-        console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
+        console.print(f"wrote {esc(', '.join(str(p) for p in paths.values()))}")

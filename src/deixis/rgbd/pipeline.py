@@ -17,12 +17,21 @@ Per frame:
    frame's pose is also resolved on its own, for single images and for debugging.
 
 Everything is in the camera's optical frame (x right, y down, z forward).
+
+:func:`run_pipeline` is the whole of ``deixis run``: a source through the pipeline, with the annotated
+PNGs (a folder that appears whole at the end) and the Rerun recording written on the way, a callback per
+result for the caller's progress and printing, and a :class:`RunSummary` of counts and timings.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+import contextlib
+import os
+import re
+import time
+from collections.abc import Callable, Collection, Iterable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -38,12 +47,12 @@ from deixis.perception.segment import SceneSegmenter, SegmentConfig
 from deixis.pose.derived import derive_joints
 from deixis.pose.lift import lift_landmarks
 from deixis.resolve.decide import Resolution, ResolverConfig, resolve
-from deixis.rgbd.sources import RGBDFrame
+from deixis.rgbd.sources import RGBDFrame, RGBDSource
 from deixis.skeleton.joints import Joint
 from deixis.skeleton.pose import Pose
 from deixis.skeleton.trackers import get_tracker
 
-__all__ = ["FrameResult", "RGBDPipeline"]
+__all__ = ["ANNOTATE_SCALES", "FrameResult", "RGBDPipeline", "RunSummary", "frame_selected", "run_pipeline"]
 
 PERSON = "0"
 
@@ -305,10 +314,156 @@ class RGBDPipeline:
 
     def run(self, frames: Iterable[RGBDFrame]) -> Iterator[FrameResult]:
         """:meth:`process` every frame; the gestures that :meth:`finish` closes come last (empty frame)."""
+        for _, result in self._run(frames):
+            yield result
+
+    def _run(self, frames: Iterable[RGBDFrame]) -> Iterator[tuple[RGBDFrame | None, FrameResult]]:
+        """:meth:`run`, each result with its frame (``None`` for the closing ``"end"`` result)."""
         last: RGBDFrame | None = None
         for frame in frames:
             last = frame
-            yield self.process(frame)
+            yield frame, self.process(frame)
         tail = self.finish()
         if tail and last is not None:
-            yield FrameResult(last.time, "end", None, None, None, tail, notes=("end of stream",))
+            yield None, FrameResult(last.time, "end", None, None, None, tail, notes=("end of stream",))
+
+
+# -- deixis run ------------------------------------------------------------------------------------------
+#: The scales :func:`run_pipeline` draws annotations at (smaller is unreadable, larger a typo).
+ANNOTATE_SCALES = (0.05, 4.0)
+
+_NUMBER = re.compile(r"\d+", re.ASCII)
+
+
+def frame_selected(name: str, wanted: Collection[str]) -> bool:
+    """Whether frame ``name`` is one of ``wanted``: the same name, or the same number (``8`` is
+    ``00008`` of a PNG folder and ``000008`` of a bag)."""
+    if name in wanted:
+        return True
+    return _NUMBER.fullmatch(name) is not None and any(
+        _NUMBER.fullmatch(w) is not None and int(w) == int(name) for w in wanted
+    )
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What :func:`run_pipeline` did.
+
+    ``seconds`` is the wall time from loading the pose model to the last frame; ``stage_ms`` the median
+    milliseconds per stage (pose, scene, total) over the frames after the first (which compiles).
+    ``not_annotated`` lists the requested ``annotate_frames`` no frame matched.
+    """
+
+    n_frames: int
+    n_gestures: int
+    seconds: float
+    stage_ms: dict[str, float]
+    annotated: tuple[Path, ...] = ()
+    rerun: Path | None = None
+    not_annotated: tuple[str, ...] = ()
+
+
+def run_pipeline(
+    source: RGBDSource,
+    model: PointingModel,
+    pose_model: str | os.PathLike[str],
+    *,
+    gesture: GestureConfig | None = None,
+    resolver: ResolverConfig | None = None,
+    segment: SegmentConfig | None = None,
+    every_frame: bool = False,
+    annotate: str | os.PathLike[str] | None = None,
+    annotate_frames: Collection[str] | None = None,
+    annotate_scale: float = 1.0,
+    rerun: str | os.PathLike[str] | None = None,
+    on_result: Callable[[FrameResult], None] | None = None,
+) -> RunSummary:
+    """Run :class:`RGBDPipeline` over ``source``; write annotations and a Rerun recording on the way.
+
+    Parameters
+    ----------
+    source : RGBDSource
+        The frames (:func:`deixis.rgbd.sources.open_rgbd`); iterated once.
+    model, pose_model, gesture, resolver, segment, every_frame
+        As for :class:`RGBDPipeline`.
+    annotate : path, optional
+        Folder for annotated PNGs (``<frame>.png``, :func:`deixis.rgbd.annotate.write_annotated`). It
+        appears whole when the run ends (:func:`deixis.outputs.staged_directory`); an interrupted run
+        leaves nothing behind, and an earlier run's folder is replaced as a whole.
+    annotate_frames : collection of str, optional
+        Only these frames (:func:`frame_selected`: names or numbers); default every frame.
+    annotate_scale : float
+        Scale of the annotated PNGs, within :data:`ANNOTATE_SCALES`.
+    rerun : path, optional
+        A Rerun recording (``.rrd``, :class:`deixis.viz.rerun.RerunLogger`), renamed into place at the end.
+    on_result : callable, optional
+        Called with every :class:`FrameResult`, in order (the closing ``"end"`` result last).
+
+    Everything is validated before the pose model loads or any file is created.
+    """
+    lo, hi = ANNOTATE_SCALES
+    if not (
+        isinstance(annotate_scale, int | float) and np.isfinite(annotate_scale) and lo <= annotate_scale <= hi
+    ):
+        raise InputError(f"annotate scale must be between {lo:g} and {hi:g}, got {annotate_scale}")
+    wanted = None if annotate_frames is None else frozenset(str(w).strip() for w in annotate_frames)
+    if wanted is not None and (not wanted or "" in wanted):
+        raise InputError(f"annotate frames must be non-empty frame names or numbers, got {sorted(wanted)}")
+    annotated: list[str] = []
+    seen: set[str] = set()
+    n_frames = n_gestures = 0
+    stage_times: list[dict[str, float]] = []
+    started = time.perf_counter()
+    with contextlib.ExitStack() as stack:
+        folder = None
+        if annotate is not None:
+            from deixis.outputs import staged_directory
+
+            folder = stack.enter_context(staged_directory(annotate, names=lambda n: n.endswith(".png")))
+        pipeline = stack.enter_context(
+            RGBDPipeline(
+                source.intrinsics, model, str(pose_model), gesture=gesture, resolver=resolver,
+                segment=segment, every_frame=every_frame,
+            )
+        )  # fmt: skip
+        viz = None
+        if rerun is not None:
+            from deixis.viz.rerun import RerunLogger
+
+            viz = stack.enter_context(RerunLogger(rerun, source.intrinsics))
+        for frame, result in pipeline._run(source.frames):
+            if viz is not None:
+                viz.log(
+                    result, None if frame is None else frame.color, None if frame is None else frame.depth
+                )
+            if frame is not None:
+                n_frames += 1
+                if folder is not None and (wanted is None or frame_selected(frame.name, wanted)):
+                    from deixis.rgbd.annotate import write_annotated
+
+                    path = folder / f"{frame.name}.png"
+                    write_annotated(path, frame.color, result, source.intrinsics, scale=annotate_scale)
+                    annotated.append(path.name)
+                    seen.add(frame.name)
+            if result.timings:
+                stage_times.append(result.timings)
+            n_gestures += len(result.gestures)
+            if on_result is not None:
+                on_result(result)
+        seconds = time.perf_counter() - started
+    steady = stage_times[1:] or stage_times
+    stage_ms = {k: 1000 * float(np.median([t[k] for t in steady])) for k in steady[0]} if steady else {}
+    missing = (
+        ()
+        if wanted is None
+        else tuple(sorted(w for w in wanted if not any(frame_selected(n, {w}) for n in seen)))
+    )
+    return RunSummary(
+        n_frames=n_frames,
+        n_gestures=n_gestures,
+        seconds=seconds,
+        stage_ms=stage_ms,
+        annotated=tuple(Path(annotate) / name for name in annotated) if annotate is not None else (),
+        rerun=None if rerun is None else Path(rerun),
+        not_annotated=missing,
+    )

@@ -10,13 +10,16 @@ Entity layout (camera optical frame, "[Right, Down, Forward]" as Rerun writes it
     decision               text log: decision, target, question, per gesture and (optionally) per frame
 
 Time line ``time`` is the frame's time in seconds. Use :class:`RerunLogger` as a context manager; the file
-is written to a temporary name and renamed when the logger closes, so a crash leaves no half file under
-the final name.
+is written the way every deixis output is (:func:`deixis.outputs.atomic_file`): into a hidden temporary
+file beside it, renamed onto the final name when the logger closes and removed on any error, Ctrl-C or
+SIGTERM, so an interrupted run leaves neither a half recording nor a temporary file.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -24,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from deixis.errors import MissingDependencyError
+from deixis.outputs import atomic_file
 from deixis.perception.intrinsics import Intrinsics
 from deixis.resolve.decide import Resolution
 from deixis.rgbd.pipeline import FrameResult
@@ -55,21 +59,31 @@ class RerunLogger:
             ) from err
         self._rr = rr
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = self.path.with_name(f".{self.path.name}.tmp")
         self.intrinsics = intrinsics
         self._logged_objects: set[str] = set()
-        self._rec: Any = rr.RecordingStream(app_id)
-        self._rec.save(str(self._tmp))
-        k = intrinsics
-        self._rec.log(
-            "camera",
-            rr.Pinhole(
-                focal_length=[k.fx, k.fy], principal_point=[k.cx, k.cy], width=k.width, height=k.height,
-                camera_xyz=rr.ViewCoordinates.RDF,
-            ),
-            static=True,
-        )  # fmt: skip
+        # Rerun encodes into memory (a binary stream, the bytes of an .rrd file); every log() moves what it
+        # has into the temporary file of atomic_file, which close() renames onto the target.
+        self._output = contextlib.ExitStack()
+        with self._output:
+            self._file = self._output.enter_context(atomic_file(self.path, "wb"))
+            rec: Any = rr.RecordingStream(app_id)
+            self._rec: Any = rec
+            self._stream: Any = rec.binary_stream()
+            k = intrinsics
+            self._rec.log(
+                "camera",
+                rr.Pinhole(
+                    focal_length=[k.fx, k.fy], principal_point=[k.cx, k.cy], width=k.width, height=k.height,
+                    camera_xyz=rr.ViewCoordinates.RDF,
+                ),
+                static=True,
+            )  # fmt: skip
+            self._output = self._output.pop_all()  # set up: keep the temporary file until close()
+
+    def _drain(self, *, flush: bool) -> None:
+        data = self._stream.read(flush=flush)
+        if data:
+            self._file.write(data)
 
     def log(self, result: FrameResult, color: Any | None = None, depth: Any | None = None) -> None:
         """Log one frame's result, and its colour and depth images when given."""
@@ -132,6 +146,7 @@ class RerunLogger:
             rec.log(
                 "decision", rr.TextLog(f"frame {result.name}: {r.decision} {r.target or ''}", level="DEBUG")
             )
+        self._drain(flush=False)
 
     @staticmethod
     def _ray_length(result: FrameResult, res: Resolution) -> float:
@@ -149,10 +164,14 @@ class RerunLogger:
         """Finish the recording and move it to its final name."""
         if self._rec is None:
             return
-        self._rec.flush()
-        self._rec.disconnect()
-        self._rec = None
-        self._tmp.replace(self.path)
+        rec, self._rec = self._rec, None
+        try:
+            self._drain(flush=True)
+            rec.disconnect()
+        except BaseException:
+            self._output.__exit__(*sys.exc_info())
+            raise
+        self._output.close()
 
     def __enter__(self) -> RerunLogger:
         return self
@@ -162,8 +181,11 @@ class RerunLogger:
     ) -> None:
         if exc_type is None:
             self.close()
-        else:
-            rec, self._rec = self._rec, None
+            return
+        rec, self._rec = self._rec, None
+        try:
             if rec is not None:
+                self._stream.read(flush=False)  # drop what is buffered (Rerun warns about unread data)
                 rec.disconnect()
-            self._tmp.unlink(missing_ok=True)
+        finally:
+            self._output.__exit__(exc_type, exc, tb)  # removes the temporary file
