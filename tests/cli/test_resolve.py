@@ -39,7 +39,15 @@ def test_resolve_json(scene):
     result = CliRunner().invoke(app, ["resolve", "--joints", str(j), "--targets", str(t), "--json"])
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
-    assert data["decision"] in ("unique", "ambiguous", "none")
+    # The corrected ray passes between the cup (y = 0.10) and the bowl (y = -0.05), 15 cm apart: their D
+    # (0.99, 0.81) are too close for the ratio test (0.81 / 0.99 > 0.5), so the robot must ask about
+    # those two; the laptop, 35 cm further, is beyond D_thresh.
+    assert data["decision"] == "ambiguous" and data["target"] is None
+    assert set(data["ambiguous"]) == {"1", "2"}
+    assert data["question"] == "Did you mean the bowl on the left or the cup on the right?"
+    distance = {c["id"]: c["distance"] for c in data["candidates"]}
+    assert distance["2"] < distance["1"] < 2.0 < distance["3"]
+    assert distance["2"] / distance["1"] > 0.5
     assert {"decision", "target", "candidates", "question"} <= set(data)
     assert {c["id"] for c in data["candidates"]} == {"1", "2", "3"}
     assert all({"id", "distance", "probability"} <= set(c) for c in data["candidates"])
@@ -171,17 +179,17 @@ def test_resolve_skeleton_recording_one_line_per_gesture(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "args",
+    ("args", "code"),
     [
-        ["evaluate", "/no/such/dataset"],
-        ["resolve", "--joints", "/no/such.json", "--targets", "/no/such.csv"],
-        ["resolve", "--bogus-option"],
-        ["segment"],
+        (["evaluate", "/no/such/dataset"], 2),  # Typer checks that the argument exists: usage
+        (["resolve", "--joints", "/no/such.json", "--targets", "/no/such.csv"], 1),  # the reader's error
+        (["resolve", "--bogus-option"], 2),
+        (["segment"], 2),
     ],
 )
-def test_usage_errors_are_messages_not_tracebacks(args, capsys):
+def test_usage_errors_are_messages_not_tracebacks(args, code, capsys):
     with pytest.raises(SystemExit) as exc:
         main(args)
     err = capsys.readouterr().err
-    assert exc.value.code in (1, 2)  # 2: Typer's usage errors; 1: the library's "no such file"
-    assert "Traceback" not in err and err.strip()
+    assert exc.value.code == code
+    assert err.startswith("deixis: error: ") and err.count("\n") == 1 and "Traceback" not in err

@@ -10,9 +10,9 @@ import pytest
 from typer.testing import CliRunner
 
 from deixis.cli.app import app, main
+from deixis.outputs import MARKER
 from deixis.perception.cloud import write_color, write_depth
 from deixis.perception.intrinsics import KINECT_V1, save_intrinsics
-from deixis.outputs import MARKER
 from deixis.perception.objects import Scene
 from deixis.sim.render import render, robot_camera, tabletop_scene
 
