@@ -91,3 +91,30 @@ def test_missing_pose_model_is_one_clear_line(first_frames, tmp_path, capsys):
         main(["run", str(first_frames), "--pose-model", str(tmp_path / "none.task")])
     assert exc.value.code == 1
     assert "no such pose model file" in capsys.readouterr().err
+
+
+def test_run_pipeline_annotates_the_frames_asked_for_by_number(first_frames, tmp_path):
+    pytest.importorskip("mediapipe")
+    from deixis.gesture.recognizer import GestureConfig
+    from deixis.model import load_model
+    from deixis.perception.segment import preset
+    from deixis.rgbd.pipeline import run_pipeline
+    from deixis.rgbd.sources import open_rgbd
+
+    src = open_rgbd(first_frames, fps=5)
+    seen = []
+    out = tmp_path / "ann"
+    summary = run_pipeline(
+        src, load_model("NI-Elbow-Hand"), MODEL, gesture=GestureConfig(hold_time=0.3),
+        segment=preset("realsense"), annotate=out, annotate_frames={"8", "00009", "99"},
+        on_result=seen.append,
+    )  # fmt: skip
+    assert sorted(p.name for p in out.glob("*.png")) == ["00008.png", "00009.png"]
+    assert [p.name for p in summary.annotated] == ["00008.png", "00009.png"]
+    assert summary.not_annotated == ("99",)
+    assert summary.n_frames == 16 and [r.name for r in seen if r.name != "end"] == [
+        f"{i:05d}" for i in range(16)
+    ]
+    assert summary.n_gestures == sum(len(r.gestures) for r in seen) == 1
+    assert set(summary.stage_ms) == {"pose", "scene", "total"} and summary.seconds > 0
+    assert not list(tmp_path.glob(".*"))
