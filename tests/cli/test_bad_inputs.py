@@ -156,6 +156,8 @@ def test_a_number_with_an_underscore_is_not_read_as_another_number(scene, capsys
         ["separation", "--separations", "1_0"],
         ["separation", "--separations", "500"],
         ["separation", "--gestures", "0"],
+        ["separation", "--gestures", "99999999999999999999999"],  # used to run for ever
+        ["separation", "--seed", "4294967296"],
         ["separation", "--d-thresh", "nan"],
         ["demo", "--seed", "-1"],
         ["demo", "--gestures", "0"],
@@ -208,6 +210,7 @@ def test_bench_context_refuses_what_the_cli_refuses():
         ("--overlay-scale", "nan"),
         ("--overlay-scale", "10"),
         ("--min-points", "0"),
+        ("--min-points", "99999999999999999999999"),  # used to be an OverflowError
         ("--plane-threshold", "-0.01"),
         ("--seed", "-1"),
     ],

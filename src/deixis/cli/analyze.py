@@ -28,7 +28,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
         figures: Annotated[bool, typer.Option(help="Draw Figures 5-6 (PNG).")] = True,
         block: Annotated[
-            int, typer.Option(parser=integer(ge=1), help="Targets per Markdown table block (>= 1).")
+            int, typer.Option(parser=integer(ge=1, le=10**4), help="Targets per Markdown table block (>= 1).")
         ] = 4,
         json_out: Json = False,
     ) -> None:

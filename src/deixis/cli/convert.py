@@ -44,7 +44,9 @@ def register(app: typer.Typer) -> None:
         ] = None,
         subject: Annotated[
             list[int] | None,
-            typer.Option("--subject", parser=integer(ge=0), help="Only these participant ids (repeatable)."),
+            typer.Option(
+                "--subject", parser=integer(ge=0, le=10**9), help="Only these participant ids (repeatable)."
+            ),
         ] = None,
         target_radius: Annotated[
             float | None,

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from deixis.cli.options import OutputFolder, PaperMetric, Seed, integer
+from deixis.cli.separation import MAX_GESTURES
 
 __all__ = ["register"]
 
@@ -17,7 +18,10 @@ def register(app: typer.Typer) -> None:
     def demo_cmd(
         output: OutputFolder = Path("demo-output"),
         gestures: Annotated[
-            int, typer.Option(parser=integer(ge=1), help="Gestures per can and separation (the paper: 5).")
+            int,
+            typer.Option(
+                parser=integer(ge=1, le=MAX_GESTURES), help="Gestures per can and separation (the paper: 5)."
+            ),
         ] = 5,
         seed: Seed = 0,
         paper_metric: PaperMetric = False,

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from deixis.parsing import strict_float
 
 __all__ = [
+    "MAX_SEED",
     "DThresh",
     "HoldTime",
     "Json",
@@ -174,7 +175,9 @@ Up = Annotated[
         help="Up vector of the skeleton's frame, e.g. 0,0,1 or 0,-1,0 (default: the input's own, else z).",
     ),
 ]
-Seed = Annotated[int, typer.Option(parser=integer(ge=0), help="Random seed (>= 0).")]
+#: Largest seed (NumPy's legacy seeds, and what fits every kernel's integer).
+MAX_SEED = 2**32 - 1
+Seed = Annotated[int, typer.Option(parser=integer(ge=0, le=MAX_SEED), help="Random seed (0 to 2^32 - 1).")]
 Json = Annotated[
     bool,
     typer.Option("--json", help="Print JSON instead of a table (NaN and infinite numbers as null)."),

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Annotated
-
 import typer
+
+from deixis.cli.options import Json
 
 __all__ = ["register"]
 
@@ -12,7 +12,7 @@ __all__ = ["register"]
 def register(app: typer.Typer) -> None:
     @app.command("presets")
     def presets_cmd(
-        json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+        json_out: Json = False,
     ) -> None:
         """List the presets (the paper's Tables 1-2): mean and sigma of theta and psi, degrees."""
         from deixis.cli.common import echo_json

@@ -69,7 +69,9 @@ def register(app: typer.Typer) -> None:
         ] = None,
         min_points: Annotated[
             int | None,
-            typer.Option("--min-points", parser=integer(ge=1), help="Smallest object, in points (>= 1)."),
+            typer.Option(
+                "--min-points", parser=integer(ge=1, le=10**8), help="Smallest object, in points (>= 1)."
+            ),
         ] = None,
         any_plane: Annotated[
             bool,

@@ -9,8 +9,10 @@ import typer
 from deixis.cli.options import DThresh, Json, OutputFolder, PaperMetric, Seed, integer
 from deixis.parsing import strict_float
 
-__all__ = ["register", "separations_cm"]
+__all__ = ["MAX_GESTURES", "register", "separations_cm"]
 
+#: Most gestures per can and separation (beyond: hours of simulation, a typo).
+MAX_GESTURES = 1000
 #: Largest separation the simulated table holds (cm): two cans 2 r + separation apart on a 1.2 m table.
 MAX_SEPARATION_CM = 100.0
 
@@ -35,7 +37,10 @@ def register(app: typer.Typer) -> None:
     def separation_cmd(
         output: OutputFolder,
         gestures: Annotated[
-            int, typer.Option(parser=integer(ge=1), help="Gestures to each can per separation (>= 1).")
+            int,
+            typer.Option(
+                parser=integer(ge=1, le=MAX_GESTURES), help="Gestures to each can per separation (1-1000)."
+            ),
         ] = 5,
         separations: Annotated[
             Any,  # tuple[float, ...] | None: Typer would read a tuple annotation as several values
