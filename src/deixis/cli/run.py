@@ -94,7 +94,7 @@ def register(app: typer.Typer) -> None:
         from rich.console import Console
         from rich.progress import Progress
 
-        from deixis.cli.common import echo_json, model_for
+        from deixis.cli.common import echo_json, esc, model_for
         from deixis.errors import InputError
         from deixis.gesture.recognizer import GestureConfig
         from deixis.outputs import check_output
@@ -130,7 +130,7 @@ def register(app: typer.Typer) -> None:
         )
         console = Console(stderr=True)
         with Progress(transient=True, disable=json_out, console=console) as progress:
-            task = progress.add_task(src.description, total=src.n_frames)
+            task = progress.add_task(esc(src.description), total=src.n_frames)
 
             def show(result: FrameResult) -> None:
                 progress.advance(task)
