@@ -46,3 +46,31 @@ def test_figures_directly(tmp_path, dataset):
 def test_analyze_rejects_missing_rays(tmp_path, dataset):
     with pytest.raises(InputError, match="eye-index"):
         analyze(dataset, tmp_path / "r", rays=["eye-index"], figures=False)
+
+
+def test_analyze_leaves_nothing_when_a_figure_fails(tmp_path, dataset, monkeypatch):
+    def broken(*args, **kwargs):
+        raise RuntimeError("figure 6 failed")
+
+    monkeypatch.setattr("deixis.analysis.figures.figure6", broken)
+    with pytest.raises(RuntimeError, match="figure 6"):
+        analyze(dataset, tmp_path / "report", rays=["head-hand"])
+    assert list(tmp_path.iterdir()) == []  # neither a partial report nor a temporary folder
+
+
+def test_figures_are_the_bytes_matplotlib_writes(tmp_path, dataset, monkeypatch):
+    # The atomic write must not change a byte: the same figure saved by matplotlib to a path directly.
+    import matplotlib.pyplot as plt
+
+    saved = []
+    original = plt.Figure.savefig
+
+    def twice(fig, fname, **kwargs):
+        direct = tmp_path / "direct.png"
+        original(fig, direct, **{k: v for k, v in kwargs.items() if k != "format"})
+        saved.append(direct.read_bytes())
+        return original(fig, fname, **kwargs)
+
+    monkeypatch.setattr(plt.Figure, "savefig", twice)
+    path = figure6(dataset, ["head-hand"], tmp_path / "f6.png")
+    assert saved and path.read_bytes() == saved[0]

@@ -99,3 +99,32 @@ def test_config_validation() -> None:
         SeparationConfig(gestures=0)
     with pytest.raises(InputError):
         SeparationConfig(metric="euclid")  # type: ignore[arg-type]
+
+
+def test_outputs_appear_whole_and_replace_only_their_own(tmp_path: Path, small: SeparationResult) -> None:
+    from deixis.errors import OutputError
+    from deixis.outputs import MARKER
+
+    out = tmp_path / "out"
+    write_separation(small, out)
+    first = (out / "separation.csv").read_bytes()
+    write_separation(small, out)  # an earlier output of deixis: replaced as a whole
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [MARKER, "figure7.png", "separation.csv", "separation.md", "separation.json"]
+    )
+    assert (out / "separation.csv").read_bytes() == first
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    with pytest.raises(OutputError, match=r"notes\.txt"):
+        write_separation(small, mine)
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+    assert not list(tmp_path.glob(".*"))
+
+
+def test_no_frame_perceived_still_draws_figure_7(tmp_path: Path) -> None:
+    # At 0 cm the cans touch: perception sees one object, there are no rows to plot (used to crash).
+    result = run_separation(SeparationConfig(separations=(0.0,), gestures=1))
+    assert result.rows == () and not result.frames[0].matched
+    paths = write_separation(result, tmp_path / "out")
+    assert paths["figure"].read_bytes()[:4] == b"\x89PNG"
