@@ -406,6 +406,8 @@ def run_pipeline(
         isinstance(annotate_scale, int | float) and np.isfinite(annotate_scale) and lo <= annotate_scale <= hi
     ):
         raise InputError(f"annotate scale must be between {lo:g} and {hi:g}, got {annotate_scale}")
+    if isinstance(annotate_frames, str):  # one name, not its characters
+        annotate_frames = [annotate_frames]
     wanted = None if annotate_frames is None else frozenset(str(w).strip() for w in annotate_frames)
     if wanted is not None and (not wanted or "" in wanted):
         raise InputError(f"annotate frames must be non-empty frame names or numbers, got {sorted(wanted)}")
