@@ -19,7 +19,7 @@ def register(app: typer.Typer) -> None:
                 help="A trials dataset folder (see `deixis convert`).", exists=True, file_okay=False
             ),
         ],
-        out: Annotated[Path, typer.Option("--out", "-o", help="Model JSON to write.", dir_okay=False)],
+        out: Annotated[Path, typer.Option("--output", "-o", help="Model JSON to write.", dir_okay=False)],
         ray: Annotated[
             list[str] | None,
             typer.Option(
@@ -49,7 +49,7 @@ def register(app: typer.Typer) -> None:
         from deixis.outputs import check_output
 
         # Before any work: the model must not land on one of the dataset's files.
-        check_output(out, inputs=[dataset, *dataset.iterdir()], option="--out")
+        check_output(out, inputs=[dataset, *dataset.iterdir()], option="--output")
         ds = read_trials(dataset)
         model = fit_model(ds, kind=kind, rays=ray or None, per_target=per_target, degree=degree)
         model.save(out)

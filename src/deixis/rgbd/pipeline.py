@@ -17,10 +17,13 @@ Per frame:
    frame's pose is also resolved on its own, for single images and for debugging.
 
 Everything is in the camera's optical frame (x right, y down, z forward).
+
+:func:`deixis.rgbd.run.run_pipeline` is the whole of ``deixis run`` around this pipeline.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -247,7 +250,6 @@ class RGBDPipeline:
 
     def process(self, frame: RGBDFrame) -> FrameResult:
         """Run every step on one frame (see the module docstring)."""
-        import time
 
         notes: list[str] = []
         t0 = time.perf_counter()
@@ -305,10 +307,15 @@ class RGBDPipeline:
 
     def run(self, frames: Iterable[RGBDFrame]) -> Iterator[FrameResult]:
         """:meth:`process` every frame; the gestures that :meth:`finish` closes come last (empty frame)."""
+        for _, result in self.run_with_frames(frames):
+            yield result
+
+    def run_with_frames(self, frames: Iterable[RGBDFrame]) -> Iterator[tuple[RGBDFrame | None, FrameResult]]:
+        """:meth:`run`, each result with its frame (``None`` for the closing ``"end"`` result)."""
         last: RGBDFrame | None = None
         for frame in frames:
             last = frame
-            yield self.process(frame)
+            yield frame, self.process(frame)
         tail = self.finish()
         if tail and last is not None:
-            yield FrameResult(last.time, "end", None, None, None, tail, notes=("end of stream",))
+            yield None, FrameResult(last.time, "end", None, None, None, tail, notes=("end of stream",))
