@@ -373,49 +373,50 @@ def test_warnings_are_rate_limited_per_topic_and_reason() -> None:
 # -- objects and frames ------------------------------------------------------------------------------
 
 
-def test_objects_before_the_first_tf_in_another_frame_are_dropped_when_it_comes() -> None:
+def test_objects_in_a_frame_the_tree_does_not_know_answer_none_with_a_warning() -> None:
     clock = Clock(START - 5.0)
     session = _session(clock)
     far = '{"frame_id": "map", "targets": [{"id": "z", "position": [9, 9, 9]}]}'
     assert session.handle(ObjectsReceived(far)) == []
-    assert session.candidates is CANDS and session.stats["objects_held"] == 1
+    assert session.candidates_frame == "map" and session.stats["objects_updates"] == 1
     out = _play(session, clock, _stream(START - 4.0))
     (warning,) = _warned(out)
-    assert (warning.topic, warning.reason) == ("objects", "other frame")
+    assert (warning.topic, warning.reason) == ("objects", "no transform")
     assert "'map'" in warning.message and "'world'" in warning.message
-    assert [p["target"] for p in _resolved(out)] == ["a"]
-    assert session.candidates is CANDS and session.stats["objects_updates"] == 0
+    (payload,) = _resolved(out)
+    assert payload["decision"] == "none" and "no candidates in 'world'" in payload["note"]
+    # A missing transform is reported, not counted as a malformed message.
+    assert session.stats["bad_messages"] == 0 and session.rejected == {"objects": {"no transform": 1}}
+    # Objects without a frame are in the node frame: answered again.
+    session.handle(ObjectsReceived('{"targets": [{"id": "c", "position": [2.0, 0.8, 0.8]}]}'))
+    assert [p["target"] for p in _resolved(_play(session, clock, _stream(START)))] == ["c"]
 
 
-def test_objects_before_the_first_tf_in_its_frame_are_used_when_it_comes() -> None:
+def test_objects_in_the_skeleton_frame_before_the_first_tf_are_used() -> None:
     clock = Clock(START - 5.0)
     session = _session(clock, candidates=None)
     text = json.dumps(
         {"frame_id": "/world", "objects": [{"id": "can", "points": [A, list(np.add(A, 0.02))]}]}
     )
-    assert session.handle(ObjectsReceived(text)) == [] and session.candidates is None
+    assert session.handle(ObjectsReceived(text)) == [] and session.candidates_frame == "world"
     out = _play(session, clock, _stream(START - 4.0))
     assert _warned(out) == []
     assert [(p["decision"], p["target"]) for p in _resolved(out)] == [("unique", "can")]
     assert session.stats["objects_updates"] == 1
 
 
-def test_objects_without_a_frame_are_used_at_once_and_replace_a_held_message() -> None:
-    clock = Clock()
-    session = _session(clock)
-    session.handle(ObjectsReceived('{"frame_id": "map", "targets": [{"id": "z", "position": [9, 9, 9]}]}'))
-    session.handle(ObjectsReceived('{"targets": [{"id": "c", "position": [2.0, 0.8, 0.8]}]}'))
-    assert session.candidates is not None and session.candidates.ids == ("c",)
-    out = _play(session, clock, _stream())
-    assert _warned(out) == [] and [p["target"] for p in _resolved(out)] == ["c"]
-
-
-def test_objects_in_another_frame_after_the_first_tf_are_refused() -> None:
-    clock = Clock()
-    session = _session(clock)
-    _play(session, clock, _stream())
-    (warning,) = _warned(session.handle(ObjectsReceived('{"frame_id": "map", "targets": []}')))
-    assert warning.reason == "other frame" and session.candidates is CANDS
+def test_objects_in_another_frame_are_transformed_through_the_tree() -> None:
+    # The skeleton frame "world" hangs under "map" at (10, 0, 0): the same cans 10 m further along x.
+    clock = Clock(START - 5.0)
+    session = _session(clock, candidates=None)
+    static = TFReceived((TFSample("map", "world", 0, 0, (10.0, 0.0, 0.0)),), static=True)
+    assert session.handle(static) == [] and session.stats["tree_transforms"] == 1
+    moved = {"frame_id": "map", "targets": [{"id": "a", "position": list(np.add(A, (10, 0, 0)))}]}
+    session.handle(ObjectsReceived(json.dumps(moved)))
+    out = _play(session, clock, _stream(START - 4.0))
+    (payload,) = _resolved(out)
+    assert (payload["decision"], payload["target"]) == ("unique", "a")
+    np.testing.assert_allclose(payload["candidates"][0]["position"], A, atol=1e-9)  # in the node frame
 
 
 # -- questions and answers ---------------------------------------------------------------------------

@@ -5,38 +5,67 @@ from the clock it is given; :class:`~deixis.ros.node.PointingNode` is the thin t
 (DDS readers, writers and a WaitSet), and the tests drive the session directly.
 
 Inputs (:meth:`PointingSession.handle`)
-    :class:`TFReceived` (one ``tf2_msgs/TFMessage``, its transforms as :class:`TFSample`),
-    :class:`RequestReceived`, :class:`ObjectsReceived`, :class:`AnswerReceived` (the text of a
-    ``std_msgs/String``), :class:`UndecodableReceived` (a sample the transport could not decode).
-    :meth:`PointingSession.tick` lets time pass (housekeeping); :meth:`PointingSession.flush` ends
-    the input.
+    :class:`TFReceived` (one ``tf2_msgs/TFMessage`` from ``/tf``, or from ``/tf_static`` with
+    ``static=True``; its transforms as :class:`TFSample`), :class:`RequestReceived`,
+    :class:`ObjectsReceived`, :class:`AnswerReceived` (the text of a ``std_msgs/String``),
+    :class:`UndecodableReceived` (a sample the transport could not decode). For sources other than
+    TF (a camera pipeline that tracks people and segments objects itself): :class:`SkeletonReceived`
+    (one tracked frame of people, in a named frame) and :class:`CandidatesReceived` (candidates in a
+    named frame); they take the same path as the skeletons grouped from TF and the candidates parsed
+    from objects messages. :meth:`PointingSession.tick` lets time pass (housekeeping);
+    :meth:`PointingSession.flush` ends the input.
 Outputs
-    :class:`Resolved` (a JSON-able resolution for ``/deixis/resolution``), :class:`Asked` (the
-    clarification question for ``/deixis/question``), :class:`Warned` (a rejected input, rate-limited).
+    :class:`Resolved` (a JSON-able resolution for ``/deixis/resolution``, with its frame, stamp and
+    whether it is final, from which the node also builds the typed messages), :class:`Asked` (the
+    clarification question for ``/deixis/question``), :class:`Warned` (a rejected input or a missing
+    transform, rate-limited).
+
+Frames
+    Skeleton transforms (child frames ``<joint>_<user>`` read through the tracker map, after an
+    optional ``frame_prefix``) are relative to one *skeleton frame*, the parent of the first valid one
+    (``openni_depth_frame``); transforms relative to another parent are skipped
+    (``stats["other_parent"]``). Every other transform, on ``/tf`` or ``/tf_static``, goes into a TF
+    tree (:class:`~deixis.ros.tftree.TFBuffer`: static transforms forever, dynamic ones for
+    ``tf_cache_time`` seconds, lookups with interpolation and never extrapolation, as tf2).
+
+    The session works and answers in one *node frame*: ``target_frame`` (``base_link``, ``map``), or
+    the skeleton frame when none is given. With a target frame each skeleton frame is transformed into
+    it at its own stamp. A frame whose transform has not arrived yet waits for it (the transforms of
+    a moving robot come after the skeleton they are needed for), in arrival order, up to
+    ``transform_timeout`` seconds of the clock; then it is dropped with a warning (``tf``, ``no
+    transform``; ``stats["dropped_frames"]``), as is one the buffer can never answer (older than its
+    cache). Candidates may be in any frame the tree knows: ``frame_id`` of an objects message,
+    ``candidates_frame`` for those given at the start (default: the node frame). They are
+    transformed into the node frame for each gesture, at the stamp it fired at (at the latest common
+    time when that needs a transform still to come); when there is no transform at all the gesture is
+    answered ``none`` with a note and a warning (``objects``, ``no transform``).
+
+    Up: ``up`` when given; else ``(0, -1, 0)`` when the node frame is a camera optical frame (its name
+    ends in ``_optical_frame`` or ``_optical``: REP 103, x right, y down, z forward); else
+    ``(0, 0, 1)`` with a ``target_frame`` (REP 103 body and world frames are z up); else the
+    tracker's.
 
 What happens, in order of arrival
-    Skeleton transforms (child frames ``<joint>_<user>`` read through the tracker map, after an
-    optional ``frame_prefix``) are grouped into per-user frames with the bag reader's rule
+    Skeleton transforms are grouped into per-user frames with the bag reader's rule
     (:class:`~deixis.skeleton.readers.rosbag.TFFrameGrouper`). A frame is handed on as soon as it
-    holds every joint the user had before, or after ``flush_after`` seconds without TF. Transforms
-    relative to another parent than the first seen are skipped (``stats["other_parent"]``), as are
-    frames older than the user's last (``stats["late_frames"]``). Each frame goes to the paper's
+    holds every joint the user had before, or after ``flush_after`` seconds without TF; frames older
+    than the user's last are skipped (``stats["late_frames"]``). Each frame goes to the paper's
     online recogniser (Sec. 3.2). With ``trigger="fired"`` a gesture is resolved (Sec. 5) when its
-    hold is established, fused over the hold so far; with ``"final"`` when the recogniser returns it
-    (``merge_gap`` after the hold ends), fused over the whole hold, exactly as ``deixis resolve
-    --skeleton`` computes it.
+    hold is established, fused over the hold so far (the resolution is not ``final``); with
+    ``"final"`` when the recogniser returns it (``merge_gap`` after the hold ends), fused over the
+    whole hold, exactly as ``deixis resolve --skeleton`` computes it (``final``).
 
     A request opens a window of ``T`` seconds (``GestureConfig.window``; ``{"window": 10}`` sets
     another) in which the first gesture is answered and tagged ``"request"``; with
     ``listen="request"`` only such gestures are answered. A window that closes without one gives a
     ``decision: "none"`` resolution. An ambiguous gesture waits for an answer naming one of the
-    candidates asked about; the answer republishes it as ``unique`` and teaches a model that can learn
-    (``update(pose, target, arm=)``).
+    candidates asked about; the answer republishes it as ``unique`` (and ``final``) and teaches a
+    model that can learn (``update(pose, target, arm=)``).
 
 Time
     Gestures are timed by the TF stamps (the sensor's clock), never by arrival. A request's window
     starts at the newest stamp, extrapolated by the session clock since it arrived (before any TF: at
-    the first stamp received after the request). Zero stamps are replaced by the clock.
+    the first stamp received after the request). Zero stamps on ``/tf`` are replaced by the clock.
 
 Malformed input never raises: it is counted in ``stats["bad_messages"]`` and in
 ``rejected[topic][reason]``, kept (clipped) in ``errors``, and reported as a :class:`Warned` at most
@@ -44,21 +73,26 @@ once per ``warn_interval`` seconds for each topic and reason (the next one says 
 suppressed). Its text is quoted clipped (``repr`` of the first 60 characters), so a warning is one
 short line whatever arrived. The checks, per topic:
 
-``tf`` (each skeleton transform; other child frames are not looked at)
+``tf`` (each transform: skeleton ones, and the others that go into the tree)
     ``non-finite`` (NaN or infinity in translation or rotation), ``out of range`` (a translation
-    component beyond ``max_distance`` metres), ``bad rotation`` (``| |q|^2 - 1 | > 0.01``: zero and
-    unnormalised quaternions, tf2's own rule), ``bad stamp`` (negative, or nanoseconds beyond 1e9),
-    ``future stamp`` (more than ``max_future`` seconds ahead of the clock), ``bad frame`` (an empty
-    parent frame).
+    component beyond ``max_distance`` metres for a skeleton joint, ``max_tree_distance`` for the
+    tree), ``bad rotation`` (``| |q|^2 - 1 | > 0.01``: zero and unnormalised quaternions, tf2's own
+    rule), ``bad stamp`` (negative, or nanoseconds beyond 1e9), ``future stamp`` (more than
+    ``max_future`` seconds ahead of the clock; not checked on ``/tf_static``), ``bad frame`` (an empty
+    parent or child frame, or a frame its own parent). Transforms the tree ignores as tf2 does (older
+    than its cache, a repeated stamp) or cannot hold (beyond ``max_tree_frames`` frames) are counted
+    in ``stats["tree_ignored"]``, not warned about. Not a malformed input but reported the same way
+    (and not counted in ``bad_messages``): ``no transform``, a skeleton frame dropped for want of its
+    transform.
 ``request``, ``objects``, ``answer``
     ``too large`` (over ``max_bytes``; ``max_objects_bytes`` for objects; or text that is not
     valid Unicode), ``bad JSON`` (invalid, nested deeper than ``max_depth``, or a number beyond the
     float range), ``invalid`` (wrong JSON types or values: the message names the entry). Requests:
     a payload starting with ``{`` must be a JSON object; other text is a plain request (a bad
-    ``window`` is reported and the default used). Objects: ``other frame`` (``frame_id`` differs from
-    the skeletons'; objects that arrive before the first TF are held until the frame is known, then
-    used if it matches and dropped otherwise). Answers: ``no question`` (none is waiting), ``not
-    asked`` (not one of the ids asked about).
+    ``window`` is reported and the default used). Objects: ``no transform`` (reported at a gesture
+    when the candidates' frame cannot be transformed into the node frame; not counted in
+    ``bad_messages``). Answers: ``no question`` (none is waiting), ``not asked`` (not one of the ids
+    asked about).
 any topic
     ``undecodable``: the transport could not deserialise the sample (e.g. a string that is not UTF-8).
 """
@@ -67,8 +101,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 import numpy as np
@@ -78,6 +112,8 @@ from deixis.gesture.recognizer import GestureConfig, OnlineRecognizer, PointingG
 from deixis.parsing import loads_json
 from deixis.resolve.candidates import Candidates
 from deixis.resolve.decide import ResolverConfig
+from deixis.ros.tftree import CACHE_TIME, TFBuffer, TransformError
+from deixis.skeleton.joints import Joint
 from deixis.skeleton.pose import Pose
 from deixis.skeleton.readers.rosbag import GroupedFrame, TFFrameGrouper, tf_skeleton_joint
 from deixis.skeleton.trackers import TrackerMap, get_tracker
@@ -90,8 +126,10 @@ __all__ = [
     "MAX_DEPTH",
     "MAX_DISTANCE",
     "MAX_OBJECTS_BYTES",
+    "MAX_TREE_DISTANCE",
     "AnswerReceived",
     "Asked",
+    "CandidatesReceived",
     "Input",
     "ObjectsMessage",
     "ObjectsReceived",
@@ -101,6 +139,7 @@ __all__ = [
     "RequestReceived",
     "Resolved",
     "SessionConfig",
+    "SkeletonReceived",
     "TFReceived",
     "TFSample",
     "Topic",
@@ -125,7 +164,7 @@ Reason = Literal[
     "too large",
     "bad JSON",
     "invalid",
-    "other frame",
+    "no transform",
     "no question",
     "not asked",
     "undecodable",
@@ -137,8 +176,12 @@ MAX_DEPTH = 8
 MAX_BYTES = 1 << 16
 #: Byte limit of objects payloads (16 MiB: some 400k points as JSON).
 MAX_OBJECTS_BYTES = 1 << 24
-#: Coordinates (TF translations, candidates) farther than this from the frame's origin are refused (m).
+#: Coordinates (skeleton TF translations, candidates) farther than this from the frame's origin are
+#: refused (m).
 MAX_DISTANCE = 1000.0
+#: Translations of the other transforms (the TF tree) farther than this are refused (m): beyond the
+#: Earth's radius, so that UTM or ECEF-anchored map frames pass.
+MAX_TREE_DISTANCE = 1e7
 _MAX_ID = 256  # characters of a candidate id
 _MAX_LABEL = 1024  # characters of a label
 _EXCERPT = 60  # characters of a payload quoted in a warning
@@ -166,9 +209,29 @@ class TFSample:
 
 @dataclass(frozen=True, slots=True)
 class TFReceived:
-    """One TF message (``tf2_msgs/TFMessage``)."""
+    """One TF message (``tf2_msgs/TFMessage``); ``static`` when it came on ``/tf_static``."""
 
     transforms: tuple[TFSample, ...]
+    static: bool = False
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SkeletonReceived:
+    """One tracked frame of people from a source other than TF (a camera pipeline): each person's
+    joints in ``frame`` (m), at ``stamp_ns`` (integer nanoseconds of the sensor clock, ``> 0``)."""
+
+    stamp_ns: int
+    frame: str
+    people: Mapping[str, Pose | Mapping[Joint, tuple[float, float, float]]]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class CandidatesReceived:
+    """Candidates from a source other than objects messages (a segmentation), in ``frame`` (None: the
+    node frame); ``None`` clears them."""
+
+    candidates: Candidates | None
+    frame: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -200,15 +263,31 @@ class UndecodableReceived:
     detail: str
 
 
-Input: TypeAlias = TFReceived | RequestReceived | ObjectsReceived | AnswerReceived | UndecodableReceived
+Input: TypeAlias = (
+    TFReceived
+    | RequestReceived
+    | ObjectsReceived
+    | AnswerReceived
+    | UndecodableReceived
+    | SkeletonReceived
+    | CandidatesReceived
+)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Resolved:
     """A resolution to publish: :meth:`deixis.gesture.GestureResolution.to_dict` (plus ``request``,
-    or ``answered`` and ``adapted`` after an answer), or a ``decision: "none"`` for an expired window."""
+    or ``answered`` and ``adapted`` after an answer), or a ``decision: "none"`` for an expired window.
+
+    ``frame`` is the node frame its ray and positions are in (None when no frame is known yet),
+    ``stamp`` (s, the sensor clock) when the gesture fired or the window closed, ``final`` whether
+    nothing more will be published for this gesture's pose (module docstring).
+    """
 
     payload: dict[str, Any]
+    frame: str | None = None
+    stamp: float = 0.0
+    final: bool = True
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -236,10 +315,14 @@ Output: TypeAlias = Resolved | Asked | Warned
 
 @dataclass(frozen=True)
 class SessionConfig:
-    """Listening mode, trigger, TF conventions and input limits of a :class:`PointingSession`.
+    """Listening mode, trigger, frames, TF conventions and input limits of a :class:`PointingSession`.
 
-    ``up`` defaults to the tracker's (``(0, 0, 1)`` for openni_tracker's frame). ``flush_after``
-    (s): an open frame is handed on when no TF came for this long. The limits are explained in the
+    ``target_frame``: the node frame (None: the skeleton's); ``candidates_frame``: the frame of the
+    candidates given at the start (None: the node frame). ``up`` defaults as the module docstring
+    says. ``flush_after`` (s): an open frame is handed on when no TF came for this long.
+    ``tf_cache_time`` (s): how long dynamic transforms are kept (tf2: 10). ``transform_timeout`` (s
+    of the clock): how long a skeleton frame waits for its transform into the target frame;
+    ``max_pending`` frames wait at most (the oldest is dropped). The limits are explained in the
     module docstring; ``max_future=None`` accepts any stamp.
     """
 
@@ -257,6 +340,13 @@ class SessionConfig:
     max_distance: float = MAX_DISTANCE
     max_future: float | None = 60.0
     warn_interval: float = 10.0
+    target_frame: str | None = None
+    candidates_frame: str | None = None
+    tf_cache_time: float = CACHE_TIME
+    transform_timeout: float = 0.5
+    max_pending: int = 300
+    max_tree_distance: float = MAX_TREE_DISTANCE
+    max_tree_frames: int = 10_000
 
     def __post_init__(self) -> None:
         if self.listen not in ("always", "request"):
@@ -271,12 +361,32 @@ class SessionConfig:
             if up.shape != (3,) or not np.all(np.isfinite(up)) or np.linalg.norm(up) == 0:
                 raise InputError(f"up must be three finite numbers, not all zero, got {self.up!r}")
             object.__setattr__(self, "up", tuple(float(v) for v in up))
-        for name in ("max_bytes", "max_objects_bytes", "max_depth"):
+        for name in ("target_frame", "candidates_frame"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            frame = value.lstrip("/") if isinstance(value, str) else ""
+            if not frame or any(c.isspace() for c in frame) or not frame.isprintable():
+                raise InputError(f"{name} must be a TF frame name such as base_link, got {value!r}")
+            object.__setattr__(self, name, frame)
+        for name in ("tf_cache_time", "transform_timeout"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+                raise InputError(f"{name} must be a number of seconds, got {value!r}")
+            if value < 0 or (value == 0 and name == "tf_cache_time"):
+                raise InputError(f"{name} must be a positive number of seconds, got {value!r}")
+        for name in ("max_bytes", "max_objects_bytes", "max_depth", "max_pending", "max_tree_frames"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InputError(f"{name} must be a positive whole number, got {value!r}")
-        if not (math.isfinite(self.max_distance) and self.max_distance > 0):
-            raise InputError(f"max_distance must be a positive number of metres, got {self.max_distance!r}")
+        for name in ("max_distance", "max_tree_distance"):
+            value = getattr(self, name)
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not (math.isfinite(value) and value > 0)
+            ):
+                raise InputError(f"{name} must be a positive number of metres, got {value!r}")
         if self.max_future is not None and not (math.isfinite(self.max_future) and self.max_future >= 0):
             raise InputError(f"max_future must be a number of seconds >= 0 or None, got {self.max_future!r}")
         if not (math.isfinite(self.warn_interval) and self.warn_interval >= 0):
@@ -417,7 +527,9 @@ def candidates_from_json(text: str, frame: str | None = None) -> Candidates | No
 # -- payloads -------------------------------------------------------------------------------------------
 
 
-def _no_candidates_payload(gesture: PointingGesture, resolver: ResolverConfig) -> dict[str, Any]:
+def _no_candidates_payload(
+    gesture: PointingGesture, resolver: ResolverConfig, note: str | None = None
+) -> dict[str, Any]:
     g = gesture.to_dict()
     out: dict[str, Any] = {k: g[k] for k in ("person", "arm", "onset", "fired", "end", "duration", "frames")}
     out.update(
@@ -429,7 +541,7 @@ def _no_candidates_payload(gesture: PointingGesture, resolver: ResolverConfig) -
         ambiguous=[],
         ray=g["ray"],
         config=asdict(resolver),
-        note="no candidates: give targets or objects, or publish them on the objects topic",
+        note=note or "no candidates: give targets or objects, or publish them on the objects topic",
     )
     return out
 
@@ -473,12 +585,27 @@ class _WarnState:
     suppressed: int = 0
 
 
+@dataclass
+class _Pending:
+    """A skeleton frame waiting for its transform into the node frame."""
+
+    t: float  # s, the sensor clock
+    user: str
+    joints: dict[Joint, tuple[float, float, float]]
+    frame: str
+    arrived: float  # the session clock
+
+
 _STATS = (
     "tf_messages",
+    "tf_static_messages",
     "transforms",
+    "tree_transforms",
+    "tree_ignored",
     "frames",
     "late_frames",
     "other_parent",
+    "dropped_frames",
     "gestures",
     "ignored_gestures",
     "resolutions",
@@ -486,11 +613,17 @@ _STATS = (
     "requests",
     "timeouts",
     "objects_updates",
-    "objects_held",
     "answers",
     "adaptations",
     "bad_messages",
 )
+
+_OPTICAL_SUFFIXES = ("_optical_frame", "_optical")
+_STAMP_TOLERANCE_NS = 1000  # stamps travel as float seconds inside the recogniser: 1 us of slack
+
+
+def _is_optical(frame: str) -> bool:
+    return frame.endswith(_OPTICAL_SUFFIXES)
 
 
 class PointingSession:
@@ -501,12 +634,13 @@ class PointingSession:
     model : PointingModel
         The error model (``load_model("NI-Elbow-Hand")``...).
     candidates : Candidates, optional
-        Targets or objects in the skeleton's sensor frame; objects messages replace them.
+        Targets or objects in ``config.candidates_frame`` (default: the node frame); objects
+        messages replace them.
     clock : callable
         The wall clock in seconds (:func:`time.time` live, the clock of ROS stamps; a fake in tests).
         The session reads time from nowhere else.
     config : SessionConfig, optional
-        Listening mode, trigger, tracker, input limits.
+        Listening mode, trigger, frames, tracker, input limits.
     gesture : GestureConfig, optional
         The recogniser (``window`` is the request window T).
     resolver : ResolverConfig, optional
@@ -515,14 +649,18 @@ class PointingSession:
     Attributes
     ----------
     stats : dict of str to int
-        Counters: ``tf_messages``, ``transforms``, ``frames``, ``late_frames``, ``other_parent``,
-        ``gestures``, ``ignored_gestures``, ``resolutions``, ``questions``, ``requests``,
-        ``timeouts``, ``objects_updates``, ``objects_held``, ``answers``, ``adaptations``,
-        ``bad_messages`` (every rejected input: messages, or transforms on ``tf``).
+        Counters: ``tf_messages``, ``tf_static_messages``, ``transforms`` (skeleton transforms used),
+        ``tree_transforms`` (stored in the TF tree), ``tree_ignored``, ``frames``, ``late_frames``,
+        ``other_parent``, ``dropped_frames`` (no transform into the node frame), ``gestures``,
+        ``ignored_gestures``, ``resolutions``, ``questions``, ``requests``, ``timeouts``,
+        ``objects_updates``, ``answers``, ``adaptations``, ``bad_messages`` (every rejected input:
+        messages, or transforms on ``tf``).
     rejected : dict of str to dict of str to int
-        ``rejected[topic][reason]``: rejected inputs per topic and reason.
+        ``rejected[topic][reason]``: rejected inputs (and missing transforms) per topic and reason.
     errors : deque of str
         The last 20 rejections' messages, newest last (every one, also those not warned about).
+    tf : TFBuffer
+        The TF tree (every transform but the skeleton's).
     """
 
     def __init__(
@@ -540,13 +678,15 @@ class PointingSession:
         self.resolver = resolver if resolver is not None else ResolverConfig()
         self.gesture_config = gesture if gesture is not None else GestureConfig()
         self._candidates = candidates
+        self._candidates_frame = self.config.candidates_frame
         self._clock = clock
         cfg = self.config
         self._tracker: TrackerMap = get_tracker(cfg.tracker)
-        up = cfg.up if cfg.up is not None else self._tracker.up
-        self.up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
-        self._recognizer = OnlineRecognizer(self.gesture_config, up=self.up)
+        self.tf = TFBuffer(cfg.tf_cache_time, max_frames=cfg.max_tree_frames)
+        self._recognizer: OnlineRecognizer | None = None
+        self._up: np.ndarray | None = None
         self._grouper = TFFrameGrouper(cfg.frame_tolerance)
+        self._pending: deque[_Pending] = deque()
         self._announced: set[tuple[str, str, float]] = set()
         self._last_frame: dict[str, float] = {}
         self._frame: str | None = None
@@ -555,8 +695,7 @@ class PointingSession:
         self._last_stamp_wall = 0.0
         self._last_tf_wall = -math.inf
         self._last_active = -math.inf
-        self._asked: tuple[PointingGesture, dict[str, Any]] | None = None
-        self._held_objects: ObjectsMessage | None = None
+        self._asked: tuple[PointingGesture, dict[str, Any], bool] | None = None
         self._warned: dict[tuple[Topic, Reason], _WarnState] = {}
         self.stats: dict[str, int] = dict.fromkeys(_STATS, 0)
         self.rejected: dict[str, dict[str, int]] = {}
@@ -565,18 +704,57 @@ class PointingSession:
     # -- state --------------------------------------------------------------------------------------
     @property
     def candidates(self) -> Candidates | None:
-        """The current candidates (None until some are given)."""
+        """The current candidates (None until some are given), in :attr:`candidates_frame`."""
         return self._candidates
 
-    def set_candidates(self, candidates: Candidates | None) -> None:
-        """Replace the candidates (as an objects message does; a held one is dropped)."""
+    @property
+    def candidates_frame(self) -> str | None:
+        """The frame of the current candidates (None: the node frame)."""
+        return self._candidates_frame
+
+    def set_candidates(self, candidates: Candidates | None, frame: str | None = None) -> None:
+        """Replace the candidates (as an objects message does); ``frame`` None: the node frame."""
         self._candidates = candidates
-        self._held_objects = None
+        self._candidates_frame = None if frame is None else frame.lstrip("/") or None
 
     @property
     def frame(self) -> str | None:
         """The skeleton's sensor frame (the parent of the first valid skeleton transform), once known."""
         return self._frame
+
+    @property
+    def target_frame(self) -> str | None:
+        """The node frame: ``config.target_frame``, or the skeleton frame once known."""
+        return self.config.target_frame or self._frame
+
+    @property
+    def up(self) -> np.ndarray:
+        """The unit up vector of the node frame (module docstring: how it is chosen)."""
+        if self._up is not None:
+            return self._up
+        return self._choose_up()
+
+    def _choose_up(self) -> np.ndarray:
+        cfg = self.config
+        frame = self.target_frame
+        if cfg.up is not None:
+            up: Any = cfg.up
+        elif frame is not None and _is_optical(frame):
+            up = (0.0, -1.0, 0.0)
+        elif cfg.target_frame is not None:
+            up = (0.0, 0.0, 1.0)
+        else:
+            up = self._tracker.up
+        vec = np.asarray(up, dtype=np.float64)
+        out: np.ndarray = vec / np.linalg.norm(vec)
+        return out
+
+    def _recognizer_for_frames(self) -> OnlineRecognizer:
+        """The recogniser, made when the first frame reaches it (the node frame, and so up, is known)."""
+        if self._recognizer is None:
+            self._up = self._choose_up()
+            self._recognizer = OnlineRecognizer(self.gesture_config, up=self._up)
+        return self._recognizer
 
     @property
     def window_open(self) -> bool:
@@ -588,6 +766,11 @@ class PointingSession:
         """The ambiguous resolution waiting for an answer, if any."""
         return None if self._asked is None else self._asked[1]
 
+    @property
+    def pending_frames(self) -> int:
+        """Skeleton frames waiting for their transform into the node frame."""
+        return len(self._pending)
+
     def stream_now(self) -> float:
         """The sensor clock now (s): the newest stamp plus the clock's time since it arrived."""
         now = self._clock()
@@ -597,7 +780,13 @@ class PointingSession:
 
     def tick_within(self) -> float | None:
         """The longest a transport may wait before the next :meth:`tick` (None: no hurry)."""
-        return self.config.flush_after if self._grouper.open_users() else None
+        waits = []
+        if self._grouper.open_users():
+            waits.append(self.config.flush_after)
+        if self._pending:
+            left = self._pending[0].arrived + self.config.transform_timeout - self._clock()
+            waits.append(max(0.0, left))
+        return min(waits) if waits else None
 
     # -- events -------------------------------------------------------------------------------------
     def handle(self, event: Input) -> list[Output]:
@@ -608,7 +797,7 @@ class PointingSession:
         try:
             if isinstance(event, TFReceived):
                 topic = "tf"
-                return self._tf(event.transforms)
+                return self._tf(event.transforms, static=event.static)
             if isinstance(event, RequestReceived):
                 topic = "request"
                 return self._request(event.text)
@@ -625,23 +814,32 @@ class PointingSession:
                     "undecodable",
                     f"{topic}: a sample that does not decode ({_excerpt(event.detail, 200)})",
                 )
+            if isinstance(event, SkeletonReceived):
+                topic = "tf"
+                return self._skeleton(event)
+            if isinstance(event, CandidatesReceived):
+                topic = "objects"
+                self.set_candidates(event.candidates, event.frame)
+                self.stats["objects_updates"] += 1
+                return []
         except DeixisError as err:
             return self._reject(topic, "invalid", f"{topic}: {err}")
         raise InputError(f"not a session input event: {type(event).__name__}")
 
     def tick(self) -> list[Output]:
-        """Let time pass: hand on frames idle for ``flush_after``, end holds nobody continues, close
-        request windows that expired."""
+        """Let time pass: hand on frames idle for ``flush_after``, drop frames that waited too long for
+        their transform, end holds nobody continues, close request windows that expired."""
         out: list[Output] = []
         wall = self._clock()
         idle = wall - self._last_tf_wall
         if self._grouper.open_users() and idle >= self.config.flush_after:
             for frame in self._grouper.flush():
-                out += self._frame_in(frame)
+                out += self._skeleton_in(*frame, frame=self._frame or "")
+        out += self._drain()
         cfg = self.gesture_config
-        if self._last_stamp is not None and idle > cfg.max_gap:
+        if self._last_stamp is not None and idle > cfg.max_gap and not self._pending:
             # Nobody is being tracked: let time pass so that ended holds become final.
-            for g in self._recognizer.update_frame(self.stream_now(), {}):
+            for g in self._recognizer_for_frames().update_frame(self.stream_now(), {}):
                 out += self._final_gesture(g)
         w = self._window
         if w is not None:
@@ -653,28 +851,36 @@ class PointingSession:
                 if expired and self.config.trigger == "final":
                     # A hold that fired inside the window is only final later: wait for it.
                     finality = cfg.merge_gap + cfg.hold_time + cfg.max_gap
-                    expired = not self._recognizer.active() and now - self._last_active > finality
+                    active = self._recognizer is not None and self._recognizer.active()
+                    expired = not active and now - self._last_active > finality
             if expired:
                 self._window = None
                 self.stats["timeouts"] += 1
-                out += self._publish(_timeout_payload(w.request, w.length, self.resolver))
+                stamp = w.start + w.length if w.start is not None else self.stream_now()
+                out += self._publish(
+                    _timeout_payload(w.request, w.length, self.resolver), stamp=stamp, final=True
+                )
         return out
 
     def flush(self) -> list[Output]:
-        """End every hold now (the input is over); returns the gestures not yet resolved."""
+        """End every hold now (the input is over); returns the gestures not yet resolved. Frames
+        still waiting for a transform get one more try and are dropped if it is not there."""
         out: list[Output] = []
         for frame in self._grouper.flush():
-            out += self._frame_in(frame)
-        for g in self._recognizer.flush():
-            out += self._final_gesture(g)
+            out += self._skeleton_in(*frame, frame=self._frame or "")
+        out += self._drain(final=True)
+        if self._recognizer is not None:
+            for g in self._recognizer.flush():
+                out += self._final_gesture(g)
         return out
 
     # -- rejections ---------------------------------------------------------------------------------
-    def _reject(self, topic: Topic, reason: Reason, message: str) -> list[Output]:
-        """Count a rejected input; a :class:`Warned` unless one for ``(topic, reason)`` went out less
-        than ``warn_interval`` ago."""
+    def _reject(self, topic: Topic, reason: Reason, message: str, *, bad: bool = True) -> list[Output]:
+        """Count a rejected input (``bad``: also in ``bad_messages``); a :class:`Warned` unless one for
+        ``(topic, reason)`` went out less than ``warn_interval`` ago."""
         message = _clip(message)
-        self.stats["bad_messages"] += 1
+        if bad:
+            self.stats["bad_messages"] += 1
         per_topic = self.rejected.setdefault(topic, {})
         per_topic[reason] = per_topic.get(reason, 0) + 1
         self.errors.append(message)
@@ -711,9 +917,12 @@ class PointingSession:
         return None
 
     # -- TF -----------------------------------------------------------------------------------------
-    def _check_transform(self, tf: TFSample, now: float) -> tuple[Reason, str] | None:
+    def _check_transform(
+        self, tf: TFSample, now: float, *, skeleton: bool, static: bool
+    ) -> tuple[Reason, str] | None:
         cfg = self.config
         name = _excerpt(tf.child)
+        limit = cfg.max_distance if skeleton else cfg.max_tree_distance
         x, y, z = (float(v) for v in tf.translation)
         q = tuple(float(v) for v in tf.rotation)
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
@@ -723,9 +932,9 @@ class PointingSession:
                 "non-finite",
                 f"tf: {name}: rotation ({', '.join(f'{v:g}' for v in q)}) is not finite; dropped",
             )
-        if max(abs(x), abs(y), abs(z)) > cfg.max_distance:
+        if max(abs(x), abs(y), abs(z)) > limit:
             return "out of range", (
-                f"tf: {name}: translation ({x:.6g}, {y:.6g}, {z:.6g}) is more than {cfg.max_distance:g} m "
+                f"tf: {name}: translation ({x:.6g}, {y:.6g}, {z:.6g}) is more than {limit:g} m "
                 f"from the frame's origin; dropped"
             )
         norm2 = sum(v * v for v in q)
@@ -737,41 +946,58 @@ class PointingSession:
         if tf.sec < 0 or not 0 <= tf.nanosec < 1_000_000_000:
             return "bad stamp", f"tf: {name}: stamp {tf.sec} s {tf.nanosec} ns is not a ROS time; dropped"
         stamp = tf.sec + tf.nanosec * 1e-9
-        if cfg.max_future is not None and stamp > now + cfg.max_future:
+        if not static and cfg.max_future is not None and stamp > now + cfg.max_future:
             return "future stamp", (
                 f"tf: {name}: stamp {stamp:.3f} s is {stamp - now:.0f} s ahead of this machine's clock "
                 f"(more than {cfg.max_future:g} s; are the clocks synchronised?); dropped"
             )
-        if not tf.parent.strip("/"):
+        parent, child = tf.parent.strip("/"), tf.child.strip("/")
+        if not parent:
             return "bad frame", f"tf: {name}: no parent frame_id; dropped"
+        if not child or child == parent:
+            return "bad frame", f"tf: {name}: child frame {name} of parent {_excerpt(parent)}; dropped"
         return None
 
-    def _tf(self, transforms: Sequence[TFSample]) -> list[Output]:
+    def _tf(self, transforms: Sequence[TFSample], *, static: bool = False) -> list[Output]:
         cfg = self.config
-        self.stats["tf_messages"] += 1
+        self.stats["tf_static_messages" if static else "tf_messages"] += 1
         now = self._clock()
-        self._last_tf_wall = now
+        if not static:
+            self._last_tf_wall = now
         out: list[Output] = []
         touched: dict[str, None] = {}
         frames: list[GroupedFrame] = []
+        tree_changed = False
         for tf in transforms:
-            hit = tf_skeleton_joint(tf.child, self._tracker, mirrored=cfg.mirrored, prefix=cfg.frame_prefix)
-            if hit is None:
-                continue
-            problem = self._check_transform(tf, now)
+            hit = (
+                None
+                if static
+                else tf_skeleton_joint(
+                    tf.child, self._tracker, mirrored=cfg.mirrored, prefix=cfg.frame_prefix
+                )
+            )
+            problem = self._check_transform(tf, now, skeleton=hit is not None, static=static)
             if problem is not None:
                 out += self._reject("tf", *problem)
+                continue
+            t_ns = int(tf.sec) * 1_000_000_000 + int(tf.nanosec)
+            if hit is None:
+                if t_ns == 0 and not static:
+                    t_ns = round(now * 1e9)
+                stored = self.tf.set_transform(
+                    tf.parent, tf.child, t_ns, tf.translation, tf.rotation, static=static
+                )
+                self.stats["tree_transforms" if stored else "tree_ignored"] += 1
+                tree_changed |= stored
                 continue
             user, joint = hit
             parent = tf.parent.lstrip("/")
             if self._frame is None:
                 self._frame = parent
-                out += self._frame_known()
             elif parent != self._frame:
                 self.stats["other_parent"] += 1
                 continue
             self.stats["transforms"] += 1
-            t_ns = int(tf.sec) * 1_000_000_000 + int(tf.nanosec)
             t = t_ns * 1e-9 if t_ns > 0 else now
             x, y, z = tf.translation
             closed = self._grouper.add(t, user, joint, (float(x), float(y), float(z)))
@@ -782,11 +1008,95 @@ class PointingSession:
             if self._grouper.complete(user):
                 frames += self._grouper.flush(user)
         for frame in frames:
-            out += self._frame_in(frame)
+            out += self._skeleton_in(*frame, frame=self._frame or "")
+        if tree_changed:
+            out += self._drain()
         return out
 
-    def _frame_in(self, frame: GroupedFrame) -> list[Output]:
-        t, user, joints = frame
+    def _skeleton(self, event: SkeletonReceived) -> list[Output]:
+        """A tracked frame from another source: checked like TF, then the same path."""
+        frame = str(event.frame).strip("/")
+        stamp = int(event.stamp_ns)
+        if not frame:
+            return self._reject("tf", "bad frame", "skeleton: no frame; dropped")
+        if stamp <= 0:
+            return self._reject("tf", "bad stamp", f"skeleton: stamp {stamp} ns is not a ROS time; dropped")
+        out: list[Output] = []
+        for user, pose in event.people.items():
+            joints = pose.joints if isinstance(pose, Pose) else pose
+            clean: dict[Joint, tuple[float, float, float]] = {}
+            for joint, xyz in joints.items():
+                p = np.asarray(xyz, dtype=np.float64)
+                if (
+                    p.shape != (3,)
+                    or not np.all(np.isfinite(p))
+                    or np.max(np.abs(p)) > self.config.max_distance
+                ):
+                    out += self._reject("tf", "non-finite", f"skeleton: {user} {joint}: {p!r}; dropped")
+                    continue
+                clean[Joint(joint)] = (float(p[0]), float(p[1]), float(p[2]))
+            if clean:
+                out += self._skeleton_in(stamp * 1e-9, str(user), clean, frame=frame)
+        return out
+
+    def _skeleton_in(self, t: float, user: str, joints: Mapping[Joint, Any], *, frame: str) -> list[Output]:
+        """A frame of one user in ``frame``: to the recogniser now when it is in the node frame,
+        otherwise once its transform is there (in arrival order)."""
+        item = _Pending(
+            t,
+            user,
+            {j: (float(v[0]), float(v[1]), float(v[2])) for j, v in joints.items()},
+            frame,
+            self._clock(),
+        )
+        if not self._pending and (self.config.target_frame is None or frame == self.config.target_frame):
+            return self._frame_in(item)
+        self._pending.append(item)
+        out: list[Output] = []
+        if len(self._pending) > self.config.max_pending:
+            dropped = self._pending.popleft()
+            out += self._no_transform(dropped, f"more than {self.config.max_pending} frames waiting")
+        return out + self._drain()
+
+    def _drain(self, *, final: bool = False) -> list[Output]:
+        """Hand on the waiting frames whose transform is there, in order; drop those that can never
+        get one or waited ``transform_timeout`` (every one still waiting when ``final``)."""
+        out: list[Output] = []
+        target = self.config.target_frame
+        while self._pending:
+            head = self._pending[0]
+            if target is None or head.frame == target:
+                self._pending.popleft()
+                out += self._frame_in(head)
+                continue
+            try:
+                m = self.tf.lookup(target, head.frame, round(head.t * 1e9), tolerance_ns=_STAMP_TOLERANCE_NS)
+            except TransformError as err:
+                waited = self._clock() - head.arrived
+                if final or err.kind in ("past", "loop") or waited >= self.config.transform_timeout:
+                    self._pending.popleft()
+                    out += self._no_transform(head, str(err))
+                    continue
+                break
+            self._pending.popleft()
+            rot, shift = m[:3, :3], m[:3, 3]
+            moved = {j: rot @ np.asarray(xyz) + shift for j, xyz in head.joints.items()}
+            head.joints = {j: (float(p[0]), float(p[1]), float(p[2])) for j, p in moved.items()}
+            head.frame = target
+            out += self._frame_in(head)
+        return out
+
+    def _no_transform(self, item: _Pending, why: str) -> list[Output]:
+        self.stats["dropped_frames"] += 1
+        return self._reject(
+            "tf",
+            "no transform",
+            f"tf: skeleton frame of person {_excerpt(item.user)} at {item.t:.3f} s dropped: {why}",
+            bad=False,
+        )
+
+    def _frame_in(self, item: _Pending) -> list[Output]:
+        t, user = item.t, item.user
         last = self._last_frame.get(user)
         if last is not None and t <= last:
             self.stats["late_frames"] += 1
@@ -798,9 +1108,9 @@ class PointingSession:
         self.stats["frames"] += 1
         if self._window is not None and self._window.start is None:
             self._window.start = t
-        pose = Pose({j: np.asarray(xyz, dtype=np.float64) for j, xyz in joints.items()}, up=self.up)
+        rec = self._recognizer_for_frames()
+        pose = Pose({j: np.asarray(xyz, dtype=np.float64) for j, xyz in item.joints.items()}, up=self.up)
         out: list[Output] = []
-        rec = self._recognizer
         finals = rec.update(t, user, pose)
         holding = rec.holding(user)
         if holding:
@@ -810,7 +1120,7 @@ class PointingSession:
                 key = (g.person, g.arm, float(g.onset))
                 if key not in self._announced:
                     self._announced.add(key)
-                    out += self._gesture(g)
+                    out += self._gesture(g, final=False)
         for g in finals:
             out += self._final_gesture(g)
         return out
@@ -854,38 +1164,27 @@ class PointingSession:
             return self._reject("objects", "bad JSON", f"{err}; candidates kept: {_excerpt(text)}")
         except InputError as err:
             return self._reject("objects", "invalid", f"{err}; candidates kept")
-        if msg.frame_id is None or msg.frame_id == self._frame:
-            return self._use_objects(msg)
-        if self._frame is not None:
-            return self._reject(
-                "objects",
-                "other frame",
-                f"objects message is in frame {_excerpt(msg.frame_id)} but the skeletons are in "
-                f"{self._frame!r}; publish candidates in the skeleton's sensor frame (candidates kept)",
-            )
-        self._held_objects = msg  # checked against the frame of the first TF
-        self.stats["objects_held"] += 1
-        return []
-
-    def _use_objects(self, msg: ObjectsMessage) -> list[Output]:
-        self._candidates = msg.candidates
-        self._held_objects = None
+        self.set_candidates(msg.candidates, msg.frame_id)
         self.stats["objects_updates"] += 1
         return []
 
-    def _frame_known(self) -> list[Output]:
-        held = self._held_objects
-        if held is None:
-            return []
-        self._held_objects = None
-        if held.frame_id == self._frame:
-            return self._use_objects(held)
-        return self._reject(
-            "objects",
-            "other frame",
-            f"objects message (held until the first TF) is in frame {_excerpt(held.frame_id or '')} but "
-            f"the skeletons are in {self._frame!r}; dropped, candidates kept",
-        )
+    def _candidates_at(self, stamp: float) -> tuple[Candidates | None, str | None, list[Output]]:
+        """The candidates in the node frame at ``stamp`` (s): (candidates, note, warnings)."""
+        cands, frame, target = self._candidates, self._candidates_frame, self.target_frame
+        if cands is None or frame is None or frame == target or target is None:
+            return cands, None, []
+        try:
+            try:
+                m = self.tf.lookup(target, frame, round(stamp * 1e9), tolerance_ns=_STAMP_TOLERANCE_NS)
+            except TransformError as err:
+                if err.kind not in ("future", "past"):
+                    raise
+                m = self.tf.lookup(target, frame)  # the latest transform there is
+        except TransformError as err:
+            note = f"no candidates in {target!r}: {err}"
+            return None, note, self._reject("objects", "no transform", f"objects: {note}", bad=False)
+        points = cands.points @ m[:3, :3].T + m[:3, 3]
+        return replace(cands, points=points), None, []
 
     def _answer(self, text: str) -> list[Output]:
         bad = self._oversized("answer", text, self.config.max_bytes)
@@ -910,7 +1209,7 @@ class PointingSession:
             return self._reject(
                 "answer", "no question", f"answer {_excerpt(choice)}: no question is waiting for an answer"
             )
-        gesture, payload = pending
+        gesture, payload, _ = pending
         asked = [str(i) for i in payload.get("ambiguous", [])]
         if choice not in asked:
             return self._reject(
@@ -929,7 +1228,7 @@ class PointingSession:
             self.stats["adaptations"] += int(adapted)
         self.stats["answers"] += 1
         answered = {**payload, "decision": "unique", "target": choice, "answered": True, "adapted": adapted}
-        return [Resolved(answered)]
+        return [Resolved(answered, frame=self.target_frame, stamp=float(gesture.fired), final=True)]
 
     # -- gestures -----------------------------------------------------------------------------------
     def _final_gesture(self, g: PointingGesture) -> list[Output]:
@@ -937,9 +1236,9 @@ class PointingSession:
         if self.config.trigger == "fired" and key in self._announced:
             self._announced.discard(key)
             return []
-        return self._gesture(g)
+        return self._gesture(g, final=True)
 
-    def _gesture(self, g: PointingGesture) -> list[Output]:
+    def _gesture(self, g: PointingGesture, *, final: bool) -> list[Output]:
         from deixis.gesture.pipeline import resolve_gesture
 
         self.stats["gestures"] += 1
@@ -951,19 +1250,20 @@ class PointingSession:
         elif self.config.listen == "request":
             self.stats["ignored_gestures"] += 1
             return []
-        if self._candidates is None:
-            payload = _no_candidates_payload(g, self.resolver)
+        cands, note, out = self._candidates_at(float(g.fired))
+        if cands is None:
+            payload = _no_candidates_payload(g, self.resolver, note)
         else:
-            payload = resolve_gesture(g, self.model, self._candidates, config=self.resolver).to_dict()
+            payload = resolve_gesture(g, self.model, cands, config=self.resolver).to_dict()
         if request is not None:
             payload["request"] = request
         if payload.get("decision") == "ambiguous":
-            self._asked = (g, payload)
-        return self._publish(payload)
+            self._asked = (g, payload, final)
+        return out + self._publish(payload, stamp=float(g.fired), final=final)
 
-    def _publish(self, payload: dict[str, Any]) -> list[Output]:
+    def _publish(self, payload: dict[str, Any], *, stamp: float, final: bool) -> list[Output]:
         self.stats["resolutions"] += 1
-        out: list[Output] = [Resolved(payload)]
+        out: list[Output] = [Resolved(payload, frame=self.target_frame, stamp=stamp, final=final)]
         question = payload.get("question")
         if question:
             self.stats["questions"] += 1
