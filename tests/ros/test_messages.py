@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.interfaces import Nodetype
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from deixis.errors import InputError
 from deixis.ros.messages import (
@@ -293,12 +293,15 @@ def test_type_hashes(name: str) -> None:
 
 
 # Hashes ROS 2 published, for types whose definitions rosbags also ships (or that are short enough to
-# spell out): rosbag2's test bags (rosbag2_cpp/test/rosbag2_cpp/bags/only_topics.mcap, Dec 2023) and
-# rosbag2_tests' metadata.yaml files; std_msgs/String as Jazzy's `ros2 topic info -v` prints it.
+# spell out): the topic metadata in rosbag2's test bags (rosbag2_cpp/test/rosbag2_cpp/bags/*.mcap, Dec
+# 2023). std_msgs/String's is the one rosbags computes and ROS 2 tools print (not found in a ROS 2
+# repository itself).
 PUBLISHED = {
     "std_msgs/msg/String": "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
     "rcl_interfaces/msg/Log": "RIHS01_e28ce254ca8abc06abf92773b74602cdbf116ed34fbaf294fb9f81da9f318eac",
-    "rcl_interfaces/msg/ParameterEvent": "RIHS01_043e627780fcad87a22d225bc2a037361dba713fca6a6b9f4b869a5aa0393204",
+    "rcl_interfaces/msg/ParameterEvent": (
+        "RIHS01_043e627780fcad87a22d225bc2a037361dba713fca6a6b9f4b869a5aa0393204"
+    ),
 }
 
 
@@ -312,8 +315,10 @@ def test_bounded_strings_and_defaults_hash_as_ros2_does() -> None:
     # ones (<=22), most with default values, and a constant; neither defaults nor constants count.
     # rosbag2_tests/resources/*/bag_with_topics_and_service_events/metadata.yaml gives its hash.
     names = ["string_value", *(f"string_value_default{i}" for i in range(1, 6))]
-    fields = [{"name": n, "type": {"type_id": 17, "capacity": 0, "string_capacity": 0, "nested_type_name": ""},
-               "default_value": "Hello world!" if n[-1].isdigit() else ""} for n in names]  # fmt: skip
+    string = {"type_id": 17, "capacity": 0, "string_capacity": 0, "nested_type_name": ""}
+    fields = [
+        {"name": n, "type": string, "default_value": "Hello world!" if n[-1].isdigit() else ""} for n in names
+    ]
     fields += [
         {"name": "bounded_" + f["name"], "type": {**f["type"], "type_id": 21, "string_capacity": 22}}
         for f in fields
@@ -324,7 +329,6 @@ def test_bounded_strings_and_defaults_hash_as_ros2_does() -> None:
     }
     assert rihs01(desc) == "RIHS01_eee55533636293ac7c94c62432eedb5777eb849847d2a17b4dcead8c4a20ab32"
     # rosbag2_interfaces/msg/WriteSplitEvent as it was in Dec 2023 (closed_file, opened_file).
-    string = {"type_id": 17, "capacity": 0, "string_capacity": 0, "nested_type_name": ""}
     split = {
         "type_description": {
             "type_name": "rosbag2_interfaces/msg/WriteSplitEvent",
