@@ -158,6 +158,18 @@ def test_bad_objects_json(text: str, match: str) -> None:
         ({"tracker": "nope"}, "unknown tracker"),
         ({"up": (0.0, 0.0, 0.0)}, "up"),
         ({"flush_after": 0.0}, "flush_after"),
+        ({"target_frame": ""}, "target_frame"),
+        ({"target_frame": "base link"}, "target_frame"),
+        ({"candidates_frame": 3}, "candidates_frame"),
+        ({"tf_cache_time": 0}, "tf_cache_time"),
+        ({"transform_timeout": -1.0}, "transform_timeout"),
+        ({"max_pending": 0}, "max_pending"),
+        ({"max_tree_distance": float("inf")}, "max_tree_distance"),
+        ({"node_name": "9lives"}, "node name"),
+        ({"node_name": "my-node"}, "node name"),
+        ({"namespace": "robot1"}, "namespace"),
+        ({"namespace": "/robot1/"}, "namespace"),
+        ({"namespace": "/a//b"}, "namespace"),
     ],
 )
 def test_bad_node_config(changes: dict[str, object], match: str) -> None:
@@ -166,10 +178,14 @@ def test_bad_node_config(changes: dict[str, object], match: str) -> None:
 
 
 def test_node_config_topics() -> None:
-    cfg = NodeConfig(question_topic=None, objects_topic=None)
+    cfg = NodeConfig(question_topic=None, objects_topic=None, markers_topic=None)
     assert cfg.topics() == {
         "tf": "/tf",
+        "tf_static": "/tf_static",
         "resolution": "/deixis/resolution",
+        "result": "/deixis/result",
+        "target": "/deixis/target",
         "request": "/deixis/request",
         "answer": "/deixis/answer",
     }
+    assert NodeConfig(target_frame="/base_link", namespace="/robot1").target_frame == "base_link"

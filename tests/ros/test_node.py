@@ -368,14 +368,16 @@ def test_an_answer_closes_the_question_and_teaches_a_learning_model(domain: int)
 # -- no message stops the node (issue 8); each class is also tested on the session, without DDS -------
 
 
-def _raw_writer(domain: int, topic: str, idl_type: Any, depth: int) -> tuple[Any, Any]:
+def _raw_writer(
+    domain: int, topic: str, idl_type: Any, depth: int, *, transient_local: bool = False
+) -> tuple[Any, Any]:
     """A participant and a writer of ``idl_type`` on ``topic``: a foreign node's publisher."""
     from cyclonedds.domain import DomainParticipant
     from cyclonedds.pub import DataWriter
     from cyclonedds.topic import Topic
 
     participant = DomainParticipant(domain)
-    qos = ros_qos(depth)
+    qos = ros_qos(depth, transient_local=transient_local)
     writer = DataWriter(participant, Topic(participant, dds_topic(topic), idl_type, qos=qos), qos=qos)
     assert wait_matched(
         writer, lambda: int(writer.get_publication_matched_status().current_count), participant, 15.0
@@ -397,7 +399,7 @@ def _cdr_string(data: bytes) -> bytes:
 
 
 def test_no_message_stops_the_node(domain: int) -> None:
-    from deixis.ros.messages import String, TFMessage
+    from deixis.ros.messages import Header, String, TFMessage, TransformStamped
 
     stream = _stream()
     early = next(iter(_stream(start=stream.start - 5.0).frames()))
@@ -423,6 +425,7 @@ def test_no_message_stops_the_node(domain: int) -> None:
             for role in ("objects", "request", "answer")
         }
         _, raw_tf = _raw_writer(domain, "/tf", TFMessage, 100)
+        _, raw_static = _raw_writer(domain, "/tf_static", TFMessage, 1, transient_local=True)
 
         def until(done: Callable[[], bool]) -> None:
             deadline = time.monotonic() + 15.0
@@ -430,9 +433,13 @@ def test_no_message_stops_the_node(domain: int) -> None:
                 node.spin_once(0.1)
             assert done(), (node.stats, node.rejected)
 
-        # Objects in another frame before any TF: held until the first skeleton transform.
-        objects.publish({"frame_id": "map", "targets": [{"id": "z", "position": [9.0, 9.0, 9.0]}]})
-        until(lambda: node.stats["objects_held"] == 1)
+        # A static transform of the robot with a NaN in it, and a good one.
+        bad_static = TransformStamped(Header(frame_id="base_link"), "camera_link")
+        bad_static.transform.translation.x = math.nan
+        good_static = TransformStamped(Header(frame_id="base_link"), "laser")
+        raw_static.write(TFMessage(transforms=[bad_static, good_static]))
+        until(lambda: node.stats["tf_static_messages"] == 1)
+        assert node.session.tf.frames() == ("base_link", "laser")
 
         objects.publish(f'{{"targets": [{{"id": "a", "position": [{huge}, 0, 0]}}]}}')
         objects.publish(f'{{"targets": {deep}}}')
@@ -463,7 +470,7 @@ def test_no_message_stops_the_node(domain: int) -> None:
         whole = pub.messages(early.time, early.people, "world")[0].serialize()
         assert whole.count(b"head_1") == 1
         _write_bytes(raw_tf, TFMessage, whole.replace(b"head_1", b"\xffead_1"))
-        until(lambda: node.stats["bad_messages"] == 18)
+        until(lambda: node.stats["bad_messages"] == 19)
         assert node.frame is None  # no valid skeleton transform yet
 
         published = [p for _, ps in _play(node, pub, stream) for p in ps]
@@ -473,12 +480,12 @@ def test_no_message_stops_the_node(domain: int) -> None:
     assert "request" not in published[0]
     assert node.candidates is CANDS and node.frame == "world"
     assert node.rejected == {
-        "objects": {"bad JSON": 2, "too large": 1, "invalid": 1, "undecodable": 1, "other frame": 1},
+        "objects": {"bad JSON": 2, "too large": 1, "invalid": 1, "undecodable": 1},
         "request": {"bad JSON": 2, "too large": 1, "undecodable": 1},
         "answer": {"bad JSON": 1, "no question": 1, "invalid": 1, "undecodable": 1},
-        "tf": {"non-finite": 2, "bad rotation": 1, "out of range": 1, "undecodable": 1},
+        "tf": {"non-finite": 3, "bad rotation": 1, "out of range": 1, "undecodable": 1},
     }
     assert node.stats["bad_messages"] == 19
     # One warning per topic and reason (rate-limited), each one short line.
-    assert len(warnings) == sum(len(reasons) for reasons in node.rejected.values()) == 16
+    assert len(warnings) == sum(len(reasons) for reasons in node.rejected.values()) == 15
     assert all(len(w) <= 400 and "\n" not in w for w in warnings)

@@ -23,6 +23,7 @@ from deixis.errors import DeixisError, InputError, MissingDependencyError
 
 __all__ = [
     "TF_DEPTH",
+    "TF_STATIC_DEPTH",
     "TOPIC_DEPTH",
     "Undecodable",
     "check_domain",
@@ -38,6 +39,8 @@ __all__ = [
 TF_DEPTH = 100
 #: History depth of every other topic (ROS 2's default QoS profile).
 TOPIC_DEPTH = 10
+#: History depth of a ``/tf_static`` reader (tf2's StaticListenerQoS; its writers keep 1).
+TF_STATIC_DEPTH = 100
 
 # What cyclonedds' Python deserialiser raises on bytes that are not a valid sample of the type:
 # UnicodeDecodeError (a ValueError) for a string that is not UTF-8, struct.error and IndexError for
@@ -70,16 +73,26 @@ def dds() -> Any:
     return cyclonedds
 
 
-def ros_qos(depth: int = TOPIC_DEPTH) -> Any:
-    """ROS 2's default QoS with history ``depth``: reliable, volatile, keep-last, plain CDR."""
+def ros_qos(
+    depth: int = TOPIC_DEPTH, *, transient_local: bool = False, user_data: bytes | None = None
+) -> Any:
+    """ROS 2's default QoS with history ``depth``: reliable, volatile, keep-last, plain CDR.
+
+    ``transient_local``: late readers get the last ``depth`` samples (``/tf_static``,
+    ``ros_discovery_info``). ``user_data``: the endpoint's USER_DATA (``typehash=RIHS01_...;``, see
+    :func:`deixis.ros.typehash.user_data`).
+    """
     m = dds()
     policy = m.core.Policy
-    return m.core.Qos(
+    policies = [
         policy.Reliability.Reliable(m.util.duration(milliseconds=100)),
-        policy.Durability.Volatile,
+        policy.Durability.TransientLocal if transient_local else policy.Durability.Volatile,
         policy.History.KeepLast(depth),
         policy.DataRepresentation(use_cdrv0_representation=True),
-    )
+    ]
+    if user_data is not None:
+        policies.append(policy.Userdata(bytes(user_data)))
+    return m.core.Qos(*policies)
 
 
 def check_domain(domain: int) -> int:
@@ -89,11 +102,16 @@ def check_domain(domain: int) -> int:
     return int(domain)
 
 
-def participant(domain: int) -> Any:
-    """A DomainParticipant on ``domain``; a :class:`DeixisError` when Cyclone DDS cannot start one."""
+def participant(domain: int, *, enclave: str | None = None) -> Any:
+    """A DomainParticipant on ``domain``; a :class:`DeixisError` when Cyclone DDS cannot start one.
+
+    ``enclave``: announce the participant as ROS 2's Cyclone DDS layer does (USER_DATA
+    ``enclave=/;``), which ``ros2 node list`` needs to count its nodes.
+    """
     m = dds()
+    qos = None if enclave is None else m.core.Qos(m.core.Policy.Userdata(f"enclave={enclave};".encode()))
     try:
-        return m.domain.DomainParticipant(check_domain(domain))
+        return m.domain.DomainParticipant(check_domain(domain), qos=qos)
     except m.core.DDSException as err:
         raise DeixisError(f"cannot join DDS domain {domain}: {err}") from err
 

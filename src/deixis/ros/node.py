@@ -1,42 +1,55 @@
 """A deixis node on a ROS 2 graph over Cyclone DDS: skeleton TF in, resolved pointing targets out.
 
 :class:`PointingNode` is a thin transport around a :class:`~deixis.ros.session.PointingSession`
-(which holds all the logic: grouping, windows, triggers, answers, the checks of malformed input).
-It joins a DDS domain as ROS 2 nodes do (no ROS 2 installation needed; see
+(which holds all the logic: the TF tree, grouping, windows, triggers, answers, the checks of
+malformed input). It joins a DDS domain as ROS 2 nodes do (no ROS 2 installation needed; see
 :mod:`deixis.ros.messages` for the wire mapping), turns what its readers take into session input
 events and writes the session's outputs:
 
 ``/tf`` (``tf2_msgs/msg/TFMessage``)
     Skeleton frames as ``openni_tracker`` broadcasts them: child frames ``<joint>_<user>``
     (``head_1``, ``left_hand_1``...) relative to one sensor frame (``openni_depth_frame``), one
-    transform per message or many.
+    transform per message or many; and every other transform of the robot, for the TF tree.
+``/tf_static`` (``tf2_msgs/msg/TFMessage``, transient local)
+    The robot's fixed transforms (``base_link`` -> ``camera_link``...), for the TF tree.
 ``/deixis/request`` (``std_msgs/msg/String``, optional)
     The paper's request (Sec. 3.2): opens a window of ``T`` seconds in which the first gesture is
     answered.
 ``/deixis/objects`` (``std_msgs/msg/String``, optional)
-    A perception node's candidates as JSON (:func:`~deixis.ros.session.candidates_from_json`),
-    replacing the current ones.
+    A perception node's candidates as JSON (:func:`~deixis.ros.session.parse_objects`), in any frame
+    of the tree, replacing the current ones.
 ``/deixis/answer`` (``std_msgs/msg/String``, optional)
     The person's answer to the last question: a candidate id or ``{"target": id}``.
 ``/deixis/resolution`` (``std_msgs/msg/String``)
     One JSON object per gesture: :meth:`deixis.gesture.GestureResolution.to_dict`, the same dict
     as ``deixis resolve --skeleton REC --json`` prints.
+``/deixis/result`` (``deixis_msgs/msg/PointingResult``), ``/deixis/target``
+(``geometry_msgs/msg/PointStamped``, unique targets only), ``/deixis/markers``
+(``visualization_msgs/msg/MarkerArray``, for RViz)
+    The same resolution, typed (:mod:`deixis.ros.results`).
 ``/deixis/question`` (``std_msgs/msg/String``, optional)
     The clarification question when a gesture is ambiguous (paper Sec. 5).
 
 QoS as ROS 2's defaults: reliable, volatile, keep-last 10 on every topic, keep-last 100 on ``/tf``
-(tf2's listener and broadcaster), XCDR1 (plain CDR) data representation. :class:`PointingNode` never
-busy-waits: :meth:`PointingNode.spin_once` blocks in a DDS WaitSet on read conditions of its readers
-and a guard condition that :meth:`PointingNode.stop` triggers from any thread. Samples are taken one
-at a time (:func:`~deixis.ros.dds.take_samples`), so one that does not deserialise is rejected on
-its own. No message stops the node: see :mod:`deixis.ros.session` for what is rejected and how it is
-counted and reported.
+(tf2's listener and broadcaster), transient local keep-last 100 on ``/tf_static`` (tf2's static
+listener), XCDR1 (plain CDR) data representation, and each endpoint's type hash in its USER_DATA
+(:mod:`deixis.ros.typehash`). The node announces itself on ``ros_discovery_info``
+(``rmw_dds_common/msg/ParticipantEntitiesInfo``, reliable, transient local, keep-last 1) with the
+GIDs of its readers and writers, and its participant carries ``enclave=/;``: what ROS 2's Cyclone DDS
+layer does, so that ``ros2 node list`` and ``ros2 node info`` show it.
+
+:class:`PointingNode` never busy-waits: :meth:`PointingNode.spin_once` blocks in a DDS WaitSet on
+read conditions of its readers and a guard condition that :meth:`PointingNode.stop` triggers from any
+thread. Samples are taken one at a time (:func:`~deixis.ros.dds.take_samples`), so one that does not
+deserialise is rejected on its own. No message stops the node: see :mod:`deixis.ros.session` for
+what is rejected and how it is counted and reported.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import re
 import threading
 import time
 from collections import deque
@@ -50,6 +63,7 @@ from deixis.resolve.candidates import Candidates
 from deixis.resolve.decide import ResolverConfig
 from deixis.ros.dds import (
     TF_DEPTH,
+    TF_STATIC_DEPTH,
     TOPIC_DEPTH,
     Undecodable,
     check_domain,
@@ -80,7 +94,28 @@ from deixis.ros.session import (
 if TYPE_CHECKING:
     from deixis.model.base import PointingModel
 
-__all__ = ["NodeConfig", "PointingNode"]
+__all__ = ["DISCOVERY_TOPIC", "NodeConfig", "PointingNode", "check_node_name"]
+
+#: The DDS topic ROS 2 nodes announce themselves on (not a ROS topic: no ``rt/`` prefix).
+DISCOVERY_TOPIC = "ros_discovery_info"
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def check_node_name(name: str, namespace: str = "/") -> tuple[str, str]:
+    """``(name, namespace)`` if they are valid ROS 2 node names (``deixis``, ``/robot1``), else an
+    :class:`~deixis.errors.InputError`."""
+    if not isinstance(name, str) or not _NAME.fullmatch(name) or len(name) > 255:
+        raise InputError(
+            f"not a ROS 2 node name: {name!r} (letters, digits and _, not starting with a digit)"
+        )
+    ns = namespace if isinstance(namespace, str) else ""
+    parts = ns.strip("/").split("/") if ns.strip("/") else []
+    trailing = ns.endswith("/") and ns != "/"
+    if not ns.startswith("/") or trailing or not all(_NAME.fullmatch(p) for p in parts):
+        raise InputError(f"not a ROS 2 namespace: {namespace!r} (expected / or /name or /a/b)")
+    if len(ns) > 255:
+        raise InputError(f"namespace longer than 255 characters: {len(ns)}")
+    return name, ns
 
 
 @dataclass(frozen=True)
@@ -91,15 +126,23 @@ class NodeConfig(SessionConfig):
 
     domain: int = 0
     tf_topic: str = "/tf"
+    tf_static_topic: str | None = "/tf_static"
     resolution_topic: str = "/deixis/resolution"
+    result_topic: str | None = "/deixis/result"
+    target_topic: str | None = "/deixis/target"
+    markers_topic: str | None = "/deixis/markers"
     question_topic: str | None = "/deixis/question"
     request_topic: str | None = "/deixis/request"
     objects_topic: str | None = "/deixis/objects"
     answer_topic: str | None = "/deixis/answer"
+    node_name: str = "deixis"
+    namespace: str = "/"
+    announce: bool = True
 
     def __post_init__(self) -> None:
         check_domain(self.domain)
         super().__post_init__()
+        check_node_name(self.node_name, self.namespace)
         if self.listen == "request" and self.request_topic is None:
             raise InputError("listen='request' needs a request topic")
 
@@ -107,7 +150,11 @@ class NodeConfig(SessionConfig):
         """Role -> ROS 2 topic name, for the topics in use."""
         roles = {
             "tf": self.tf_topic,
+            "tf_static": self.tf_static_topic,
             "resolution": self.resolution_topic,
+            "result": self.result_topic,
+            "target": self.target_topic,
+            "markers": self.markers_topic,
             "question": self.question_topic,
             "request": self.request_topic,
             "objects": self.objects_topic,
@@ -123,7 +170,7 @@ _TEXT_EVENTS: dict[Topic, Callable[[str], Input]] = {
 }
 
 
-def _tf_event(msg: Any) -> TFReceived:
+def _tf_event(msg: Any, static: bool = False) -> TFReceived:
     """A :class:`~deixis.ros.messages.TFMessage` as a session event (plain values, not yet checked)."""
     out = []
     for tfs in msg.transforms:
@@ -138,7 +185,7 @@ def _tf_event(msg: Any) -> TFReceived:
                 rotation=(float(rot.x), float(rot.y), float(rot.z), float(rot.w)),
             )
         )
-    return TFReceived(tuple(out))
+    return TFReceived(tuple(out), static=static)
 
 
 class PointingNode:
@@ -178,7 +225,8 @@ class PointingNode:
         on_publish: Callable[[str, Any], None] | None = None,
         clock: Callable[[], float] = time.time,
     ) -> None:
-        from deixis.ros.messages import String, TFMessage, dds_topic
+        from deixis.ros import messages as msgs
+        from deixis.ros.typehash import user_data
 
         self.config = config if config is not None else NodeConfig()
         #: The state machine; everything but the transport.
@@ -191,35 +239,75 @@ class PointingNode:
 
         m = dds()
         core = m.core
-        names = {role: dds_topic(name) for role, name in self.config.topics().items()}
-        self._participant = participant(self.config.domain)
+        names = {role: msgs.dds_topic(name) for role, name in self.config.topics().items()}
+        self._participant = participant(self.config.domain, enclave="/")
         p = self._participant
-        tf_qos = ros_qos(TF_DEPTH)
-        tf_topic = m.topic.Topic(p, names["tf"], TFMessage, qos=tf_qos)
-        self._tf_reader = m.sub.DataReader(p, tf_topic, qos=tf_qos)
-        qos = ros_qos(TOPIC_DEPTH)
+        topics: dict[tuple[str, type], Any] = {}
 
-        def reader(role: str) -> Any:
-            return m.sub.DataReader(p, m.topic.Topic(p, names[role], String, qos=qos), qos=qos)
-
-        def writer(role: str) -> Any:
+        def endpoint(kind: Any, role: str, idl: type, depth: int = TOPIC_DEPTH, **qos_kw: Any) -> Any:
+            """A reader or writer of ``idl`` on ``role``'s topic, the type hash in its USER_DATA."""
             if role not in names:
                 return None
-            return m.pub.DataWriter(p, m.topic.Topic(p, names[role], String, qos=qos), qos=qos)
+            qos = ros_qos(depth, user_data=user_data(idl), **qos_kw)
+            key = (names[role], idl)
+            if key not in topics:
+                topics[key] = m.topic.Topic(p, names[role], idl, qos=ros_qos(depth, **qos_kw))
+            return kind(p, topics[key], qos=qos)
 
+        reader, writer = m.sub.DataReader, m.pub.DataWriter
+        self._tf_reader = endpoint(reader, "tf", msgs.TFMessage, TF_DEPTH)
+        self._tf_static_reader = endpoint(
+            reader, "tf_static", msgs.TFMessage, TF_STATIC_DEPTH, transient_local=True
+        )
         #: (role, reader) of the String inputs, taken in this order before TF.
         self._text_readers: list[tuple[Topic, Any]] = [
-            (role, reader(role)) for role in _TEXT_EVENTS if role in names
+            (role, endpoint(reader, role, msgs.String)) for role in _TEXT_EVENTS if role in names
         ]
-        self._resolution_writer = writer("resolution")
-        self._question_writer = writer("question")
-        self._string = String
+        self._resolution_writer = endpoint(writer, "resolution", msgs.String)
+        self._result_writer = endpoint(writer, "result", msgs.PointingResult)
+        self._target_writer = endpoint(writer, "target", msgs.PointStamped)
+        self._markers_writer = endpoint(writer, "markers", msgs.MarkerArray)
+        self._question_writer = endpoint(writer, "question", msgs.String)
+        self._string = msgs.String
+
+        readers = [r for r in (self._tf_reader, self._tf_static_reader) if r is not None]
+        readers += [r for _, r in self._text_readers]
+        writers = [
+            w
+            for w in (
+                self._resolution_writer,
+                self._result_writer,
+                self._target_writer,
+                self._markers_writer,
+                self._question_writer,
+            )
+            if w is not None
+        ]
+        #: What the node announces on ``ros_discovery_info`` (``rmw_dds_common/ParticipantEntitiesInfo``).
+        self.graph_info = msgs.ParticipantEntitiesInfo(
+            gid=_gid(p),
+            node_entities_info_seq=[
+                msgs.NodeEntitiesInfo(
+                    node_namespace=self.config.namespace,
+                    node_name=self.config.node_name,
+                    reader_gid_seq=[_gid(r) for r in readers],
+                    writer_gid_seq=[_gid(w) for w in writers],
+                )
+            ],
+        )
+        self._discovery_writer = None
+        if self.config.announce:
+            qos = ros_qos(1, transient_local=True, user_data=user_data(msgs.ParticipantEntitiesInfo))
+            topic = m.topic.Topic(p, DISCOVERY_TOPIC, msgs.ParticipantEntitiesInfo, qos=qos)
+            self._discovery_writer = m.pub.DataWriter(p, topic, qos=qos)
+            self._discovery_writer.write(self.graph_info)
+
         self._waitset = core.WaitSet(p)
         self._guard = core.GuardCondition(p)
         self._waitset.attach(self._guard)
         any_state = core.SampleState.Any | core.ViewState.Any | core.InstanceState.Any
         self._conditions = []
-        for r in (self._tf_reader, *(r for _, r in self._text_readers)):
+        for r in readers:
             cond = core.ReadCondition(r, any_state)
             self._waitset.attach(cond)
             self._conditions.append(cond)
@@ -330,13 +418,19 @@ class PointingNode:
                     else:
                         event = _TEXT_EVENTS[role](str(sample.data))
                     published += self._emit(self.session.handle(event))
-            for sample in take_samples(self._tf_reader, TF_DEPTH):
-                n += 1
-                if isinstance(sample, Undecodable):
-                    event = UndecodableReceived("tf", sample.detail)
-                else:
-                    event = _tf_event(sample)
-                published += self._emit(self.session.handle(event))
+            for static, tf_reader, depth in (
+                (True, self._tf_static_reader, TF_STATIC_DEPTH),
+                (False, self._tf_reader, TF_DEPTH),
+            ):
+                if tf_reader is None:
+                    continue
+                for sample in take_samples(tf_reader, depth):
+                    n += 1
+                    if isinstance(sample, Undecodable):
+                        event = UndecodableReceived("tf", sample.detail)
+                    else:
+                        event = _tf_event(sample, static)
+                    published += self._emit(self.session.handle(event))
             if n == 0:
                 break
         published += self._emit(self.session.tick())
@@ -380,9 +474,11 @@ class PointingNode:
         self._conditions = []
         # Dropping the participant deletes every entity it owns.
         self._participant = None
-        self._tf_reader = None
+        self._tf_reader = self._tf_static_reader = None
         self._text_readers = []
         self._resolution_writer = self._question_writer = None
+        self._result_writer = self._target_writer = self._markers_writer = None
+        self._discovery_writer = None
         self._waitset = self._guard = None
 
     def __enter__(self) -> PointingNode:
@@ -395,6 +491,16 @@ class PointingNode:
         with contextlib.suppress(Exception):  # interpreter shutdown
             self.close()
 
+    @property
+    def target_frame(self) -> str | None:
+        """The node frame (:attr:`PointingSession.target_frame`)."""
+        return self.session.target_frame
+
+    @property
+    def participant_guid(self) -> bytes:
+        """The 16-byte GUID of the node's DDS participant (its ROS 2 GID)."""
+        return bytes(self.graph_info.gid.data)
+
     # -- internals ----------------------------------------------------------------------------------
     def _check_open(self) -> None:
         if self._closed:
@@ -402,10 +508,22 @@ class PointingNode:
 
     def _emit(self, outputs: list[Output]) -> list[dict[str, Any]]:
         """Write the session's outputs; returns the resolutions' payloads."""
+        from deixis.ros.results import marker_array, result_message, target_message
+
         published: list[dict[str, Any]] = []
         for item in outputs:
             if isinstance(item, Resolved):
                 self._resolution_writer.write(self._string(data=json.dumps(item.payload, allow_nan=False)))
+                if self._result_writer is not None:
+                    self._result_writer.write(result_message(item))
+                target = target_message(item) if self._target_writer is not None else None
+                if target is not None:
+                    self._target_writer.write(target)
+                if self._markers_writer is not None:
+                    s = self.session
+                    self._markers_writer.write(
+                        marker_array(item, model=s.model, up=s.up, resolver=s.resolver)
+                    )
                 published.append(item.payload)
                 if self._on_publish is not None:
                     self._on_publish("resolution", item.payload)
@@ -417,3 +535,10 @@ class PointingNode:
             elif isinstance(item, Warned) and self._on_publish is not None:
                 self._on_publish("error", item.message)
         return published
+
+
+def _gid(entity: Any) -> Any:
+    """The ``rmw_dds_common/Gid`` of a DDS entity: its 16-byte GUID, as ROS 2's Cyclone DDS layer makes it."""
+    from deixis.ros.messages import Gid
+
+    return Gid(data=bytes(entity.guid.bytes))
