@@ -186,3 +186,111 @@ def test_run_has_no_short_option_for_objects(targets: Path, capsys: pytest.Captu
         main(["ros", "run", "-o", str(targets), "--duration", "0"])
     assert exc.value.code == 2
     assert "-o" in capsys.readouterr().err
+
+
+# -- parameters files, objects, answers, nodes ---------------------------------------------------------
+
+
+def test_run_reads_a_params_file_and_the_command_line_wins(
+    domain: int, targets: Path, tmp_path: Path
+) -> None:
+    params = tmp_path / "deixis.yaml"
+    params.write_text(
+        "/**:\n  ros__parameters:\n    trigger: final\n    target_frame: base_link\n"
+        f"deixis:\n  ros__parameters:\n    targets: {targets}\n    ray: head-hand\n    on_request: true\n"
+        "    window: 12.5\n"
+    )
+    args = ["ros", "run", "--params-file", str(params), "--trigger", "fired", "--domain", str(domain)]
+    result = runner.invoke(app, [*args, "--duration", "0"])
+    assert result.exit_code == 0, result.output
+    banner = result.stderr.splitlines()[0]
+    assert "trigger fired" in banner and "in base_link" in banner  # command line, then file
+    assert "on request (T = 12.5 s)" in banner and "2 candidates" in banner and "head-hand" in banner
+
+
+def test_run_with_a_bad_params_file_is_one_error_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    params = tmp_path / "deixis.yaml"
+    params.write_text("deixis:\n  ros__parameters:\n    trigger: soon\n")
+    with pytest.raises(SystemExit) as exc:
+        main(["ros", "run", "--params-file", str(params), "--duration", "0"])
+    assert exc.value.code == 1
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    where = f"{params}: deixis.ros__parameters.trigger"
+    assert line == f"deixis: error: {where}: expected one of fired, final, got 'soon'"
+    params.write_text("deixis:\n  ros__parameters:\n    window: -3\n")
+    with pytest.raises(SystemExit):
+        main(["ros", "run", "--params-file", str(params), "--duration", "0"])
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"deixis: error: {params}: deixis.ros__parameters.window: ")
+
+
+def test_every_run_option_is_a_parameter_under_its_own_name() -> None:
+    import typer.main
+
+    from deixis.cli.ros import _run_parameters
+
+    group = typer.main.get_command(app)
+    run = group.commands["ros"].commands["run"]  # type: ignore[attr-defined]
+    names = {}
+    for param in run.params:
+        if param.name in ("ctx", "params_file", "node_name", "namespace"):
+            continue
+        long = next(o for o in param.opts if o.startswith("--"))
+        names[long[2:].replace("-", "_")] = param.name
+    assert {k: v for k, (v, _) in _run_parameters().items()} == names
+
+
+def _spin_until(node: PointingNode, done: Callable[[], bool]) -> Callable[[], None]:
+    def spin() -> None:
+        deadline = time.monotonic() + 30.0
+        while not done() and time.monotonic() < deadline:
+            node.spin_once(0.1)
+
+    return spin
+
+
+def test_objects_sends_a_files_candidates_in_a_frame(domain: int, targets: Path) -> None:
+    node = PointingNode(load_model("NI-Elbow-Hand"), config=NodeConfig(domain=domain))
+    with node, _background(_spin_until(node, lambda: node.stats["objects_updates"] > 0)):
+        result = runner.invoke(
+            app, ["ros", "objects", str(targets), "--frame", "map", "--domain", str(domain)]
+        )
+    assert result.exit_code == 0, result.output
+    assert node.candidates is not None and node.candidates.ids == ("a", "b")
+    assert node.session.candidates_frame == "map" and node.candidates.labels == ("red can", "blue can")
+
+
+def test_objects_checks_the_file_before_sending(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "objects.json"
+    bad.write_text('{"targets": [{"id": "a", "position": [1, 2]}]}')
+    with pytest.raises(SystemExit) as exc:
+        main(["ros", "objects", str(bad), "--wait", "0"])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert "targets[0]" in err and len(err.strip().splitlines()) == 1
+    other = tmp_path / "objects.txt"
+    other.write_text("a,1,2,3\n")
+    with pytest.raises(SystemExit):
+        main(["ros", "objects", str(other), "--wait", "0"])
+    assert "expected .json, .csv" in capsys.readouterr().err
+
+
+def test_answer_reaches_the_node(domain: int) -> None:
+    node = PointingNode(load_model("NI-Elbow-Hand"), config=NodeConfig(domain=domain))
+    with node, _background(_spin_until(node, lambda: bool(node.rejected))):
+        result = runner.invoke(app, ["ros", "answer", "a2", "--domain", str(domain)])
+    assert result.exit_code == 0, result.output
+    assert node.rejected == {"answer": {"no question": 1}}  # it arrived; there was nothing to answer
+    assert "'a2'" in node.errors[-1]
+
+
+def test_nodes_lists_the_node_with_its_topics(domain: int) -> None:
+    with PointingNode(load_model("NI-Elbow-Hand"), config=NodeConfig(domain=domain, node_name="pointer")):
+        result = runner.invoke(app, ["ros", "nodes", "--domain", str(domain), "--wait", "3", "--json"])
+    assert result.exit_code == 0, result.output
+    (node,) = [json.loads(line) for line in result.output.splitlines()]
+    assert node["node"] == "/pointer"
+    assert ["/deixis/result", "deixis_msgs/msg/PointingResult"] in [p[:2] for p in node["publishers"]]
+    assert ["/tf_static", "tf2_msgs/msg/TFMessage"] in [s[:2] for s in node["subscriptions"]]

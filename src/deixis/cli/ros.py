@@ -61,6 +61,100 @@ def _rejections(rejected: dict[str, dict[str, int]]) -> str:
     )
 
 
+def _run_parameters() -> dict[str, Any]:
+    """The parameters of ``deixis ros run`` (a params file's names): option name -> (python name, Param)."""
+    from deixis.gesture.recognizer import GestureConfig
+    from deixis.resolve.decide import ResolverConfig
+    from deixis.ros.dds import check_domain
+    from deixis.ros.messages import dds_topic
+    from deixis.ros.params import Param
+    from deixis.ros.session import SessionConfig
+    from deixis.skeleton.trackers import get_tracker
+
+    def positive(value: float) -> None:
+        if not value > 0:
+            raise ValueError(f"must be positive, got {value!r}")
+
+    def at_least_zero(value: float) -> None:
+        if not value >= 0:
+            raise ValueError(f"must be at least 0, got {value!r}")
+
+    def one_of(*choices: str) -> Any:
+        def check(value: str) -> None:
+            if value not in choices:
+                raise ValueError(f"expected one of {', '.join(choices)}, got {value!r}")
+
+        return check
+
+    def frame(value: str) -> None:
+        SessionConfig(target_frame=value)
+
+    def up(value: str) -> None:
+        SessionConfig(up=tuple(float(v) for v in value.split(",")))  # type: ignore[arg-type]
+
+    def at_least_one(value: int) -> None:
+        if value < 1:
+            raise ValueError(f"must be at least 1, got {value}")
+
+    return {
+        "targets": ("targets", Param("path")),
+        "objects": ("objects", Param("path")),
+        "model": ("model", Param("str")),
+        "ray": ("ray", Param("str")),
+        "domain": ("domain", Param("int", check_domain)),
+        "tf_topic": ("tf_topic", Param("str", dds_topic)),
+        "target_frame": ("target_frame", Param("str", frame)),
+        "candidates_frame": ("candidates_frame", Param("str", frame)),
+        "transform_timeout": ("transform_timeout", Param("float", at_least_zero)),
+        "tracker": ("tracker", Param("str", get_tracker)),
+        "mirrored": ("mirrored", Param("bool")),
+        "prefix": ("prefix", Param("str")),
+        "on_request": ("on_request", Param("bool")),
+        "window": ("window", Param("float", lambda v: GestureConfig(window=v))),
+        "trigger": ("trigger", Param("str", one_of("fired", "final"))),
+        "hold_time": ("hold_time", Param("float", lambda v: GestureConfig(hold_time=v))),
+        "up": ("up", Param("vector", up)),
+        "no_correction": ("no_correction", Param("bool")),
+        "d_thresh": ("d_thresh", Param("float", positive)),
+        "rule": ("rule", Param("str", lambda v: ResolverConfig(rule=v))),
+        "ratio": ("ratio", Param("float", lambda v: ResolverConfig(ratio=v))),
+        "duration": ("duration", Param("float", at_least_zero)),
+        "count": ("count", Param("int", at_least_one)),
+        "json": ("json_out", Param("bool")),
+    }
+
+
+def _params_from_file(ctx: typer.Context, path: Path, node_name: str, namespace: str) -> dict[str, Any]:
+    """The options a params file sets that the command line (or the environment) did not."""
+    from deixis.ros.params import read_params_file
+
+    table = _run_parameters()
+    values = read_params_file(
+        path, {k: spec for k, (_, spec) in table.items()}, node_name=node_name, namespace=namespace
+    )
+    out: dict[str, Any] = {}
+    for name, value in values.items():
+        python_name = table[name][0]
+        source = ctx.get_parameter_source(python_name)  # click's ParameterSource (typer vendors click)
+        if source is not None and source.name in ("COMMANDLINE", "ENVIRONMENT"):
+            continue
+        out[python_name] = Path(value) if table[name][1].kind == "path" else value
+    return out
+
+
+def _send_text(domain: int, topic: str, text: str, wait: float) -> None:
+    """Publish one ``std_msgs/String`` once a node subscribes (a one-line error if none does)."""
+    from deixis.errors import DeixisError
+    from deixis.ros.tools import StringWriter
+
+    with StringWriter(domain, topic) as writer:
+        if not writer.wait_for_subscribers(wait):
+            raise DeixisError(f"no node subscribes to {topic} on domain {domain} (waited {wait:g} s)")
+        writer.publish(text)
+        # Reliable delivery is asynchronous: give the reader its sample before leaving the domain.
+        writer.wait_for_acknowledgments(wait)
+
+
 def register(app: typer.Typer) -> None:
     ros_app = typer.Typer(
         help="Run deixis on a ROS 2 graph over DDS (no ROS 2 install needed) and test it.",
@@ -70,6 +164,7 @@ def register(app: typer.Typer) -> None:
 
     @ros_app.command("run")
     def run_cmd(
+        ctx: typer.Context,
         targets: Annotated[
             Path | None,
             typer.Option("--targets", "-t", help="Point targets CSV: id,x,y,z[,label].", dir_okay=False),
@@ -91,6 +186,26 @@ def register(app: typer.Typer) -> None:
         tf_topic: Annotated[
             str, typer.Option("--tf-topic", help="TF topic with the skeleton frames.")
         ] = "/tf",
+        target_frame: Annotated[
+            str | None,
+            typer.Option(
+                "--target-frame",
+                help="Frame to answer in (base_link, map); the TF tree transforms skeletons into it. "
+                "Default: the skeleton's frame.",
+            ),
+        ] = None,
+        candidates_frame: Annotated[
+            str | None,
+            typer.Option(
+                "--candidates-frame", help="Frame of --targets/--objects (default: the frame answered in)."
+            ),
+        ] = None,
+        transform_timeout: Annotated[
+            float,
+            typer.Option(
+                "--transform-timeout", help="Seconds a skeleton frame waits for its transform, then dropped."
+            ),
+        ] = 0.5,
         tracker: Annotated[
             str, typer.Option(help="Joint names of the TF frames: openni (openni_tracker), deixis, ...")
         ] = "openni",
@@ -118,7 +233,8 @@ def register(app: typer.Typer) -> None:
             float, typer.Option("--hold-time", help="Delta t_g (s): how long a gesture must hold.")
         ] = 0.5,
         up: Annotated[
-            str | None, typer.Option(help="Up vector of the skeleton frame, e.g. 0,0,1 (default: tracker's).")
+            str | None,
+            typer.Option(help="Up vector of the frame answered in, e.g. 0,0,1 (default: from the frame)."),
         ] = None,
         no_correction: Annotated[
             bool, typer.Option("--no-correction", help="Do not subtract the mean error.")
@@ -128,6 +244,19 @@ def register(app: typer.Typer) -> None:
         ] = 2.0,
         rule: Annotated[str, typer.Option(help="Ambiguity rule: ratio, threshold or probability.")] = "ratio",
         ratio: Annotated[float, typer.Option(help="Ratio test: ambiguous when D1/D2 exceeds this.")] = 0.5,
+        node_name: Annotated[
+            str, typer.Option("--node-name", help="ROS 2 node name (ros2 node list shows it).")
+        ] = "deixis",
+        namespace: Annotated[str, typer.Option(help="ROS 2 node namespace.")] = "/",
+        params_file: Annotated[
+            Path | None,
+            typer.Option(
+                "--params-file",
+                help="ROS 2 parameters YAML (<node>: ros__parameters: ...); the options' names, "
+                "options on the command line win.",
+                dir_okay=False,
+            ),
+        ] = None,
         duration: Annotated[
             float | None, typer.Option(help="Stop after this many seconds (default: until Ctrl-C).")
         ] = None,
@@ -138,7 +267,8 @@ def register(app: typer.Typer) -> None:
             bool, typer.Option("--json", help="Print each resolution as a JSON line.")
         ] = False,
     ) -> None:
-        """Resolve live pointing gestures from skeleton TF; publish them on /deixis/resolution."""
+        """Resolve live pointing gestures from skeleton TF; publish them on /deixis/resolution (JSON),
+        /deixis/result (deixis_msgs/PointingResult), /deixis/target and /deixis/markers (RViz)."""
         from rich.console import Console
         from rich.markup import escape
 
@@ -147,31 +277,48 @@ def register(app: typer.Typer) -> None:
         from deixis.gesture.recognizer import GestureConfig
         from deixis.resolve.decide import ResolverConfig
         from deixis.resolve.io import read_object_cloud, read_targets_csv
-        from deixis.ros.node import NodeConfig, PointingNode
+        from deixis.ros.node import NodeConfig, PointingNode, check_node_name
 
+        opts = dict(ctx.params)
+        check_node_name(node_name, namespace)
+        if params_file is not None:
+            opts.update(_params_from_file(ctx, params_file, node_name, namespace))
+        targets, objects = opts["targets"], opts["objects"]
         if targets is not None and objects is not None:
             raise InputError("give at most one of --targets and --objects (or neither, for /deixis/objects)")
-        pm = model_for(ray, model)
+        pm = model_for(opts["ray"], opts["model"])
         cands = None
         if targets is not None:
             cands = read_targets_csv(targets)
         elif objects is not None:
             cands = read_object_cloud(objects)
-        up_vec = parse_vector(up, "--up") if up is not None else None
+        up_vec = parse_vector(opts["up"], "--up") if opts["up"] is not None else None
         config = NodeConfig(
-            domain=domain,
-            tf_topic=tf_topic,
-            listen="request" if on_request else "always",
-            trigger=trigger,  # type: ignore[arg-type]
-            tracker=tracker,
-            mirrored=mirrored,
-            frame_prefix=prefix,
+            domain=opts["domain"],
+            tf_topic=opts["tf_topic"],
+            target_frame=opts["target_frame"],
+            candidates_frame=opts["candidates_frame"],
+            transform_timeout=opts["transform_timeout"],
+            listen="request" if opts["on_request"] else "always",
+            trigger=opts["trigger"],
+            tracker=opts["tracker"],
+            mirrored=opts["mirrored"],
+            frame_prefix=opts["prefix"],
             up=None if up_vec is None else (float(up_vec[0]), float(up_vec[1]), float(up_vec[2])),
+            node_name=node_name,
+            namespace=namespace,
         )
-        resolver = ResolverConfig(d_thresh=d_thresh, rule=rule, ratio=ratio, correction=not no_correction)  # type: ignore[arg-type]
-        gesture = GestureConfig(window=window, hold_time=hold_time)
+        resolver = ResolverConfig(
+            d_thresh=opts["d_thresh"],
+            rule=opts["rule"],
+            ratio=opts["ratio"],
+            correction=not opts["no_correction"],
+        )
+        window = opts["window"]
+        gesture = GestureConfig(window=window, hold_time=opts["hold_time"])
         out = Console(highlight=False)
         err = Console(stderr=True, highlight=False)
+        json_out, count = opts["json_out"], opts["count"]
 
         if count is not None and count < 1:
             raise InputError(f"--count must be at least 1, got {count}")
@@ -195,12 +342,17 @@ def register(app: typer.Typer) -> None:
         ) as node:
             if not json_out:
                 what = f"{len(cands)} candidates" if cands is not None else "candidates from /deixis/objects"
-                mode = f"on request (T = {window:g} s)" if on_request else "always listening"
+                mode = f"on request (T = {window:g} s)" if opts["on_request"] else "always listening"
+                frame = opts["target_frame"] or "the skeleton's frame"
                 err.print(
-                    f"deixis node on domain {domain}: {tf_topic} -> /deixis/resolution, {pm.rays[0]} "
-                    f"({model}), {what}, {mode}, trigger {trigger}"
+                    escape(
+                        f"deixis node {config.namespace.rstrip('/')}/{config.node_name} on domain "
+                        f"{config.domain}: {config.tf_topic} -> /deixis/result, /deixis/resolution, in "
+                        f"{frame}; {pm.rays[0]} ({opts['model']}), {what}, {mode}, trigger {config.trigger}"
+                    ),
+                    soft_wrap=True,
                 )
-            node.spin(duration)
+            node.spin(opts["duration"])
             if not json_out:
                 s = node.stats
                 err.print(
@@ -309,15 +461,111 @@ def register(app: typer.Typer) -> None:
         """Send the paper's request: the node answers the first pointing gesture in the next T seconds."""
         import json
 
-        from deixis.errors import DeixisError, InputError
-        from deixis.ros.tools import StringWriter
+        from deixis.errors import InputError
 
         text = payload
         if window is not None:
             if not window > 0:
                 raise InputError(f"--window must be positive, got {window}")
             text = json.dumps({"window": window, "request": payload})
-        with StringWriter(domain, topic) as writer:
-            if not writer.wait_for_subscribers(wait):
-                raise DeixisError(f"no node subscribes to {topic} on domain {domain} (waited {wait:g} s)")
-            writer.publish(text)
+        _send_text(domain, topic, text, wait)
+
+    @ros_app.command("objects")
+    def objects_cmd(
+        source: Annotated[
+            Path,
+            typer.Argument(
+                help="Candidates: an objects message (.json), point targets (.csv: id,x,y,z[,label]) or "
+                "an object cloud with per-point ids (.npz, .ply, .pcd).",
+                dir_okay=False,
+            ),
+        ],
+        frame: Annotated[
+            str | None,
+            typer.Option(help="Their frame_id (any frame of the TF tree; default: the node's frame)."),
+        ] = None,
+        domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,
+        topic: Annotated[str, typer.Option(help="Objects topic.")] = "/deixis/objects",
+        wait: Annotated[float, typer.Option(help="Seconds to wait for the node to subscribe.")] = 2.0,
+    ) -> None:
+        """Replace the node's candidates: publish a file's objects on /deixis/objects (checked first)."""
+        from deixis.errors import DataFormatError, InputError
+        from deixis.parsing import read_text
+        from deixis.resolve.io import read_object_cloud, read_targets_csv
+        from deixis.ros.session import MAX_OBJECTS_BYTES, SessionConfig, objects_json, parse_objects
+
+        if frame is not None:
+            frame = SessionConfig(target_frame=frame).target_frame
+        suffix = source.suffix.lower()
+        if suffix == ".json":
+            msg = parse_objects(read_text(source, what="objects message", max_bytes=MAX_OBJECTS_BYTES))
+            if frame is not None and msg.frame_id is not None and msg.frame_id != frame:
+                raise InputError(f"{source}: its frame_id is {msg.frame_id!r}, --frame says {frame!r}")
+            text = objects_json(msg.candidates, frame or msg.frame_id)
+        elif suffix == ".csv":
+            text = objects_json(read_targets_csv(source), frame)
+        elif suffix in (".npz", ".ply", ".pcd"):
+            text = objects_json(read_object_cloud(source), frame)
+        else:
+            raise DataFormatError(f"{source}: expected .json, .csv, .npz, .ply or .pcd candidates")
+        size = len(text.encode("utf-8"))
+        if size > MAX_OBJECTS_BYTES:
+            raise InputError(
+                f"{source}: {size} bytes as an objects message, more than the node takes "
+                f"({MAX_OBJECTS_BYTES}); subsample the cloud"
+            )
+        parse_objects(text)  # what the node will parse: it must take it
+        _send_text(domain, topic, text, wait)
+
+    @ros_app.command("answer")
+    def answer_cmd(
+        target: Annotated[str, typer.Argument(help="The id of the candidate the person meant.")],
+        domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,
+        topic: Annotated[str, typer.Option(help="Answer topic.")] = "/deixis/answer",
+        wait: Annotated[float, typer.Option(help="Seconds to wait for the node to subscribe.")] = 2.0,
+    ) -> None:
+        """Answer the node's question: the candidate the person meant (it republishes the gesture)."""
+        import json
+
+        from deixis.errors import InputError
+
+        if not target.strip():
+            raise InputError("the answer must name a candidate id")
+        _send_text(domain, topic, json.dumps({"target": target}), wait)
+
+    @ros_app.command("nodes")
+    def nodes_cmd(
+        domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,
+        wait: Annotated[float, typer.Option(help="Seconds to listen to discovery.")] = 2.0,
+        json_out: Annotated[bool, typer.Option("--json", help="Print the nodes as JSON lines.")] = False,
+    ) -> None:
+        """List the ROS 2 nodes of the domain with their topics, as ros2 node list / info do."""
+        import time
+
+        from rich.console import Console
+        from rich.markup import escape
+
+        from deixis.cli.common import echo_json
+        from deixis.ros.graph import GraphObserver
+
+        out = Console(highlight=False)
+        with GraphObserver(domain) as graph:
+            deadline = time.monotonic() + max(0.0, wait)
+            while (left := deadline - time.monotonic()) > 0:
+                graph.update(min(0.1, left))
+            nodes = graph.nodes()
+        for node in nodes:
+            if json_out:
+                echo_json(
+                    {
+                        "node": node.full_name,
+                        "publishers": [[e.topic, e.type, e.type_hash] for e in node.publishers],
+                        "subscriptions": [[e.topic, e.type, e.type_hash] for e in node.subscriptions],
+                    }
+                )
+                continue
+            out.print(escape(node.full_name))
+            for title, endpoints in (("Subscribers", node.subscriptions), ("Publishers", node.publishers)):
+                out.print(f"  {title}:")
+                for e in endpoints:
+                    out.print(f"    {escape(e.topic)}: {escape(e.type)}")

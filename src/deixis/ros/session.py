@@ -99,6 +99,7 @@ any topic
 
 from __future__ import annotations
 
+import json
 import math
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
@@ -146,6 +147,7 @@ __all__ = [
     "UndecodableReceived",
     "Warned",
     "candidates_from_json",
+    "objects_json",
     "parse_objects",
 ]
 
@@ -522,6 +524,33 @@ def candidates_from_json(text: str, frame: str | None = None) -> Candidates | No
             f"publish candidates in the skeleton's sensor frame"
         )
     return msg.candidates
+
+
+def objects_json(candidates: Candidates | None, frame_id: str | None = None) -> str:
+    """The ``/deixis/objects`` payload of ``candidates`` (None: the empty message, which clears them):
+    one-point candidates as ``targets``, the others as ``objects``; :func:`parse_objects` reads it
+    back to the same candidates."""
+    targets: list[dict[str, Any]] = []
+    objects: list[dict[str, Any]] = []
+    if candidates is not None:
+        for i, (cid, label) in enumerate(zip(candidates.ids, candidates.labels, strict=True)):
+            pts = candidates.object_points(i)
+            entry: dict[str, Any] = {"id": cid}
+            if len(pts) == 1:
+                entry["position"] = [float(v) for v in pts[0]]
+                targets.append(entry)
+            else:
+                entry["points"] = [[float(v) for v in row] for row in pts]
+                objects.append(entry)
+            if label is not None:
+                entry["label"] = label
+    data: dict[str, Any] = {}
+    if frame_id is not None:
+        data["frame_id"] = frame_id
+    data["targets"] = targets
+    if objects:
+        data["objects"] = objects
+    return json.dumps(data, allow_nan=False)
 
 
 # -- payloads -------------------------------------------------------------------------------------------

@@ -232,6 +232,11 @@ class StringWriter:
         data = text if isinstance(text, str) else json.dumps(dict(text), allow_nan=False)
         self._writer.write(self._string(data=data))
 
+    def wait_for_acknowledgments(self, timeout: float = 1.0) -> bool:
+        """Block until every matched reader acknowledged what was published (or ``timeout`` s); True
+        if so. Call before closing, so that a reliable sample is not lost with the writer."""
+        return bool(self._writer.wait_for_acks(ns_from_seconds(timeout)))
+
     def close(self) -> None:
         """Leave the domain."""
         self._writer = None
