@@ -294,3 +294,19 @@ def test_nodes_lists_the_node_with_its_topics(domain: int) -> None:
     assert node["node"] == "/pointer"
     assert ["/deixis/result", "deixis_msgs/msg/PointingResult"] in [p[:2] for p in node["publishers"]]
     assert ["/tf_static", "tf2_msgs/msg/TFMessage"] in [s[:2] for s in node["subscriptions"]]
+
+
+def test_static_tf_gives_a_node_the_transform(domain: int) -> None:
+    from scipy.spatial.transform import Rotation
+
+    node = PointingNode(
+        load_model("NI-Elbow-Hand"), config=NodeConfig(domain=domain, target_frame="base_link")
+    )
+    args = ["ros", "static-tf", "--frame-id", "base_link", "--child-frame-id", "camera_link", "--z", "1.3"]
+    args += ["--yaw", "0.5", "--pitch", "0.1", "--domain", str(domain), "--duration", "5"]
+    with node, _background(_spin_until(node, lambda: node.stats["tree_transforms"] > 0)):
+        result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    m = node.session.tf.lookup("base_link", "camera_link")
+    np.testing.assert_allclose(m[:3, 3], [0.0, 0.0, 1.3])
+    np.testing.assert_allclose(m[:3, :3], Rotation.from_euler("xyz", [0.0, 0.1, 0.5]).as_matrix(), atol=1e-12)

@@ -2,7 +2,8 @@
 
 ``ros.latency`` plays a simulated person pointing at two targets in turn as live TF at 30 Hz (real
 time, restamped to now) into a :class:`~deixis.ros.node.PointingNode` spinning in its own thread,
-and a reader on ``/deixis/resolution`` receives the JSON. Latency is measured per gesture from the
+and a reader on ``/deixis/resolution`` receives the JSON (the node writes it first, then the typed
+messages: ``typed_ms`` is their cost). Latency is measured per gesture from the
 moment the last TF message of the frame that completes the hold (the frame the gesture *fired* at)
 was written, to the moment the reader has the resolution: TF deserialisation, grouping, the
 recogniser, fusing the hold, the error model, JSON and the DDS hop. ``ros.latency_openni`` does the
@@ -82,12 +83,32 @@ def _frame_costs(domain: int, stream: Any, model: Any, cands: Any, resolver: Any
     return float(np.median(ordinary)), float(np.median(firing)) if firing else float("nan")
 
 
+def _typed_cost(payload: dict[str, Any], model: Any, resolver: Any, n: int = 50) -> float:
+    """Median seconds to build and serialise the typed messages of one resolution (PointingResult,
+    PointStamped, MarkerArray), as the node does after writing the JSON."""
+    from deixis.ros.results import marker_array, result_message, target_message
+    from deixis.ros.session import Resolved
+
+    res = Resolved(payload, frame="openni_depth_frame", stamp=float(payload.get("fired") or 0.0))
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        result_message(res).serialize()
+        target = target_message(res)
+        if target is not None:
+            target.serialize()
+        marker_array(res, model=model, up=(0.0, 0.0, 1.0), resolver=resolver).serialize()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
 def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int = 0) -> dict[str, Any]:
     """Play ``n_gestures`` pointings as live TF into a node; returns latencies (s) and timings.
 
     Keys: ``latencies`` (per gesture received), ``in_node`` (the part until the node had written
     the resolution, per gesture), ``targets``, ``resolve_seconds`` (median time of resolving one
-    fused gesture, in process), ``hop_seconds`` (the bare DDS hop), ``frame_seconds`` and
+    fused gesture, in process), ``typed_seconds`` (building and serialising the typed messages of
+    one resolution), ``hop_seconds`` (the bare DDS hop), ``frame_seconds`` and
     ``firing_frame_seconds`` (the node's work on an ordinary frame and on a frame that fires, one
     TFMessage per frame, measured in one thread), ``frames``, ``tf_messages``.
     """
@@ -156,6 +177,8 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
     text = received[0][1] if received else {"decision": "none"}
     import json
 
+    typed_s = _typed_cost(text, model, resolver)
+
     hop = _bare_hop(domain, json.dumps(text), 50)
     frame_s, firing_s = _frame_costs(domain, stream, model, cands, resolver)
     return {
@@ -165,6 +188,7 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
         "in_node": in_node,
         "targets": [p.get("target") for _, p in received],
         "resolve_seconds": resolve_s,
+        "typed_seconds": typed_s,
         "hop_seconds": hop,
         "frames": frames,
         "tf_messages": tf_messages,
@@ -195,6 +219,7 @@ def _bench(ctx: BenchContext, per_joint: bool) -> BenchResult:
             "median_ms": float(np.median(lat) * 1e3),
             "in_node_median_ms": float(np.median(r["in_node"]) * 1e3),
             "resolve_ms": float(r["resolve_seconds"] * 1e3),
+            "typed_ms": float(r["typed_seconds"] * 1e3),
             "frame_ms": float(r["frame_seconds"] * 1e3),
             "hop_ms": float(r["hop_seconds"] * 1e3),
             "gestures": float(lat.size),

@@ -533,6 +533,39 @@ def register(app: typer.Typer) -> None:
             raise InputError("the answer must name a candidate id")
         _send_text(domain, topic, json.dumps({"target": target}), wait)
 
+    @ros_app.command("static-tf")
+    def static_tf_cmd(
+        frame_id: Annotated[str, typer.Option("--frame-id", help="The parent frame (base_link).")],
+        child_frame_id: Annotated[
+            str, typer.Option("--child-frame-id", help="The child frame (camera_link).")
+        ],
+        x: Annotated[float, typer.Option(help="Translation x (m).")] = 0.0,
+        y: Annotated[float, typer.Option(help="Translation y (m).")] = 0.0,
+        z: Annotated[float, typer.Option(help="Translation z (m).")] = 0.0,
+        roll: Annotated[float, typer.Option(help="Rotation about x (rad), then pitch, then yaw.")] = 0.0,
+        pitch: Annotated[float, typer.Option(help="Rotation about y (rad).")] = 0.0,
+        yaw: Annotated[float, typer.Option(help="Rotation about z (rad).")] = 0.0,
+        domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,
+        duration: Annotated[
+            float | None, typer.Option(help="Stop after this many seconds (default: until Ctrl-C).")
+        ] = None,
+    ) -> None:
+        """Publish a fixed transform on /tf_static while it runs, as tf2_ros static_transform_publisher."""
+        import threading
+
+        from scipy.spatial.transform import Rotation
+
+        from deixis.errors import InputError
+        from deixis.ros.tools import StaticTFPublisher
+
+        values = (x, y, z, roll, pitch, yaw)
+        if not all(math.isfinite(v) for v in values):
+            raise InputError(f"the transform must be finite numbers, got {values}")
+        q = Rotation.from_euler("xyz", [roll, pitch, yaw]).as_quat()  # ROS's RPY: fixed axes x, y, z
+        with StaticTFPublisher(domain) as pub:
+            pub.publish(frame_id, child_frame_id, (x, y, z), tuple(float(v) for v in q))
+            threading.Event().wait(duration)  # returns at once for 0; Ctrl-C / SIGTERM end it otherwise
+
     @ros_app.command("nodes")
     def nodes_cmd(
         domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,

@@ -74,6 +74,7 @@ from deixis.ros.dds import (
     take_samples,
     wait_matched,
 )
+from deixis.ros.results import marker_array, result_message, target_message
 from deixis.ros.session import (
     AnswerReceived,
     Asked,
@@ -508,8 +509,6 @@ class PointingNode:
 
     def _emit(self, outputs: list[Output]) -> list[dict[str, Any]]:
         """Write the session's outputs; returns the resolutions' payloads."""
-        from deixis.ros.results import marker_array, result_message, target_message
-
         published: list[dict[str, Any]] = []
         for item in outputs:
             if isinstance(item, Resolved):

@@ -36,7 +36,7 @@ from deixis.skeleton.pose import Pose
 from deixis.skeleton.readers.rosbag import tf_joint_name
 from deixis.skeleton.stream import SkeletonStream
 
-__all__ = ["JsonListener", "StringWriter", "TFPublisher", "play_stream"]
+__all__ = ["JsonListener", "StaticTFPublisher", "StringWriter", "TFPublisher", "play_stream"]
 
 #: Nesting limit of what :class:`JsonListener` parses (deeper text is handed on as text).
 _LISTEN_DEPTH = 64
@@ -149,6 +149,82 @@ class TFPublisher:
         self._participant = None
 
     def __enter__(self) -> TFPublisher:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class StaticTFPublisher:
+    """Publishes fixed transforms on ``/tf_static`` as tf2's static broadcaster does: every transform
+    sent so far in one ``TFMessage`` (a child's newest replaces its older one), transient local, so a
+    node that starts later still gets them while this publisher lives.
+
+    ``deixis ros static-tf`` is this (``ros2 run tf2_ros static_transform_publisher`` without ROS 2).
+    """
+
+    def __init__(self, domain: int = 0, topic: str = "/tf_static") -> None:
+        from deixis.ros.messages import TFMessage, dds_topic
+        from deixis.ros.typehash import user_data
+
+        m = dds()
+        self._participant = participant(domain, enclave="/")
+        qos = ros_qos(1, transient_local=True, user_data=user_data(TFMessage))
+        topic_obj = m.topic.Topic(
+            self._participant, dds_topic(topic), TFMessage, qos=ros_qos(1, transient_local=True)
+        )
+        self._writer = m.pub.DataWriter(self._participant, topic_obj, qos=qos)
+        self._transforms: dict[str, Any] = {}
+
+    def publish(
+        self,
+        parent: str,
+        child: str,
+        translation: ArrayLike = (0.0, 0.0, 0.0),
+        rotation: ArrayLike = (0.0, 0.0, 0.0, 1.0),
+        *,
+        stamp_ns: int = 0,
+    ) -> None:
+        """Add (or replace) the transform placing ``child`` in ``parent`` and send them all."""
+        from deixis.ros.messages import (
+            Header,
+            Quaternion,
+            TFMessage,
+            Transform,
+            TransformStamped,
+            Vector3,
+            time_from_ns,
+        )
+
+        t = np.asarray(translation, dtype=np.float64)
+        q = np.asarray(rotation, dtype=np.float64)
+        if t.shape != (3,) or q.shape != (4,) or not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
+            raise InputError(f"expected a finite translation (3) and quaternion (4), got {t!r}, {q!r}")
+        if not np.linalg.norm(q) > 0 or not parent.strip("/") or not child.strip("/") or parent == child:
+            raise InputError(
+                f"a static transform needs two frames and a non-zero quaternion: {parent!r} -> {child!r}"
+            )
+        q = q / np.linalg.norm(q)
+        self._transforms[child] = TransformStamped(
+            header=Header(stamp=time_from_ns(stamp_ns), frame_id=parent),
+            child_frame_id=child,
+            transform=Transform(Vector3(*(float(v) for v in t)), Quaternion(*(float(v) for v in q))),
+        )
+        self._writer.write(TFMessage(transforms=list(self._transforms.values())))
+
+    def wait_for_subscribers(self, timeout: float = 1.0) -> bool:
+        """Block until a ``/tf_static`` reader matched (or ``timeout`` s); True if so."""
+        w = self._writer
+        return wait_matched(
+            w, lambda: int(w.get_publication_matched_status().current_count), self._participant, timeout
+        )
+
+    def close(self) -> None:
+        """Leave the domain (late readers no longer get the transforms)."""
+        self._writer = None
+        self._participant = None
+
+    def __enter__(self) -> StaticTFPublisher:
         return self
 
     def __exit__(self, *exc: object) -> None:
