@@ -154,7 +154,8 @@ def measure_latency(n_gestures: int = 4, *, per_joint: bool = False, seed: int =
         deadline = time.monotonic() + stream.duration + 5.0
         while len(received) < n_gestures and time.monotonic() < deadline:
             for _, payload in listener.receive(0.2):
-                received.append((time.perf_counter(), payload))
+                if isinstance(payload.get("fired"), int | float):  # not a stray message on the domain
+                    received.append((time.perf_counter(), payload))
         player.join()
         node.stop()
         spinner.join(5.0)

@@ -508,22 +508,23 @@ class PointingNode:
             raise InputError("the node is closed")
 
     def _emit(self, outputs: list[Output]) -> list[dict[str, Any]]:
-        """Write the session's outputs; returns the resolutions' payloads."""
+        """Write the session's outputs; returns the resolutions' payloads.
+
+        Per resolution the typed result goes first, then the target point, the JSON and the
+        question; the RViz markers, the costliest to build, go last, after every other output.
+        """
         published: list[dict[str, Any]] = []
+        markers: list[Resolved] = []
         for item in outputs:
             if isinstance(item, Resolved):
-                self._resolution_writer.write(self._string(data=json.dumps(item.payload, allow_nan=False)))
                 if self._result_writer is not None:
                     self._result_writer.write(result_message(item))
                 target = target_message(item) if self._target_writer is not None else None
                 if target is not None:
                     self._target_writer.write(target)
-                if self._markers_writer is not None:
-                    s = self.session
-                    self._markers_writer.write(
-                        marker_array(item, model=s.model, up=s.up, resolver=s.resolver)
-                    )
+                self._resolution_writer.write(self._string(data=json.dumps(item.payload, allow_nan=False)))
                 published.append(item.payload)
+                markers.append(item)
                 if self._on_publish is not None:
                     self._on_publish("resolution", item.payload)
             elif isinstance(item, Asked):
@@ -533,6 +534,10 @@ class PointingNode:
                         self._on_publish("question", item.question)
             elif isinstance(item, Warned) and self._on_publish is not None:
                 self._on_publish("error", item.message)
+        if self._markers_writer is not None:
+            s = self.session
+            for item in markers:
+                self._markers_writer.write(marker_array(item, model=s.model, up=s.up, resolver=s.resolver))
         return published
 
 
