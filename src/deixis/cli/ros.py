@@ -348,7 +348,8 @@ def register(app: typer.Typer) -> None:
                     escape(
                         f"deixis node {config.namespace.rstrip('/')}/{config.node_name} on domain "
                         f"{config.domain}: {config.tf_topic} -> /deixis/result, /deixis/resolution, in "
-                        f"{frame}; {pm.rays[0]} ({opts['model'] or 'its preset'}), {what}, {mode}, trigger {config.trigger}"
+                        f"{frame}; {pm.rays[0]} ({opts['model'] or 'its preset'}), {what}, {mode}, "
+                        f"trigger {config.trigger}"
                     ),
                     soft_wrap=True,
                 )
