@@ -312,3 +312,37 @@ def test_objects_in_a_moving_frame_use_the_transform_at_the_gesture() -> None:
     (res,) = _resolved(out)
     assert res.payload["target"] == "a"
     np.testing.assert_allclose(res.payload["candidates"][0]["position"], A, atol=1e-9)
+
+
+def test_the_robots_own_tf_does_not_keep_a_hold_open() -> None:
+    # trigger final: the answer comes when nobody has been tracked for a while. A robot's TF keeps
+    # flowing at 50 Hz after the person left; it must not count as skeleton input.
+    clock = Clock()
+    session = _session(clock, trigger="final")
+    short = {"before": 0.5, "move": 0.4, "hold": 1.0, "after": 0.2}
+    stream, _ = scripted_stream(pointing_script(A, **short), rate=30, start=START, noise=0.002, rng=0)
+    out = _play(session, clock, stream)
+    assert _resolved(out) == []
+    t = clock.t
+    for k in range(150):
+        clock.t = t + k / 50
+        ns = round(clock.t * 1e9)
+        out += session.handle(
+            TFReceived((TFSample("odom", "base_link", ns // 10**9, ns % 10**9, (k * 0.01, 0, 0)),))
+        )
+        out += session.tick()
+    assert [r.payload["target"] for r in _resolved(out)] == ["a"]
+    assert session.stats["tree_transforms"] == 150
+
+
+def test_a_typed_source_names_the_frame() -> None:
+    clock = Clock()
+    session = _session(clock)
+    out: list[Output] = []
+    stream = _stream()
+    for frame in stream.frames():
+        clock.t = frame.time + 0.001
+        out += session.handle(SkeletonReceived(round(frame.time * 1e9), "camera_link", frame.people))
+        out += session.tick()
+    (res,) = _resolved(out)
+    assert res.frame == "camera_link" == session.frame and res.payload["target"] == "a"

@@ -48,7 +48,8 @@ Frames
 What happens, in order of arrival
     Skeleton transforms are grouped into per-user frames with the bag reader's rule
     (:class:`~deixis.skeleton.readers.rosbag.TFFrameGrouper`). A frame is handed on as soon as it
-    holds every joint the user had before, or after ``flush_after`` seconds without TF; frames older
+    holds every joint the user had before, or after ``flush_after`` seconds without skeleton TF (the
+    robot's own transforms do not count, here nor for ending holds nobody continues); frames older
     than the user's last are skipped (``stats["late_frames"]``). Each frame goes to the paper's
     online recogniser (Sec. 3.2). With ``trigger="fired"`` a gesture is resolved (Sec. 5) when its
     hold is established, fused over the hold so far (the resolution is not ``final``); with
@@ -722,7 +723,7 @@ class PointingSession:
         self._window: _Window | None = None
         self._last_stamp: float | None = None
         self._last_stamp_wall = 0.0
-        self._last_tf_wall = -math.inf
+        self._last_skeleton_wall = -math.inf
         self._last_active = -math.inf
         self._asked: tuple[PointingGesture, dict[str, Any], bool] | None = None
         self._warned: dict[tuple[Topic, Reason], _WarnState] = {}
@@ -860,7 +861,7 @@ class PointingSession:
         their transform, end holds nobody continues, close request windows that expired."""
         out: list[Output] = []
         wall = self._clock()
-        idle = wall - self._last_tf_wall
+        idle = wall - self._last_skeleton_wall
         if self._grouper.open_users() and idle >= self.config.flush_after:
             for frame in self._grouper.flush():
                 out += self._skeleton_in(*frame, frame=self._frame or "")
@@ -991,8 +992,6 @@ class PointingSession:
         cfg = self.config
         self.stats["tf_static_messages" if static else "tf_messages"] += 1
         now = self._clock()
-        if not static:
-            self._last_tf_wall = now
         out: list[Output] = []
         touched: dict[str, None] = {}
         frames: list[GroupedFrame] = []
@@ -1033,6 +1032,9 @@ class PointingSession:
             if closed is not None:
                 frames.append(closed)
             touched[user] = None
+        if touched:
+            # Time without skeleton input is what ends holds: the robot's own TF does not count.
+            self._last_skeleton_wall = now
         for user in touched:
             if self._grouper.complete(user):
                 frames += self._grouper.flush(user)
@@ -1050,6 +1052,9 @@ class PointingSession:
             return self._reject("tf", "bad frame", "skeleton: no frame; dropped")
         if stamp <= 0:
             return self._reject("tf", "bad stamp", f"skeleton: stamp {stamp} ns is not a ROS time; dropped")
+        if self._frame is None:
+            self._frame = frame
+        self._last_skeleton_wall = self._clock()
         out: list[Output] = []
         for user, pose in event.people.items():
             joints = pose.joints if isinstance(pose, Pose) else pose
