@@ -193,6 +193,12 @@ def test_the_deixis_msgs_package_builds_what_the_structs_are() -> None:
     for pkg in used - {"deixis_msgs"}:
         assert f"<depend>{pkg}</depend>" in package and pkg in cmake
     assert "<member_of_group>rosidl_interface_packages</member_of_group>" in package
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(package)
+    assert root.get("format") == "3" and root.findtext("name") == "deixis_msgs"
+    assert {e.text for e in root.findall("buildtool_depend")} == {"ament_cmake", "rosidl_default_generators"}
+    assert "project(deixis_msgs)" in cmake and "rosidl_generate_interfaces(${PROJECT_NAME}" in cmake
     # The constants of the .msg are the struct's.
     consts = {c[0]: c[2] for c in JAZZY.fielddefs["deixis_msgs/msg/PointingResult"][0]}
     assert consts == {k: getattr(PointingResult, k) for k in consts}
