@@ -8,9 +8,11 @@ import their heavy dependencies inside the command functions, so ``deixis --help
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 import threading
+from types import FrameType
 from typing import Annotated, Any, NoReturn
 
 import typer
@@ -136,8 +138,45 @@ class Terminated(BaseException):
     ``finally`` clauses run (temporary files are removed) before the process exits with 143."""
 
 
-def _raise_terminated(signum: int, frame: object) -> None:
-    raise Terminated
+#: The signals received while a command ran (their exit codes win over whatever happened after).
+_received: list[int] = []
+
+#: Code that native libraries call back into (ctypes callbacks): an exception raised there is printed
+#: as "ignored" and swallowed, so a signal arriving in it is delivered again a moment later instead. An
+#: interrupted numba compilation showed it: llvmlite's object-cache callback swallowed the exception,
+#: and the command went on (to exit 0, or to fail on the half-compiled kernel).
+_CALLBACK_CODE = ("/llvmlite/",)
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    _received.append(signum)
+    where = frame
+    while where is not None:
+        if any(part in where.f_code.co_filename for part in _CALLBACK_CODE):
+            timer = threading.Timer(0.01, os.kill, (os.getpid(), signum))
+            timer.daemon = True
+            timer.start()
+            return
+        where = where.f_back
+    raise KeyboardInterrupt if signum == signal.SIGINT else Terminated
+
+
+def _install_signal_handlers() -> dict[int, Any]:
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    previous: dict[int, Any] = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        current = signal.getsignal(sig)
+        if sig == signal.SIGINT and current not in (signal.default_int_handler, signal.SIG_DFL):
+            continue  # SIGINT ignored (a background job) or handled by an embedding program: leave it
+        previous[sig] = signal.signal(sig, _on_signal)
+    return previous
+
+
+def _signal_exit() -> NoReturn:
+    if _received[0] == signal.SIGINT:
+        _fail("interrupted", EXIT_INTERRUPTED)
+    _fail("terminated", EXIT_TERMINATED)
 
 
 #: Exit codes: 0 success, 1 an error in the input or the data, 2 a usage error (an unknown option, a
@@ -165,32 +204,41 @@ def main(argv: list[str] | None = None) -> None:
     A :class:`DeixisError` exits 1, a usage error 2 (``deixis: error: ... (see 'deixis CMD --help')``),
     Ctrl-C 130 and SIGTERM 143, after the temporary files of any output being written are removed.
     """
-    in_main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main_thread else None
+    _received.clear()
+    previous = _install_signal_handlers()
     try:
         rv = app(args=argv, standalone_mode=False)
-    except DeixisError as err:
-        _fail(f"error: {one_line(str(err))}", EXIT_ERROR)
-    except typer.Exit as err:
-        sys.exit(err.exit_code)
-    except (typer.Abort, KeyboardInterrupt):
-        _fail("interrupted", EXIT_INTERRUPTED)
-    except Terminated:
-        _fail("terminated", EXIT_TERMINATED)
-    except Exception as err:
-        # Usage errors (a missing option, a path that does not exist): Typer's click exceptions, which
-        # recent Typer releases vendor under their own module, so recognise them by what they offer.
-        format_message, code = getattr(err, "format_message", None), getattr(err, "exit_code", None)
-        if callable(format_message) and isinstance(code, int):
-            ctx = getattr(err, "ctx", None)
-            where = getattr(ctx, "command_path", None)
-            hint = f" (see '{where} --help')" if where else ""
-            _fail(f"error: {one_line(format_message())}{hint}", code)
+    except (typer.Abort, KeyboardInterrupt, Terminated):
+        if not _received:  # a KeyboardInterrupt raised by code, or Typer's Abort (end of input)
+            _fail("interrupted", EXIT_INTERRUPTED)
+        _signal_exit()
+    except BaseException as err:
+        if _received:  # whatever a signal broke on its way out, the signal is the reason
+            _signal_exit()
+        _report(err)
         raise
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if _received:
+        _signal_exit()
     # Typer returns the code of a KeyboardInterrupt it caught itself (130) instead of raising it.
     if rv == EXIT_INTERRUPTED:
         _fail("interrupted", EXIT_INTERRUPTED)
     sys.exit(rv if isinstance(rv, int) else EXIT_OK)
+
+
+def _report(err: BaseException) -> None:
+    """Exit with one line for the errors a user can cause; return for the others (bugs: a traceback)."""
+    if isinstance(err, DeixisError):
+        _fail(f"error: {one_line(str(err))}", EXIT_ERROR)
+    if isinstance(err, typer.Exit):
+        sys.exit(err.exit_code)
+    # Usage errors (a missing option, a path that does not exist): Typer's click exceptions, which recent
+    # Typer releases vendor under their own module, so recognise them by what they offer.
+    format_message, code = getattr(err, "format_message", None), getattr(err, "exit_code", None)
+    if isinstance(err, Exception) and callable(format_message) and isinstance(code, int):
+        ctx = getattr(err, "ctx", None)
+        where = getattr(ctx, "command_path", None)
+        hint = f" (see '{where} --help')" if where else ""
+        _fail(f"error: {one_line(format_message())}{hint}", code)
