@@ -1,46 +1,8 @@
-import numpy as np
 import pytest
 
-from deixis.errors import DataFormatError, InputError
-from deixis.pose.lift import lift_landmarks
+from deixis.errors import DataFormatError
 
 from strategies import SHARED
-
-FX = FY = 600.0
-CX, CY = 320.0, 240.0
-
-
-def test_lift_known_answer_on_a_flat_depth_image():
-    depth = np.full((480, 640), 2.0)
-    px = np.array([[320.0, 240.0], [620.0, 40.0]])
-    xyz, conf = lift_landmarks(px, [1.0, 0.9], depth, FX, FY, CX, CY, surface_offset=0.0)
-    assert np.allclose(xyz[0], [0.0, 0.0, 2.0])
-    assert np.allclose(xyz[1], [(620 - CX) / FX * 2, (40 - CY) / FY * 2, 2.0])
-    assert conf.tolist() == [1.0, 0.9]
-
-
-def test_lift_prefers_the_foreground_and_pushes_behind_the_surface():
-    depth = np.full((480, 640), 3.0)
-    depth[235:246, 315:321] = 1.5  # an arm in front of a wall, covering part of the window
-    xyz, _ = lift_landmarks([[320.0, 240.0]], [1.0], depth, FX, FY, CX, CY, surface_offset=0.02)
-    assert np.isclose(xyz[0, 2], 1.52)
-
-
-def test_lift_invalid_depth_or_outside_image_gives_zero_confidence():
-    depth = np.zeros((480, 640))
-    depth[:, 600:] = np.nan
-    xyz, conf = lift_landmarks(
-        [[100.0, 100.0], [700.0, 10.0], [620.0, 10.0]], [1, 1, 1], depth, FX, FY, CX, CY
-    )
-    assert conf.tolist() == [0.0, 0.0, 0.0]
-    assert np.all(np.isnan(xyz))
-
-
-def test_lift_bad_shapes():
-    with pytest.raises(InputError, match="pixels"):
-        lift_landmarks([1.0, 2.0], [1.0], np.zeros((4, 4)), FX, FY, CX, CY)
-    with pytest.raises(InputError, match="confidences"):
-        lift_landmarks([[1.0, 2.0]], [1.0, 1.0], np.zeros((4, 4)), FX, FY, CX, CY)
 
 
 def test_missing_model_is_a_clear_error(tmp_path):

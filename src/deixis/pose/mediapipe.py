@@ -164,8 +164,12 @@ class MediaPipePose:
                 [min(float(lm.visibility or 0.0), float(lm.presence or 0.0)) for lm in landmarks],
                 dtype=np.float64,
             )
+            # A copy: numpy_view() points into MediaPipe's buffer, which is freed with the result
+            # (without it the masks of later frames read freed memory: values of -1e35 were seen).
             mask = (
-                np.asarray(masks[k].numpy_view(), dtype=np.float32).reshape(h, w) if k < len(masks) else None
+                np.array(masks[k].numpy_view(), dtype=np.float32, copy=True).reshape(h, w)
+                if k < len(masks)
+                else None
             )
             people.append(Landmarks2D(px, np.clip(conf, 0.0, 1.0), mask=mask))
         return people
