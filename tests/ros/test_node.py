@@ -41,6 +41,7 @@ KEYS = {
     "end",
     "duration",
     "frames",
+    "final",
     "decision",
     "target",
     "candidates",

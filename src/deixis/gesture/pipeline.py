@@ -1,9 +1,15 @@
 """A whole recording in, one resolved target per pointing gesture out (paper Secs. 3 and 5 together).
 
 :func:`resolve_recording` runs the recogniser over a :class:`~deixis.skeleton.stream.SkeletonStream`
-and resolves each gesture's fused pose (the joint-wise median over the hold, see
-:mod:`deixis.gesture.recognizer`) with the error model against the candidates, with the gesture's own
-arm. This is what ``deixis resolve --skeleton REC`` prints.
+and resolves each gesture's fused pose (by default the joint-wise median over the first
+``fuse_time`` of the hold, see :mod:`deixis.gesture.recognizer`) with the error model against the
+candidates, with the gesture's own arm. This is what ``deixis resolve --skeleton REC`` prints.
+
+Each resolution says whether it is ``final`` (the whole hold, what the recording finally shows) or
+the gesture *as it fired* (``final`` False: the pose fused up to the moment the hold reached
+``hold_time``, which is when a live robot answers; see :class:`~deixis.gesture.OnlineRecognizer`).
+By default only the final ones are returned; ``fired=True`` adds each gesture's at-fire resolution
+just before its final one, so a recording can be replayed as a robot would have answered it.
 """
 
 from __future__ import annotations
@@ -30,7 +36,8 @@ class GestureResolution:
     """One detected gesture and what it points at.
 
     ``note`` says why a gesture could not be scored (e.g. the model's ray needs a joint the tracker
-    lost during the hold); its decision is then ``none``.
+    lost during the hold); its decision is then ``none``. :attr:`final` is the gesture's: False for
+    the resolution made when the gesture fired, True for the whole hold.
     """
 
     gesture: PointingGesture
@@ -54,6 +61,11 @@ class GestureResolution:
         return self.gesture.end
 
     @property
+    def final(self) -> bool:
+        """Resolved from the whole hold (True) or from the hold as it fired (False)."""
+        return self.gesture.final
+
+    @property
     def ray(self) -> Ray | None:
         """The fused ray the model scored (``None`` when it could not be formed)."""
         return self.resolution.ray
@@ -67,11 +79,11 @@ class GestureResolution:
         return self.resolution.target
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able: person, arm, onset, fired, end, duration, frames, then the resolution's keys
-        (decision, target, candidates, question, probability_none, ambiguous, ray, config)."""
+        """JSON-able: person, arm, onset, fired, end, duration, frames, final, then the resolution's
+        keys (decision, target, candidates, question, probability_none, ambiguous, ray, config)."""
         g = self.gesture.to_dict()
         out: dict[str, Any] = {
-            k: g[k] for k in ("person", "arm", "onset", "fired", "end", "duration", "frames")
+            k: g[k] for k in ("person", "arm", "onset", "fired", "end", "duration", "frames", "final")
         }
         res = self.resolution.to_dict()
         res.pop("arm", None)
@@ -130,6 +142,7 @@ def resolve_recording(
     config: ResolverConfig = _DEFAULT_CONFIG,
     recognizer: GestureRecognizer | GestureConfig | None = None,
     ask: bool = True,
+    fired: bool = False,
 ) -> list[GestureResolution]:
     """Detect every pointing gesture in ``stream`` and resolve each one (in onset order).
 
@@ -147,6 +160,9 @@ def resolve_recording(
         The recogniser (default: :class:`GestureRecognizer` with its defaults).
     ask : bool
         Phrase a clarification question for ambiguous gestures.
+    fired : bool
+        Also resolve each gesture as it fired (``final`` False), just before its final resolution:
+        what a live robot answers when the hold reaches ``hold_time``.
     """
     if recognizer is None:
         rec = GestureRecognizer()
@@ -154,7 +170,8 @@ def resolve_recording(
         rec = GestureRecognizer(recognizer)
     else:
         rec = recognizer
-    return [resolve_gesture(g, model, candidates, config=config, ask=ask) for g in rec.detect(stream)]
+    gestures = rec.detect(stream, fired=fired)
+    return [resolve_gesture(g, model, candidates, config=config, ask=ask) for g in gestures]
 
 
 def detect_recording(
@@ -163,19 +180,21 @@ def detect_recording(
     *,
     config: GestureConfig | None = None,
     start: float | None = None,
+    fired: bool = False,
     **reader_options: Any,
 ) -> tuple[SkeletonStream, list[PointingGesture]]:
     """Read a recording (any format of :func:`deixis.skeleton.readers.read_skeleton`) and detect its gestures.
 
     With ``start`` (seconds, in the recording's clock) this is the paper's request: only the first
     gesture firing in ``[start, start + config.window)`` is returned. Without it, every gesture of the
-    recording ("always on"). Returns the stream too (for its summary) and the gestures.
+    recording ("always on"), with ``fired`` also each one as it fired (``final`` False). Returns the
+    stream too (for its summary) and the gestures.
     """
     from deixis.skeleton.readers import read_skeleton
 
     stream = read_skeleton(path, format=format, **reader_options)
     rec = GestureRecognizer(config)
     if start is None:
-        return stream, rec.detect(stream)
+        return stream, rec.detect(stream, fired=fired)
     found = rec.request(stream, start)
     return stream, [] if found is None else [found]

@@ -16,6 +16,16 @@ What "near-constant" means
     conditions; failing frames for less than ``max_gap`` seconds are ignored (jitter, a dropped
     joint), a longer failure ends the hold at its last good frame (its *end*).
 
+When a gesture is reported
+    It *fires* at the frame its hold reaches ``hold_time`` (the paper's trigger, when a robot should
+    act): :meth:`OnlineRecognizer.update_events` reports it then (``final=False``, the pose fused so
+    far). It is *final* once its hold has ended and no later hold can continue it (a hold whose
+    onset comes at most ``merge_gap`` after the end and that passes the per-frame conditions from
+    its first frame): reported again then, fused over the whole hold (``final=True``). With the arm
+    dropping that is ``max(max_gap, hold_time)`` to ``merge_gap + hold_time`` after the hold's last
+    good frame (0.5-0.8 s with the defaults, one frame more at low frame rates). The batch
+    recogniser returns the final gestures, and with ``fired=True`` also each one as it fired.
+
 Robustness
     Time is read from the stream, never counted in frames, so dropped frames and varying frame rates
     only thin the window. Duplicated frames are merged by the readers (same stamp) or are simply a
@@ -172,6 +182,12 @@ class PointingGesture:
         Times of the frames fused into ``pose``.
     forearm_angle : float
         The fused pose's forearm angle from the vertical axis (radians).
+    final : bool
+        True for the gesture as a whole (its hold has ended and can no longer be continued; ``end``
+        is its last good frame, ``pose`` is fused from the whole hold, up to ``fuse_time``). False
+        for the gesture *as it fired* (the decision the robot acts on, made when the hold reached
+        ``hold_time``): ``end == fired`` and ``pose`` is fused from the hold's frames up to then,
+        or for a hold still in progress (:meth:`OnlineRecognizer.holding`).
     """
 
     person: str
@@ -182,6 +198,7 @@ class PointingGesture:
     pose: Pose
     hold_times: NDArray[np.float64] = field(repr=False)
     forearm_angle: float = float("nan")
+    final: bool = True
 
     @property
     def duration(self) -> float:
@@ -211,6 +228,7 @@ class PointingGesture:
             "end": round(self.end, 6),
             "duration": round(self.duration, 6),
             "frames": self.n_frames,
+            "final": self.final,
             "forearm_angle_deg": round(float(np.rad2deg(self.forearm_angle)), 3),
             "ray": ray,
         }
@@ -236,6 +254,11 @@ class _Hold:
         return out
 
 
+#: What an arm's state machine reports: a hold that reached ``hold_time`` ("fired") or one that can
+#: no longer grow ("final").
+_Event = tuple[Literal["fired", "final"], _Hold]
+
+
 class _ArmMachine:
     """Searches one arm of one person for holds; fed one sample at a time, in time order."""
 
@@ -256,25 +279,32 @@ class _ArmMachine:
             self.pending = self.hold
             self.hold = None
 
-    def _emit_if_final(self, out: list[_Hold], now: float) -> None:
-        """Emit the pending hold once no future hold can start within ``merge_gap`` of its end.
+    def _emit_if_final(self, out: list[_Event], now: float) -> None:
+        """Emit the pending hold once no later hold can continue it (it is then final).
 
-        A hold firing at ``t' >= now`` has its onset at or after ``t' - hold_time - max_gap`` (older
-        samples leave the window, and a longer gap clears it).
+        A hold continues the pending one when its onset lies at most ``merge_gap`` after the pending
+        hold's end. An onset is the first sample of a window and must pass the per-frame conditions;
+        it is a sample still in the buffer or a future one (later than ``now``). So once ``now`` is
+        past ``end + merge_gap`` and no buffered sample up to then passes the conditions, nothing can
+        merge any more: typically ``max(max_gap, hold_time)`` after the end when the arm drops (the
+        hold's own frames must first leave the ``hold_time`` window), at most
+        ``merge_gap + hold_time`` after it.
         """
         p = self.pending
-        cfg = self.cfg
-        if p is not None and self.hold is None and now - cfg.hold_time - cfg.max_gap > p.end + cfg.merge_gap:
-            out.append(p)
+        if p is None or self.hold is not None:
+            return
+        limit = p.end + self.cfg.merge_gap + 1e-9
+        if now > limit and not any(s[3] and s[0] <= limit for s in self.buf):
+            out.append(("final", p))
             self.pending = None
 
-    def flush(self) -> list[_Hold]:
-        out: list[_Hold] = []
+    def flush(self) -> list[_Event]:
+        out: list[_Event] = []
         if self.hold is not None:
             self.pending = self.hold
             self.hold = None
         if self.pending is not None:
-            out.append(self.pending)
+            out.append(("final", self.pending))
             self.pending = None
         self.buf.clear()
         self.last_t = None
@@ -292,18 +322,20 @@ class _ArmMachine:
         if self.hold is not None and dt > max(self.cfg.max_gap, self.cfg.merge_gap):
             self._close()
 
-    def gap(self, t: float) -> list[_Hold]:
+    def gap(self, t: float) -> list[_Event]:
         """No usable sample at ``t`` (joints missing or unreliable)."""
-        out: list[_Hold] = []
+        out: list[_Event] = []
         self._skip(t)
         if self.hold is None and self.last_t is not None and t - self.last_t > self.cfg.max_gap:
             self.last_t = None
         self._emit_if_final(out, t)
         return out
 
-    def push(self, t: float, elbow: Array, hand: Array, ok: bool, payload: Any) -> list[_Hold]:
+    def push(self, t: float, elbow: Array, hand: Array, ok: bool, payload: Any) -> list[_Event]:
+        """One usable sample; returns what happened: ``("final", hold)`` for a hold that can no longer
+        grow, then ``("fired", hold)`` for a new hold that reached ``hold_time`` at this sample."""
         cfg = self.cfg
-        out: list[_Hold] = []
+        out: list[_Event] = []
         self._skip(t)
         self.last_t = t
         self.buf.append((t, elbow, hand, ok, payload))
@@ -378,9 +410,10 @@ class _ArmMachine:
             self.hold = p
             return out
         if p is not None:
-            out.append(p)
+            out.append(("final", p))
             self.pending = None
         self.hold = hold
+        out.append(("fired", hold))
         return out
 
 
@@ -454,7 +487,14 @@ def _gesture(
     cfg: GestureConfig,
     up: Array,
     sensor_z: Array,
+    final: bool = True,
 ) -> PointingGesture:
+    """The gesture of ``hold``; ``positions`` are its frames ``(n_frames, n_joints, 3)``. Not final:
+    the hold as it fired (its frames up to ``fired``; the caller passes only those)."""
+    times = np.asarray(hold.times, dtype=np.float64)
+    if not final:
+        times = times[times <= hold.fired]
+        positions = positions[: times.size]
     fused = _fuse(positions, cfg.fusion)
     pose = Pose(
         {j: fused[k] for k, j in enumerate(joints) if not np.isnan(fused[k, 0])}, up=up, sensor_z=sensor_z
@@ -471,10 +511,11 @@ def _gesture(
         arm=arm,
         onset=hold.onset,
         fired=hold.fired,
-        end=hold.end,
+        end=hold.end if final else hold.fired,
         pose=pose,
-        hold_times=np.asarray(hold.times, dtype=np.float64),
+        hold_times=times,
         forearm_angle=angle,
+        final=final,
     )
 
 
@@ -492,9 +533,13 @@ class GestureRecognizer:
         self.config = replace(base, **changes) if changes else base
 
     def detect_track(
-        self, track: Track, *, up: Array, sensor_z: Array | None = None
+        self, track: Track, *, up: Array, sensor_z: Array | None = None, fired: bool = False
     ) -> list[PointingGesture]:
-        """Every gesture of one person's track, both arms, in onset order."""
+        """Every gesture of one person's track, both arms, in onset order.
+
+        With ``fired``, each gesture also comes as it was when it fired (``final=False``, just
+        before the final one): what :class:`OnlineRecognizer` reports at that moment.
+        """
         cfg = self.config
         u = np.asarray(up, dtype=np.float64)
         u = u / np.linalg.norm(u)
@@ -512,26 +557,32 @@ class GestureRecognizer:
             elbow, hand, ok = inputs
             valid = ~np.isnan(elbow[:, 0]) & ~np.isnan(hand[:, 0])
             machine = _ArmMachine(cfg)
-            holds: list[_Hold] = []
+            events: list[_Event] = []
             t = track.time
             for i in range(n):
                 if valid[i]:
-                    holds += machine.push(float(t[i]), elbow[i], hand[i], bool(ok[i]), i)
+                    events += machine.push(float(t[i]), elbow[i], hand[i], bool(ok[i]), i)
                 else:
-                    holds += machine.gap(float(t[i]))
-            holds += machine.flush()
-            for hold in holds:
-                idx = np.asarray(hold.payloads, dtype=np.int64)
-                gestures.append(_gesture(track.person, arm, hold, track.joints, positions[idx], cfg, u, sz))
-        gestures.sort(key=lambda g: (g.onset, g.arm))
+                    events += machine.gap(float(t[i]))
+            events += machine.flush()
+            for _, hold in (e for e in events if e[0] == "final"):
+                pos = positions[np.asarray(hold.payloads, dtype=np.int64)]
+                gestures.append(_gesture(track.person, arm, hold, track.joints, pos, cfg, u, sz))
+                if fired:
+                    gestures.append(_gesture(track.person, arm, hold, track.joints, pos, cfg, u, sz, False))
+        gestures.sort(key=lambda g: (g.onset, g.arm, g.final))
         return gestures
 
-    def detect(self, stream: SkeletonStream) -> list[PointingGesture]:
-        """Always on: every gesture of every person over the whole stream, in onset order."""
+    def detect(self, stream: SkeletonStream, *, fired: bool = False) -> list[PointingGesture]:
+        """Always on: every gesture of every person over the whole stream, in onset order.
+
+        With ``fired``, each gesture also comes as it was when it fired (``final=False``), just
+        before the final one (see :meth:`detect_track`).
+        """
         out: list[PointingGesture] = []
         for track in stream.tracks:
-            out += self.detect_track(track, up=stream.up, sensor_z=stream.sensor_z)
-        out.sort(key=lambda g: (g.onset, g.person, g.arm))
+            out += self.detect_track(track, up=stream.up, sensor_z=stream.sensor_z, fired=fired)
+        out.sort(key=lambda g: (g.onset, g.person, g.arm, g.final))
         return out
 
     def request(self, stream: SkeletonStream, start: float | None = None) -> PointingGesture | None:
@@ -546,12 +597,23 @@ class GestureRecognizer:
 
 
 class OnlineRecognizer:
-    """Live recognition: feed frames as they arrive, get gestures back when their hold has ended.
+    """Live recognition: feed frames as they arrive, get each gesture when it fires and when it is final.
 
-    ``update(time, person, pose)`` returns the gestures that became final at this frame (a gesture is
-    final ``merge_gap`` seconds after its hold ends, when it can no longer be merged with a resumed
-    hold). :meth:`active` tells who is holding a gesture right now; :meth:`flush` ends everything.
-    Gives the same gestures as :meth:`GestureRecognizer.detect` on the recorded stream.
+    Every gesture is reported twice, by :meth:`update_events` (and :meth:`update_frame_events`):
+
+    * when it **fires**, at the frame its hold reaches ``hold_time`` (the paper's trigger: the
+      moment a robot should answer), as a :class:`PointingGesture` with ``final=False``, fused over
+      the hold so far, ``end == fired``;
+    * when it is **final**, once its hold has ended and no later hold can continue it (see
+      :class:`GestureRecognizer`: a hold resuming the same pointing within ``merge_gap`` is the
+      same gesture), with ``final=True``, fused over the whole hold. That is typically
+      ``max(max_gap, hold_time)`` after the hold's last good frame when the arm drops, and at most
+      ``merge_gap + hold_time`` after it.
+
+    :meth:`update` and :meth:`update_frame` return only the final gestures (the same gestures, with
+    the same onsets, ends and poses, as :meth:`GestureRecognizer.detect` on the recorded stream);
+    :meth:`holding` gives the holds in progress, :meth:`active` who is holding, :meth:`flush` ends
+    everything (final gestures).
     """
 
     def __init__(
@@ -568,8 +630,12 @@ class OnlineRecognizer:
         self._machines: dict[tuple[str, str], _ArmMachine] = {}
         self._last: dict[str, float] = {}
 
-    def update(self, time: float, person: str, pose: Pose) -> list[PointingGesture]:
-        """Process one person's pose at ``time`` (seconds, increasing per person)."""
+    def update_events(self, time: float, person: str, pose: Pose) -> list[PointingGesture]:
+        """Process one person's pose at ``time`` (seconds, increasing per person).
+
+        Returns what happened at this frame, in order: the gestures that became final (``final``
+        True), then those that fired (``final`` False). See the class docstring.
+        """
         t = float(time)
         person = str(person)
         if person in self._last and t <= self._last[person]:
@@ -584,48 +650,60 @@ class OnlineRecognizer:
             machine = self._machines.setdefault((person, arm), _ArmMachine(cfg))
             inputs = _arm_inputs(joints, arm, 1, self.up, cfg)
             if inputs is None:
-                holds = machine.gap(t)
+                events = machine.gap(t)
             else:
                 elbow, hand, ok = inputs
-                holds = machine.push(t, elbow[0], hand[0], bool(ok[0]), pose)
-            out += [self._finish(person, arm, h) for h in holds]
+                events = machine.push(t, elbow[0], hand[0], bool(ok[0]), pose)
+            out += [self._finish(person, arm, h, kind == "final") for kind, h in events]
+        out.sort(key=lambda g: not g.final)
+        return out
+
+    def update(self, time: float, person: str, pose: Pose) -> list[PointingGesture]:
+        """:meth:`update_events`, final gestures only."""
+        return [g for g in self.update_events(time, person, pose) if g.final]
+
+    def update_frame_events(self, time: float, people: dict[str, Pose]) -> list[PointingGesture]:
+        """:meth:`update_events` for everyone in one frame; people tracked before but absent now are
+        gaps (final gestures first, then the ones that fired)."""
+        out: list[PointingGesture] = []
+        for person, pose in people.items():
+            out += self.update_events(time, person, pose)
+        for (person, arm), machine in self._machines.items():
+            if person not in people:
+                out += [self._finish(person, arm, h, kind == "final") for kind, h in machine.gap(float(time))]
+        out.sort(key=lambda g: not g.final)
         return out
 
     def update_frame(self, time: float, people: dict[str, Pose]) -> list[PointingGesture]:
-        """:meth:`update` for everyone in one frame; people tracked before but absent now are gaps."""
-        out: list[PointingGesture] = []
-        for person, pose in people.items():
-            out += self.update(time, person, pose)
-        for (person, arm), machine in self._machines.items():
-            if person not in people:
-                out += [self._finish(person, arm, h) for h in machine.gap(float(time))]
-        return out
+        """:meth:`update_frame_events`, final gestures only."""
+        return [g for g in self.update_frame_events(time, people) if g.final]
 
     def active(self) -> list[tuple[str, str, float]]:
         """``(person, arm, onset)`` of every hold in progress."""
         return [(p, a, m.hold.onset) for (p, a), m in self._machines.items() if m.hold is not None]
 
     def holding(self, person: str | None = None) -> list[PointingGesture]:
-        """The gestures being held right now, fused over the hold so far (``person`` or everyone).
+        """The gestures being held right now (``person`` or everyone), fused over the hold so far.
 
-        :meth:`update` returns a gesture once it is final (``merge_gap`` after its hold ends): right
-        for recordings, late for a robot, which should answer when the hold is established (the
-        paper's trigger); this gives the holds in progress for that. ``onset`` identifies a hold.
+        ``final`` is False and ``end`` is the hold's last good frame so far; ``onset`` identifies a
+        hold. :meth:`update_events` reports the moment each one fired.
         """
         return [
-            self._finish(p, a, m.hold)
+            self._finish(p, a, m.hold, final=True, in_progress=True)
             for (p, a), m in self._machines.items()
             if m.hold is not None and (person is None or p == person)
         ]
 
     def flush(self) -> list[PointingGesture]:
-        """End every hold (the stream is over) and return the gestures not yet returned."""
+        """End every hold (the stream is over) and return the gestures not yet final (now final)."""
         out: list[PointingGesture] = []
         for (person, arm), machine in self._machines.items():
-            out += [self._finish(person, arm, h) for h in machine.flush()]
+            out += [self._finish(person, arm, h) for _, h in machine.flush()]
         return out
 
-    def _finish(self, person: str, arm: str, hold: _Hold) -> PointingGesture:
+    def _finish(
+        self, person: str, arm: str, hold: _Hold, final: bool = True, in_progress: bool = False
+    ) -> PointingGesture:
         poses: list[Pose] = hold.payloads
         joints = sorted({j for p in poses for j in p.joints}, key=lambda j: j.value)
         pos = np.full((len(poses), len(joints), 3), np.nan)
@@ -633,13 +711,15 @@ class OnlineRecognizer:
             for k, j in enumerate(joints):
                 if j in p.joints:
                     pos[i, k] = p.joints[j]
-        return _gesture(person, arm, hold, joints, pos, self.config, self.up, self.sensor_z)
+        g = _gesture(person, arm, hold, joints, pos, self.config, self.up, self.sensor_z, final)
+        return replace(g, final=False) if in_progress else g
 
 
 def run_online(
-    recognizer: OnlineRecognizer, frames: Iterable[tuple[float, str, Pose]]
+    recognizer: OnlineRecognizer, frames: Iterable[tuple[float, str, Pose]], *, fired: bool = False
 ) -> Iterator[PointingGesture]:
-    """Feed ``(time, person, pose)`` samples to ``recognizer`` and yield gestures as they become final."""
+    """Feed ``(time, person, pose)`` samples to ``recognizer`` and yield gestures as they become final
+    (with ``fired``, also as they fire: :meth:`OnlineRecognizer.update_events`)."""
     for t, person, pose in frames:
-        yield from recognizer.update(t, person, pose)
+        yield from (recognizer.update_events if fired else recognizer.update)(t, person, pose)
     yield from recognizer.flush()
