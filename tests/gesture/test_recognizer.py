@@ -114,8 +114,12 @@ def test_each_extra_condition_can_be_switched_off() -> None:
     person = SyntheticPerson(seated=True)
     stream, _ = scripted_stream([Segment("rest", 4.0, posture="seated_lap")], person=person)
     assert GestureRecognizer().detect(stream) == []
-    off = GestureConfig(min_elbow_angle=None, max_hand_drop=None)
+    off = GestureConfig(min_elbow_angle=None, max_hand_drop=None, min_thigh_distance=None)
     assert len(GestureRecognizer(off).detect(stream)) >= 1
+    # The hands rest on the thighs: the thigh condition alone rejects them, and so does the drop
+    # condition alone (a bent arm, 131° at the elbow).
+    assert GestureRecognizer(off, min_thigh_distance=0.3).detect(stream) == []
+    assert GestureRecognizer(off, max_hand_drop=0.55).detect(stream) == []
 
 
 def test_a_hold_shorter_than_delta_t_g_is_not_a_gesture() -> None:

@@ -68,7 +68,7 @@ def register(app: typer.Typer) -> None:
             typer.Option(
                 "--min-hand-offset", help="Extra: least hand distance from the body axis (arm lengths)."
             ),
-        ] = 0.45,
+        ] = 0.25,
         max_hand_drop: Annotated[
             float,
             typer.Option(
@@ -109,6 +109,7 @@ def register(app: typer.Typer) -> None:
             min_elbow_angle=None if (paper or no_elbow) else float(np.deg2rad(min_elbow_angle_deg)),
             min_hand_offset=None if (paper or no_offset) else min_hand_offset,
             max_hand_drop=None if (paper or no_drop) else max_hand_drop,
+            **({"min_thigh_distance": None, "phi_steep": None} if paper else {}),
             min_confidence=min_confidence,
             fusion=fusion,  # type: ignore[arg-type]
         )

@@ -37,19 +37,33 @@ Robustness
 
 Extra evidence (on by default; ``None`` switches a condition off; :meth:`GestureConfig.paper` gives
 the paper's two conditions alone)
-    The paper's test was made for a standing user: a seated person resting the hands on the thighs
-    holds the forearms 50-65° from vertical and perfectly still, and crossed arms hold them
-    horizontal, so the paper's test fires on both. Three per-frame conditions (features defined in
-    :mod:`deixis.gesture.conditions`) reject these rest postures:
+    The paper's test was made for a standing user pointing at things around him: a seated person
+    resting the hands on the thighs holds the forearms 50-65° from vertical and perfectly still,
+    crossed arms and a phone in the hand hold them horizontal, so the paper's test fires on all of
+    them; and a person pointing at the floor nearby holds the forearm less than 45° from vertical, so
+    it misses them. The per-frame conditions of :mod:`deixis.gesture.conditions` (which names them
+    ``forearm``, ``elbow``, ``offset``, ``thigh``, ``drop``; thresholds chosen on simulated people,
+    ``docs/GESTURES.md``):
 
+    ``phi_steep`` (25°), with ``straight_elbow_angle`` (135°) and ``min_steep_reach`` (0.45 arm lengths)
+        A straight arm raised away from hanging (its hand at least ``min_steep_reach`` from its
+        shoulder, horizontally) also counts as raised when its forearm is more than ``phi_steep``
+        from vertical: pointing steeply down at the floor. A hanging arm's hand stays within about
+        0.35 arm lengths of the shoulder, even with the elbow relaxed.
     ``min_elbow_angle`` (100°)
-        The arm is extended at the elbow. Rejects crossed arms and hands on the hips (about 90-105°).
-    ``min_hand_offset`` (0.45 arm lengths)
-        The hand is away from the body's vertical axis. Rejects arms at rest by the body or crossed
-        in front of it (about 0.3-0.4).
+        The arm is extended at the elbow. Rejects crossed arms, hands on the hips, a hand at the face
+        or holding a phone (about 50-100°).
+    ``min_hand_offset`` (0.25 arm lengths)
+        The hand is away from the body's vertical axis. Rejects hands together in the lap and arms
+        crossed in front (about 0.1-0.3).
+    ``min_thigh_distance`` (0.3 arm lengths)
+        The hand is not resting on a thigh or a knee (about 0.2, seated). Needs the tracker's hips and
+        knees; where they are, it replaces ``max_hand_drop`` for straight arms, so that pointing at
+        the floor is not rejected for the hand being low.
     ``max_hand_drop`` (0.55 arm lengths)
-        The hand is not far below the shoulder. Rejects hands in the lap and hanging arms (0.6-1).
-        It also rejects pointing steeply down at the floor close to one's feet.
+        The hand is not far below the shoulder (hands in the lap, hanging arms: 0.6-1). Applies to
+        bent arms, and to every arm of a tracker without hips and knees (where it also rejects
+        pointing steeply down at the floor).
 
 Fusing the hold
     Each gesture carries one :class:`~deixis.skeleton.pose.Pose` fused from its hold frames (from
@@ -73,7 +87,14 @@ from numpy.typing import NDArray
 
 from deixis.errors import InputError
 from deixis.geometry.rays import Ray, RaySpec
-from deixis.gesture.conditions import arm_features, body_axis_point
+from deixis.gesture.conditions import (
+    CONDITIONS,
+    arm_features,
+    arm_joints,
+    body_axis_point,
+    condition_checks,
+    thigh_segments,
+)
 from deixis.skeleton.joints import ARMS, Joint
 from deixis.skeleton.pose import Pose
 from deixis.skeleton.stream import SkeletonStream, Track
@@ -110,7 +131,12 @@ class GestureConfig:
     min_confidence: float = 0.3
     min_elbow_angle: float | None = _deg(100.0)
     min_hand_offset: float | None = 0.45
+    min_straight_offset: float | None = 0.25
     max_hand_drop: float | None = 0.55
+    min_thigh_distance: float | None = 0.3
+    phi_steep: float | None = _deg(25.0)
+    straight_elbow_angle: float = _deg(135.0)
+    min_steep_reach: float = 0.45
     fuse_time: float | None = 1.0
     fusion: Fusion = "median"
     arms: tuple[str, ...] = ARMS
@@ -137,6 +163,23 @@ class GestureConfig:
             raise InputError("extend_radius must be at least hold_radius")
         if self.min_elbow_angle is not None and not 0 <= self.min_elbow_angle <= np.pi:
             raise InputError("min_elbow_angle must lie in [0, 180] degrees")
+        if not 0 <= self.straight_elbow_angle <= np.pi:
+            raise InputError("straight_elbow_angle must lie in [0, 180] degrees")
+        if self.phi_steep is not None and not 0 < self.phi_steep <= self.phi_g:
+            raise InputError(
+                f"phi_steep must lie in (0, phi_g] = (0, {np.rad2deg(self.phi_g):.1f}] degrees or be None, "
+                f"got {np.rad2deg(self.phi_steep):.1f}"
+            )
+        for name in (
+            "min_hand_offset",
+            "min_straight_offset",
+            "max_hand_drop",
+            "min_thigh_distance",
+            "min_steep_reach",
+        ):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, int | float) and np.isfinite(v)):
+                raise InputError(f"gesture {name} must be a number (arm lengths) or None, got {v!r}")
         if self.fuse_time is not None and not self.fuse_time > 0:
             raise InputError(f"fuse_time must be positive or None, got {self.fuse_time!r}")
         if self.fusion not in FUSIONS:
@@ -149,14 +192,21 @@ class GestureConfig:
     @classmethod
     def paper(cls, **changes: Any) -> GestureConfig:
         """The paper's recogniser alone: the two conditions of Sec. 3.2, no extra evidence."""
-        base = {"min_elbow_angle": None, "min_hand_offset": None, "max_hand_drop": None}
+        base = {
+            "min_elbow_angle": None,
+            "min_hand_offset": None,
+            "min_straight_offset": None,
+            "max_hand_drop": None,
+            "min_thigh_distance": None,
+            "phi_steep": None,
+        }
         return cls(**{**base, **changes})
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values, angles in degrees (``*_deg``)."""
         out: dict[str, Any] = {}
         for key, value in self.__dict__.items():
-            if key in ("phi_g", "merge_angle", "min_elbow_angle"):
+            if key in ("phi_g", "merge_angle", "min_elbow_angle", "phi_steep", "straight_elbow_angle"):
                 out[f"{key}_deg"] = None if value is None else round(float(np.rad2deg(value)), 6)
             elif key == "arms":
                 out[key] = list(value)
@@ -421,19 +471,9 @@ class _ArmMachine:
 
 
 def _static_ok(features: dict[str, Array], cfg: GestureConfig) -> NDArray[np.bool_]:
-    """Per-frame conditions (forearm angle and the extra evidence); NaN features pass, see conditions."""
-    ok = features["forearm_angle"] > cfg.phi_g
-    checks = (
-        ("elbow_angle", cfg.min_elbow_angle, np.greater_equal),
-        ("hand_offset", cfg.min_hand_offset, np.greater_equal),
-        ("hand_drop", cfg.max_hand_drop, np.less_equal),
-    )
-    for name, threshold, op in checks:
-        if threshold is None:
-            continue
-        f = features[name]
-        ok &= np.isnan(f) | op(f, threshold)
-    out: NDArray[np.bool_] = ok
+    """All per-frame conditions (:func:`deixis.gesture.conditions.condition_checks`) pass."""
+    checks = condition_checks(features, cfg)
+    out: NDArray[np.bool_] = np.logical_and.reduce([checks[name] for name in CONDITIONS])
     return out
 
 
@@ -444,18 +484,11 @@ def _joint_arrays(track: Track, min_confidence: float) -> dict[Joint, Array]:
 def _arm_inputs(
     joints: dict[Joint, Array], arm: str, n: int, up: Array, cfg: GestureConfig
 ) -> tuple[Array, Array, NDArray[np.bool_]] | None:
-    elbow = joints.get(Joint(f"{arm}_elbow"))
-    hand = joints.get(Joint(f"{arm}_hand"))
-    wrist = joints.get(Joint(f"{arm}_wrist"))
-    if hand is None:
-        hand = wrist
-    elif wrist is not None:
-        hand = np.where(np.isnan(hand[:, :1]), wrist, hand)
-    if elbow is None or hand is None:
+    parts = arm_joints(joints, arm, n)
+    if parts is None:
         return None
-    nan = np.full((n, 3), np.nan)
-    shoulder = joints.get(Joint(f"{arm}_shoulder"), nan)
-    feats = arm_features(elbow, hand, shoulder, body_axis_point(joints, n), up)
+    elbow, hand, shoulder = parts
+    feats = arm_features(elbow, hand, shoulder, body_axis_point(joints, n), up, thigh_segments(joints, n))
     return elbow, hand, _static_ok(feats, cfg)
 
 

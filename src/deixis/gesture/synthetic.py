@@ -2,15 +2,18 @@
 
 A *script* is a list of :class:`Segment` s played one after the other by a
 :class:`~deixis.sim.people.SyntheticPerson`: hold a rest posture, move (a smooth blend) to the next
-posture, hold a pointing posture. :func:`scripted_stream` samples it at a nominal frame rate with
-optional timing jitter, dropped frames, duplicated frames, joint noise and joints missing for a few
-frames, and returns the stream together with the true pointing holds (onset, end, arm).
+posture, hold a pointing posture (or any given pose). :func:`scripted_stream` samples it at a nominal
+frame rate with optional timing jitter, dropped frames, duplicated frames, joint noise and joints
+missing for a few frames, and returns the stream together with the true pointing holds (onset, end,
+arm). :func:`add_tracker_noise` adds what a depth-camera tracker does to the joints
+(:class:`TrackerNoise`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -20,28 +23,33 @@ from deixis.sim.people import RESTS, SyntheticPerson
 from deixis.skeleton.pose import Pose
 from deixis.skeleton.stream import SkeletonStream, Track
 
-__all__ = ["Segment", "TrueHold", "pointing_script", "scripted_stream"]
+__all__ = ["Segment", "TrackerNoise", "TrueHold", "add_tracker_noise", "pointing_script", "scripted_stream"]
 
 
 @dataclass(frozen=True)
 class Segment:
     """One part of a script: ``kind`` is ``"rest"`` (``posture`` names a rest pose), ``"point"``
-    (``target`` is a point, ``arm`` the arm) or ``"move"`` (blend to the next segment's posture)."""
+    (``target`` is a point, ``arm`` the arm) or ``"move"`` (blend to the next segment's posture).
+
+    ``pose`` gives the posture of a rest or point segment directly (then ``posture`` is not used, and
+    a point segment's ``target`` is only recorded).
+    """
 
     kind: str
     duration: float
     posture: str = "standing"
     target: tuple[float, float, float] | None = None
     arm: str = "right"
+    pose: Pose | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.kind not in ("rest", "point", "move"):
             raise InputError(f"segment kind must be rest, point or move, got {self.kind!r}")
         if not self.duration > 0:
             raise InputError(f"segment duration must be positive, got {self.duration!r}")
-        if self.kind == "rest" and self.posture not in RESTS:
+        if self.kind == "rest" and self.pose is None and self.posture not in RESTS:
             raise InputError(f"unknown rest posture {self.posture!r}; expected one of {', '.join(RESTS)}")
-        if self.kind == "point" and self.target is None:
+        if self.kind == "point" and self.target is None and self.pose is None:
             raise InputError("a point segment needs a target")
 
 
@@ -55,6 +63,8 @@ class TrueHold:
 
 
 def _pose_of(person: SyntheticPerson, seg: Segment) -> Pose:
+    if seg.pose is not None:
+        return seg.pose
     if seg.kind == "point":
         return person.point_at(np.asarray(seg.target, dtype=np.float64), arm=seg.arm)
     return person.rest_pose(seg.posture)
@@ -188,3 +198,111 @@ def pointing_script(
         Segment("move", move),
         Segment("rest", after, posture=rest),
     ]
+
+
+#: Joints a depth tracker places worst: hidden under the hands and the thighs when seated.
+_WEAK = ("left_hip", "right_hip", "pelvis", "left_knee", "right_knee")
+
+
+@dataclass(frozen=True)
+class TrackerNoise:
+    """What a depth-camera skeleton tracker does to the joints (metres, seconds).
+
+    ``lateral`` and ``depth`` are the standard deviations across and along the camera's line of sight
+    (depth-lifted 2D landmarks are worse in depth: about 5 and 12 mm measured on the still frames of
+    the real RGB-D sequence), correlated over ``correlation_time`` (jitter is smooth, not white), and
+    ``weak`` times larger at the hips and knees. Each joint in a frame jumps away from the camera by
+    ``outlier_size`` with probability ``outliers`` (a depth window on the background); an arm's
+    elbow, wrist and hand are missing for 1-3 frames with probability ``missing`` per frame; the
+    whole person is lost ``dropouts`` times a minute for ``dropout_length`` seconds.
+    """
+
+    lateral: float = 0.005
+    depth: float = 0.012
+    correlation_time: float = 0.15
+    weak: float = 2.0
+    outliers: float = 0.003
+    outlier_size: tuple[float, float] = (0.05, 0.15)
+    missing: float = 0.02
+    dropouts: float = 0.5
+    dropout_length: tuple[float, float] = (0.2, 0.8)
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator | int | None = None) -> TrackerNoise:
+        """A tracker drawn from the ranges seen on depth trackers: 3-8 mm lateral, 8-20 mm in depth."""
+        gen = np.random.default_rng(rng)
+        return cls(
+            lateral=float(gen.uniform(0.003, 0.008)),
+            depth=float(gen.uniform(0.008, 0.02)),
+            correlation_time=float(gen.uniform(0.05, 0.25)),
+            outliers=float(gen.uniform(0.0, 0.006)),
+            missing=float(gen.uniform(0.0, 0.04)),
+        )
+
+
+def add_tracker_noise(
+    stream: SkeletonStream,
+    *,
+    camera: ArrayLike = (0.0, 0.0, 1.0),
+    noise: TrackerNoise | None = None,
+    rng: np.random.Generator | int | None = None,
+) -> SkeletonStream:
+    """``stream`` as a depth tracker at ``camera`` (a point in the stream's frame) would give it.
+
+    See :class:`TrackerNoise`. The noise of each joint coordinate is a first-order autoregressive
+    process over the frames' actual time steps, so it keeps its correlation time at any frame rate.
+    """
+    cfg = noise or TrackerNoise()
+    gen = np.random.default_rng(rng)
+    cam = np.asarray(camera, dtype=np.float64)
+    tracks = []
+    for tr in stream.tracks:
+        n, m = tr.positions.shape[:2]
+        if n == 0:
+            tracks.append(tr)
+            continue
+        pos = tr.positions.copy()
+        sight = pos - cam
+        sight = sight / np.maximum(np.linalg.norm(sight, axis=-1, keepdims=True), 1e-9)
+        scale = np.array([cfg.weak if j.value in _WEAK else 1.0 for j in tr.joints])[:, None]
+        dt = np.diff(tr.time, prepend=tr.time[0])
+        rho = np.exp(-dt / max(cfg.correlation_time, 1e-6))
+        e = np.zeros((m, 3))
+        err = np.empty((n, m, 3))
+        for i in range(n):
+            e = (
+                rho[i] * e + np.sqrt(1.0 - rho[i] ** 2) * gen.normal(size=(m, 3))
+                if i
+                else gen.normal(size=(m, 3))
+            )
+            err[i] = e
+        along = np.sum(err * sight, axis=-1, keepdims=True)
+        across = err - along * sight
+        pos = pos + scale * (cfg.lateral * across + cfg.depth * along * sight)
+        if cfg.outliers > 0:
+            hit = gen.uniform(size=(n, m)) < cfg.outliers
+            size = gen.uniform(*cfg.outlier_size, size=(n, m, 1))
+            pos = np.where(hit[..., None], pos + size * sight, pos)
+        if cfg.missing > 0:
+            for side in ("left", "right"):
+                cols = [
+                    k
+                    for k, j in enumerate(tr.joints)
+                    if j.value in (f"{side}_elbow", f"{side}_wrist", f"{side}_hand")
+                ]
+                i = 0
+                while i < n:
+                    if gen.uniform() < cfg.missing:
+                        length = int(gen.integers(1, 4))
+                        pos[i : i + length, cols] = np.nan
+                        i += length
+                    i += 1
+        keep = np.ones(n, dtype=bool)
+        if cfg.dropouts > 0:
+            minutes = float(tr.time[-1] - tr.time[0]) / 60.0
+            for _ in range(int(gen.poisson(cfg.dropouts * minutes))):
+                t0 = gen.uniform(tr.time[0], tr.time[-1])
+                keep &= ~((tr.time >= t0) & (tr.time < t0 + gen.uniform(*cfg.dropout_length)))
+            keep[0] = True
+        tracks.append(Track(tr.person, tr.time[keep], tr.joints, pos[keep]))
+    return dataclasses.replace(stream, tracks=tuple(tracks))

@@ -1,12 +1,18 @@
 """Synthetic people: anthropometric skeletons that point at a target with chosen angular errors.
 
 The world frame is z-up, metres (see :mod:`deixis.geometry`). A :class:`SyntheticPerson` stands (or
-sits) at ``position`` (feet centre on the floor) facing ``facing``. :meth:`SyntheticPerson.point_at`
-places the pointing arm so that each requested ray (``elbow-hand``, ``head-hand``) sees the target at
-*exactly* the requested (theta, psi) error in its gravity-aligned hand frame: the errors a model learns
-from such poses are the errors that were drawn. Segment lengths follow Drillis and Contini's fractions of
-body height; the elbow is placed on the elbow-hand ray a forearm's length behind the hand, so the upper
-arm's length varies a little with the errors, as tracker joints do.
+sits) at ``position`` (feet centre on the floor) facing ``facing``, optionally leaning the upper body
+forward about the hips (``lean``). :meth:`SyntheticPerson.point_at` places the pointing arm so that
+each requested ray (``elbow-hand``, ``head-hand``) sees the target at *exactly* the requested
+(theta, psi) error in its gravity-aligned hand frame: the errors a model learns from such poses are
+the errors that were drawn. Segment lengths follow Drillis and Contini's fractions of body height; the
+elbow is placed on the elbow-hand ray a forearm's length behind the hand, so the upper arm's length
+varies a little with the errors, as tracker joints do.
+
+Everyday postures that are not pointing (:data:`EVERYDAY`, :meth:`SyntheticPerson.everyday_pose`)
+place each hand where the posture puts it (on the thigh, at the face, holding a phone...) and the
+elbow by two-link inverse kinematics (:meth:`SyntheticPerson.arm_to`), each with a random variation;
+they feed the recogniser's evaluation (:mod:`deixis.gesture.evaluation`).
 """
 
 from __future__ import annotations
@@ -25,10 +31,21 @@ from deixis.model.base import PointingModel
 from deixis.skeleton.joints import Joint
 from deixis.skeleton.pose import Pose
 
-__all__ = ["RESTS", "SyntheticPerson", "interpolate_poses", "sample_errors", "solve_ray_direction"]
+__all__ = [
+    "EVERYDAY",
+    "RESTS",
+    "SyntheticPerson",
+    "interpolate_poses",
+    "sample_errors",
+    "solve_ray_direction",
+]
 
 UP = np.array([0.0, 0.0, 1.0])
 RESTS = ("standing", "seated_lap", "arms_crossed", "hands_on_hips")
+#: Postures of :meth:`SyntheticPerson.everyday_pose`: arms hanging, hands resting on the thighs (or
+#: the knees), hands together in the lap, hands on the hips, arms crossed, a hand at the face, holding
+#: a phone, waving (``phase`` in [0, 1] sweeps the forearm), reaching to grasp an object.
+EVERYDAY = ("hanging", "thighs", "lap", "hips", "crossed", "face", "phone", "wave", "reach")
 
 
 def sample_errors(
@@ -124,10 +141,13 @@ class SyntheticPerson:
     facing: tuple[float, float, float] = (1.0, 0.0, 0.0)
     height: float = 1.75
     seated: bool = False
+    lean: float = 0.0  #: forward lean of the upper body about the hips (radians)
 
     def __post_init__(self) -> None:
         if not (1.0 <= self.height <= 2.3):
             raise InputError(f"height must be between 1.0 and 2.3 m, got {self.height}")
+        if not (-0.35 <= self.lean <= 0.8):
+            raise InputError(f"lean must be between -20 and 45 degrees, got {np.rad2deg(self.lean):.1f}")
         f = np.asarray(self.facing, dtype=np.float64)
         f = f - np.dot(f, UP) * UP
         if np.linalg.norm(f) < 1e-9:
@@ -158,6 +178,11 @@ class SyntheticPerson:
     def forearm(self) -> float:
         return 0.146 * self.height
 
+    @property
+    def thigh_radius(self) -> float:
+        """Half the thigh's thickness (about 9 cm at 1.75 m)."""
+        return 0.05 * self.height
+
     def _body(self) -> dict[Joint, NDArray[np.float64]]:
         h = self.height
         half_sh = 0.129 * h
@@ -185,6 +210,16 @@ class SyntheticPerson:
             for side, s in (("left", -1), ("right", 1)):
                 j[Joint(f"{side}_knee")] = self._at(0.0, s * half_hip, 0.285 * h)
                 j[Joint(f"{side}_ankle")] = self._at(0.0, s * half_hip, 0.039 * h)
+        if self.lean:
+            # Pitch the upper body forward about the line through the hips.
+            f, _ = self._axes
+            hips = 0.5 * (j[Joint.LEFT_HIP] + j[Joint.RIGHT_HIP])
+            c, s_ = np.cos(self.lean), np.sin(self.lean)
+            for joint in _UPPER_BODY:
+                d = j[joint] - hips
+                fwd, vert = float(d @ f), float(d @ UP)
+                rest = d - fwd * f - vert * UP
+                j[joint] = hips + rest + (c * fwd + s_ * vert) * f + (c * vert - s_ * fwd) * UP
         return j
 
     def _arm_chain(
@@ -200,6 +235,127 @@ class SyntheticPerson:
         j[Joint(f"{side}_wrist")] = hand - 0.035 * self.height * fdir
         j[Joint(f"{side}_hand")] = hand
         j[Joint(f"{side}_index_tip")] = hand + 0.055 * self.height * unit(finger_dir, "finger")
+
+    def arm_to(
+        self, shoulder: NDArray[np.float64], hand: NDArray[np.float64], hint: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Two-link inverse kinematics: the elbow for ``hand`` from ``shoulder``, bent towards ``hint``.
+
+        ``hint`` is a direction (world frame) the elbow points to, e.g. down and out. A hand out of
+        reach is pulled in along the shoulder-hand line to the straight arm (both returned:
+        ``elbow, hand``).
+        """
+        a, b = self.upper_arm, self.forearm
+        v = hand - shoulder
+        dist = float(np.linalg.norm(v))
+        axis = unit(v, "shoulder-hand")
+        if dist >= a + b:
+            return shoulder + a * axis, shoulder + (a + b) * axis
+        dist = max(dist, abs(a - b) + 1e-6)
+        hand = shoulder + dist * axis
+        along = (a * a - b * b + dist * dist) / (2 * dist)
+        radius = np.sqrt(max(a * a - along * along, 0.0))
+        h = np.asarray(hint, dtype=np.float64)
+        perp = h - float(h @ axis) * axis
+        if np.linalg.norm(perp) < 1e-9:
+            perp = np.cross(axis, UP) if abs(float(axis @ UP)) < 0.99 else np.cross(axis, self._axes[0])
+        out: NDArray[np.float64] = shoulder + along * axis + radius * unit(perp, "elbow hint")
+        return out, hand
+
+    def everyday_pose(
+        self,
+        kind: str,
+        *,
+        arms: str = "both",
+        rng: np.random.Generator | int | None = None,
+        phase: float = 0.0,
+        target: ArrayLike | None = None,
+    ) -> Pose:
+        """A posture that is not pointing (:data:`EVERYDAY`), with random variation drawn from ``rng``.
+
+        ``arms`` (``both``, ``right`` or ``left``) says which arms take the posture; the others hang.
+        ``wave`` sweeps the raised forearm from one side (``phase`` 0) to the other (1); ``reach``
+        puts the hand on ``target`` (default: a point on a table in front, within reach), the arm
+        nearly straight, as when grasping it. Seated people rest on the thighs or in the lap.
+        """
+        if kind not in EVERYDAY:
+            raise InputError(f"unknown everyday posture {kind!r}; expected one of {', '.join(EVERYDAY)}")
+        if arms not in ("both", "right", "left"):
+            raise InputError(f"arms must be 'both', 'right' or 'left', got {arms!r}")
+        gen = np.random.default_rng(rng)
+        j = self._body()
+        f, r = self._axes
+        h = self.height
+        sides = ("left", "right") if arms == "both" else (arms,)
+        shared = gen.uniform(size=8)  # one draw per posture shared by both arms (symmetry)
+
+        def u(lo: float, hi: float) -> float:
+            return float(gen.uniform(lo, hi))
+
+        for side, s in (("left", -1.0), ("right", 1.0)):
+            sh = j[Joint(f"{side}_shoulder")]
+            hip, knee = j[Joint(f"{side}_hip")], j[Joint(f"{side}_knee")]
+            if side not in sides or kind == "hanging":
+                tilt_f, tilt_o = np.deg2rad(u(0.0, 12.0)), np.deg2rad(u(0.0, 8.0))
+                down = unit(-UP + np.tan(tilt_f) * f + s * np.tan(tilt_o) * r, "arm")
+                bend = np.deg2rad(u(0.0, 25.0))  # a relaxed elbow, forearm a little forward
+                elbow = sh + self.upper_arm * down
+                hand = elbow + self.forearm * unit(np.cos(bend) * down + np.sin(bend) * f, "forearm")
+                self._arm_chain(j, side, elbow, hand, hand - elbow)
+                continue
+            if kind == "thighs":
+                # On top of the thigh from mid-thigh to the knee; the palm's centre above its axis.
+                along = 0.35 + 0.7 * shared[0] + u(-0.05, 0.05)
+                thigh = knee - hip
+                spot = hip + min(along, 1.05) * thigh
+                hand = spot + (self.thigh_radius + 0.02) * UP + u(-0.04, 0.04) * r
+                hint = -f + s * 0.6 * r
+            elif kind == "lap":
+                mid = 0.5 * (j[Joint.LEFT_HIP] + j[Joint.RIGHT_HIP]) + 0.5 * (knee - hip) * (
+                    0.3 + 0.4 * shared[0]
+                )
+                hand = mid + (self.thigh_radius + 0.03) * UP + s * 0.04 * r
+                hint = -f + s * 0.8 * r
+            elif kind == "hips":
+                hand = hip + s * u(0.03, 0.07) * r + u(-0.05, 0.05) * f + u(0.0, 0.08) * UP
+                hint = s * r - 0.3 * f
+            elif kind == "crossed":
+                # Each hand on the other arm, just past the body's midline, the forearms folded.
+                mid = 0.5 * (j[Joint.LEFT_SHOULDER] + j[Joint.RIGHT_SHOULDER])
+                hand = mid - s * u(0.03, 0.09) * r - u(0.2, 0.28) * h / 1.75 * UP + u(0.12, 0.18) * f
+                hint = -UP + 0.3 * s * r
+            elif kind == "face":
+                face = j[Joint.NOSE] - u(0.02, 0.08) * UP + s * u(0.0, 0.06) * r
+                hand = face + u(0.02, 0.05) * f
+                hint = -UP + s * 0.5 * r
+            elif kind == "phone":
+                # In front of the chest, the elbow by the body (forearm about horizontal).
+                drop = u(0.2, 0.35) * h / 1.75
+                hand = sh - drop * UP + u(0.18, 0.3) * h / 1.75 * f - s * u(0.05, 0.15) * r
+                hint = -UP - 0.4 * f + s * 0.3 * r
+            elif kind == "wave":
+                upper = unit(s * r * np.sin(np.deg2rad(u(60.0, 95.0))) - UP * np.cos(np.deg2rad(80.0)), "arm")
+                elbow = sh + self.upper_arm * upper
+                sweep = np.deg2rad(-30.0 + 60.0 * float(np.clip(phase, 0.0, 1.0)))
+                fore = unit(UP * np.cos(sweep) + s * r * np.sin(sweep) + 0.15 * f, "forearm")
+                hand = elbow + self.forearm * fore
+                self._arm_chain(j, side, elbow, hand, hand - elbow)
+                continue
+            else:  # reach
+                if target is not None:
+                    hand = as_points(target, "target")
+                else:
+                    # An object within reach, from a little above the shoulder (a shelf) to well
+                    # below it (a table, a counter; seated people lean forward to reach low).
+                    reach = u(0.85, 0.97) * (self.upper_arm + self.forearm)
+                    dz = u(-0.25, 0.75) * reach
+                    horiz = np.sqrt(max(reach * reach - dz * dz, 0.0))
+                    az = np.deg2rad(u(-20.0, 50.0)) * s
+                    hand = sh - dz * UP + horiz * (np.cos(az) * f + np.sin(az) * r)
+                hint = -UP + s * 0.5 * r
+            elbow, hand = self.arm_to(sh, hand, hint)
+            self._arm_chain(j, side, elbow, hand, hand - elbow)
+        return Pose(j, up=UP)
 
     def rest_pose(self, kind: str = "standing", *, arm_out: str | None = None) -> Pose:
         """A pose without pointing: ``standing`` (arms hanging), ``seated_lap`` (hands on the thighs),
@@ -235,12 +391,22 @@ class SyntheticPerson:
         errors: Mapping[str, tuple[float, float]] | None = None,
         arm: str = "right",
         reach: float = 0.92,
+        elbow_hint: ArrayLike | None = None,
+        min_elevation: float | None = None,
     ) -> Pose:
         """A pose pointing at ``target`` with ``arm``; each ray in ``errors`` gets exactly that error.
 
         ``errors`` maps ``"elbow-hand"`` and/or ``"head-hand"`` to (theta, psi) radians; missing rays are
         exact (error 0) for head-hand when elbow-hand is given, and both are exact when ``errors`` is None.
         The other arm hangs at rest. ``reach`` is the shoulder-hand distance as a share of the arm's length.
+        With ``elbow_hint`` (a direction) the elbow is instead placed where a real arm puts it, by
+        :meth:`arm_to` bent towards the hint (the upper arm and forearm keep their lengths, so ``reach``
+        sets the elbow's angle: 0.97 gives about 150°, 0.99 about 163°), and the elbow-hand ray's
+        error is whatever that makes it. ``min_elevation`` (radians) keeps the arm (shoulder -> hand)
+        at least that far from hanging straight down: for a target so close below that the hand on
+        the head-hand ray would hang lower, the hand is raised to that elevation, towards the target
+        (people raise the arm to point and let the finger point down), and the rays' errors are
+        then larger than ``errors``.
         """
         if arm not in ("right", "left"):
             raise InputError(f"arm must be 'right' or 'left', got {arm!r}")
@@ -272,10 +438,35 @@ class SyntheticPerson:
 
         d_hh = solve_ray_direction(hand_on_head_ray, p, e_hh, start=head)
         hand = hand_on_head_ray(d_hh)
+        if min_elevation is not None:
+            v = hand - shoulder
+            if float(np.arccos(np.clip(-(v @ UP) / np.linalg.norm(v), -1.0, 1.0))) < min_elevation:
+                horiz = v - float(v @ UP) * UP
+                if np.linalg.norm(horiz) < 1e-6:
+                    horiz = (p - shoulder) - float((p - shoulder) @ UP) * UP
+                h_dir = unit(horiz, "horizontal pointing direction")
+                hand = shoulder + length * (np.sin(min_elevation) * h_dir - np.cos(min_elevation) * UP)
+        if elbow_hint is not None:
+            elbow, hand = self.arm_to(shoulder, hand, elbow_hint)
+            self._arm_chain(j, side, elbow, hand, p - hand)
+            return Pose(j, up=UP)
         d_eh = solve_ray_direction(hand, p, e_eh) if e_eh is not None else unit(hand - shoulder, "arm")
         elbow = hand - self.forearm * d_eh
         self._arm_chain(j, side, elbow, hand, p - hand)
         return Pose(j, up=UP)
+
+
+_UPPER_BODY = (
+    Joint.HEAD,
+    Joint.NOSE,
+    Joint.LEFT_EYE,
+    Joint.RIGHT_EYE,
+    Joint.NECK,
+    Joint.SPINE_CHEST,
+    Joint.SPINE_NAVEL,
+    Joint.LEFT_SHOULDER,
+    Joint.RIGHT_SHOULDER,
+)
 
 
 def interpolate_poses(a: Pose, b: Pose, s: float) -> Pose:
