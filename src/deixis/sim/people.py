@@ -304,11 +304,14 @@ class SyntheticPerson:
                 self._arm_chain(j, side, elbow, hand, hand - elbow)
                 continue
             if kind == "thighs":
-                # On top of the thigh from mid-thigh to the knee; the palm's centre above its axis.
-                along = 0.35 + 0.7 * shared[0] + u(-0.05, 0.05)
-                thigh = knee - hip
-                spot = hip + min(along, 1.05) * thigh
-                hand = spot + (self.thigh_radius + 0.02) * UP + u(-0.04, 0.04) * r
+                # On top of the thigh from mid-thigh to the knee, the palm's centre above its axis;
+                # where the arm does not reach that far, the hand rests as far along as it reaches.
+                along = min(0.35 + 0.7 * shared[0] + u(-0.05, 0.05), 1.05)
+                rest = hip + (self.thigh_radius + 0.02) * UP + u(-0.04, 0.04) * r
+                reach = 0.98 * (self.upper_arm + self.forearm)
+                while along > 0.2 and np.linalg.norm(rest + along * (knee - hip) - sh) > reach:
+                    along -= 0.02
+                hand = rest + along * (knee - hip)
                 hint = -f + s * 0.6 * r
             elif kind == "lap":
                 mid = 0.5 * (j[Joint.LEFT_HIP] + j[Joint.RIGHT_HIP]) + 0.5 * (knee - hip) * (
