@@ -110,6 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         "recall, all pointing": [_pct(results[n].recall) for n in names],
         "precision": [_pct(results[n].precision) for n in names],
         "false detections": [str(results[n].false) for n in names],
+        "of which a second detection of one hold": [str(results[n].split) for n in names],
         "wrong arm": [str(results[n].wrong_arm) for n in names],
         "false + wrong arm per minute of everyday postures": [
             f"{results[n].false_per_minute:.2f}" for n in names

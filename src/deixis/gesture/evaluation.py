@@ -35,7 +35,9 @@ a few frames, the person lost for a moment, timing jitter, dropped frames).
 Scoring (:func:`score`): a detected gesture is *true* when its arm is the pointing arm and it fires
 while that arm holds its pointing (from the hold's first frame to 0.3 s after its end); every true
 hold counts once (a second detection of it is false). A detection firing during a pointing hold with
-the other arm is a *wrong arm*; every other detection is *false*, charged to the activity it fired in.
+the other arm is a *wrong arm*; a second detection firing within a hold already found is *false*
+and counted as a *split*; every other detection is *false*, charged to the activity it fired in (a
+detection firing on the way back from an activity is charged to it).
 Recall is per true hold, precision over all detections, false detections per minute of everyday
 (not pointing) time.
 """
@@ -383,6 +385,7 @@ class CaseScore:
     minutes: float = 0.0
     false: int = 0
     wrong_arm: int = 0
+    split: int = 0
 
     @property
     def recall(self) -> float:
@@ -405,6 +408,7 @@ class Evaluation:
     everyday_minutes: float = 0.0
     by_distance: dict[str, CaseScore] = field(default_factory=dict)
     redrawn: int = 0
+    split: int = 0  #: false detections that are a second gesture within one true hold
 
     @property
     def holds(self) -> int:
@@ -437,12 +441,14 @@ class Evaluation:
                 "minutes": round(c.minutes, 3),
                 "false": c.false,
                 "wrong_arm": c.wrong_arm,
+                "split": c.split,
             }
 
         return {
             "detections": self.detections,
             "true": self.true,
             "false": self.false,
+            "split": self.split,
             "wrong_arm": self.wrong_arm,
             "holds": self.holds,
             "recall": round(self.recall, 4),
@@ -479,7 +485,15 @@ def score(sessions: Sequence[Session], detections: Sequence[Sequence[PointingGes
         for g in found:
             ev.detections += 1
             during = [k for k, h in enumerate(holds) if h.start <= g.fired <= h.stop + _HOLD_SLACK]
-            same = [k for k in during if holds[k].arm == g.arm and k not in matched]
+            arm_ok = [k for k in during if holds[k].arm == g.arm]
+            same = [k for k in arm_ok if k not in matched]
+            if arm_ok and not same:
+                # A second gesture within one true hold (the tracker lost the arm for longer than the
+                # recogniser bridges): false, but not charged to an everyday posture.
+                ev.false += 1
+                ev.split += 1
+                cases[holds[arm_ok[0]].case].split += 1
+                continue
             if same:
                 k = same[0]
                 matched.add(k)
@@ -506,7 +520,8 @@ def _bin_of(distance: float) -> str:
 
 
 def _activity_at(session: Session, t: float) -> str:
-    """The activity going on at ``t`` (the last one started before it, so moves count to the next)."""
+    """The activity going on at ``t``: the last one started before it (the move after an activity
+    counts to it; after pointing, to the everyday activity that follows)."""
     best = session.activities[0]
     for a in session.activities:
         if a.start <= t + 1e-9:
