@@ -48,8 +48,8 @@ Conditions
     ``elbow_angle >= min_elbow_angle``: the arm is extended (not crossed, on the hips, at the face,
     holding a phone).
 ``offset``
-    ``hand_offset >= min_hand_offset``: the hand is away from the body's axis (not in the lap, not
-    crossed in front).
+    ``hand_offset >= min_hand_offset`` (``min_straight_offset`` for straight arms): the hand is away
+    from the body's axis (not in the lap, not crossed in front).
 ``thigh``
     ``thigh_distance >= min_thigh_distance``: the hand is not resting on a thigh or a knee.
 ``drop``

@@ -15,7 +15,7 @@ pointing (the positives; the arm is drawn, either)
     ray with an error drawn from the paper's NI-Head-Hand statistics (Tables 1-2); the elbow is where
     an arm reaching 95-100% of its length puts it (bent 0-40°, down and out, so that the forearm
     points a little above the target as the paper's elbow-hand rays do; a forearm more than 30° off
-    the target is drawn again). People lean
+    the target is drawn again, unless the arm is held at its least elevation, below). People lean
     forward to point at the floor near them (seated: up to 25° for spots closer than 1.3 m; standing:
     up to 15° closer than 1 m), and a pose whose forearm would pass through a thigh, or whose hand
     comes within 8 cm of a thigh's surface (it would rest on it, as far as a skeleton can tell), is
@@ -182,6 +182,12 @@ def _arm_clear_of_thighs(person: SyntheticPerson, pose: Pose, arm: str) -> bool:
 _MAX_FOREARM_ERROR = np.deg2rad(30.0)
 
 
+def _elevation(pose: Pose, arm: str) -> float:
+    """The arm's (shoulder -> hand) angle from hanging straight down."""
+    v = pose.joints[Joint(f"{arm}_hand")] - pose.joints[Joint(f"{arm}_shoulder")]
+    return float(np.arccos(np.clip(-(v @ UP) / np.linalg.norm(v), -1.0, 1.0)))
+
+
 def _forearm_error(pose: Pose, arm: str, target: Array) -> float:
     elbow, hand = pose.joints[Joint(f"{arm}_elbow")], pose.joints[Joint(f"{arm}_hand")]
     a, b = hand - elbow, target - hand
@@ -224,6 +230,7 @@ def _pointing(
         # (reach 0.95-1) down and out, so the forearm points a little above the target, as the
         # paper's elbow-hand errors do (NI-Elbow-Hand: psi +9.6° on average).
         hint = -UP + side * r * rng.uniform(0.0, 0.6)
+        least = np.deg2rad(rng.uniform(30.0, 45.0))
         try:
             pose = person.point_at(
                 target,
@@ -231,14 +238,15 @@ def _pointing(
                 arm=arm,
                 reach=rng.uniform(0.95, 1.0),
                 elbow_hint=hint,
-                min_elevation=np.deg2rad(rng.uniform(30.0, 45.0)),
+                min_elevation=least,
             )
         except (GeometryError, InputError):
             redrawn += 1
             continue
-        if (
-            not _arm_clear_of_thighs(person, pose, arm)
-            or _forearm_error(pose, arm, target) > _MAX_FOREARM_ERROR
+        # With the arm held at its least elevation the finger, not the forearm, aims at the spot.
+        raised = abs(_elevation(pose, arm) - least) < 1e-6
+        if not _arm_clear_of_thighs(person, pose, arm) or (
+            not raised and _forearm_error(pose, arm, target) > _MAX_FOREARM_ERROR
         ):
             redrawn += 1
             continue

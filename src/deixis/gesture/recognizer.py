@@ -53,10 +53,11 @@ the paper's two conditions alone)
     ``min_elbow_angle`` (100°)
         The arm is extended at the elbow. Rejects crossed arms, hands on the hips, a hand at the face
         or holding a phone (about 50-100°).
-    ``min_hand_offset`` (0.25 arm lengths)
+    ``min_hand_offset`` (0.45 arm lengths), ``min_straight_offset`` (0.15) for straight arms
         The hand is away from the body's vertical axis. Rejects hands together in the lap and arms
-        crossed in front (about 0.1-0.3).
-    ``min_thigh_distance`` (0.3 arm lengths)
+        crossed in front (about 0.1-0.35, bent arms); a straight arm pointing down in front of the
+        body or across it keeps its hand near the axis, hence the lower threshold for it.
+    ``min_thigh_distance`` (0.28 arm lengths)
         The hand is not resting on a thigh or a knee (about 0.2, seated). Needs the tracker's hips and
         knees; where they are, it replaces ``max_hand_drop`` for straight arms, so that pointing at
         the floor is not rejected for the hand being low.
@@ -131,9 +132,9 @@ class GestureConfig:
     min_confidence: float = 0.3
     min_elbow_angle: float | None = _deg(100.0)
     min_hand_offset: float | None = 0.45
-    min_straight_offset: float | None = 0.25
+    min_straight_offset: float | None = 0.15
     max_hand_drop: float | None = 0.55
-    min_thigh_distance: float | None = 0.3
+    min_thigh_distance: float | None = 0.28
     phi_steep: float | None = _deg(25.0)
     straight_elbow_angle: float = _deg(135.0)
     min_steep_reach: float = 0.45
