@@ -23,7 +23,7 @@ When a gesture is reported
     onset comes at most ``merge_gap`` after the end and that passes the per-frame conditions from
     its first frame): reported again then, fused over the whole hold (``final=True``). With the arm
     dropping that is ``max(max_gap, hold_time)`` to ``merge_gap + hold_time`` after the hold's last
-    good frame (0.5-0.8 s with the defaults, one frame more at low frame rates). The batch
+    good frame (0.5-1.0 s with the defaults, up to a frame more at low frame rates). The batch
     recogniser returns the final gestures, and with ``fired=True`` also each one as it fired.
 
 Robustness
