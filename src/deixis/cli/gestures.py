@@ -109,7 +109,8 @@ def register(app: typer.Typer) -> None:
             min_elbow_angle=None if (paper or no_elbow) else float(np.deg2rad(min_elbow_angle_deg)),
             min_hand_offset=None if (paper or no_offset) else min_hand_offset,
             max_hand_drop=None if (paper or no_drop) else max_hand_drop,
-            **({"min_thigh_distance": None, "phi_steep": None} if paper else {}),
+            min_thigh_distance=None if paper else GestureConfig().min_thigh_distance,
+            phi_steep=None if paper else GestureConfig().phi_steep,
             min_confidence=min_confidence,
             fusion=fusion,  # type: ignore[arg-type]
         )

@@ -180,21 +180,20 @@ def detect_recording(
     *,
     config: GestureConfig | None = None,
     start: float | None = None,
-    fired: bool = False,
     **reader_options: Any,
 ) -> tuple[SkeletonStream, list[PointingGesture]]:
     """Read a recording (any format of :func:`deixis.skeleton.readers.read_skeleton`) and detect its gestures.
 
     With ``start`` (seconds, in the recording's clock) this is the paper's request: only the first
     gesture firing in ``[start, start + config.window)`` is returned. Without it, every gesture of the
-    recording ("always on"), with ``fired`` also each one as it fired (``final`` False). Returns the
-    stream too (for its summary) and the gestures.
+    recording ("always on"). Returns the stream too (for its summary) and the (final) gestures; for
+    the at-fire ones too, call ``GestureRecognizer(config).detect(stream, fired=True)``.
     """
     from deixis.skeleton.readers import read_skeleton
 
     stream = read_skeleton(path, format=format, **reader_options)
     rec = GestureRecognizer(config)
     if start is None:
-        return stream, rec.detect(stream, fired=fired)
+        return stream, rec.detect(stream)
     found = rec.request(stream, start)
     return stream, [] if found is None else [found]
