@@ -73,3 +73,12 @@ def test_segments_take_explicit_poses() -> None:
     assert np.allclose(tr.positions[-1, tr.index("right_hand")], point.joint("right_hand"))
     with pytest.raises(InputError, match="needs a target"):
         Segment("point", 1.0)
+
+
+def test_bad_tracker_noise_is_an_input_error() -> None:
+    with pytest.raises(InputError, match="depth"):
+        TrackerNoise(depth=-0.01)
+    with pytest.raises(InputError, match="probability"):
+        TrackerNoise(missing=1.5)
+    with pytest.raises(InputError, match="dropout_length"):
+        TrackerNoise(dropout_length=(0.8, 0.2))

@@ -84,6 +84,7 @@ __all__ = [
     "body_axis_point",
     "condition_checks",
     "pointing_evidence",
+    "segment_distance",
     "thigh_segments",
 ]
 
@@ -127,8 +128,8 @@ def _norm(v: Array) -> Array:
     return out
 
 
-def _segment_distance(p: Array, a: Array, b: Array) -> Array:
-    """Distance of each point ``p`` from the segment ``a``-``b`` (all ``(n_frames, 3)``)."""
+def segment_distance(p: Array, a: Array, b: Array) -> Array:
+    """Distance of each point ``p`` from the segment ``a``-``b`` (all ``(n, 3)``, or broadcast)."""
     ab = b - a
     with np.errstate(invalid="ignore", divide="ignore"):
         s = np.clip(np.sum((p - a) * ab, axis=-1) / np.sum(ab * ab, axis=-1), 0.0, 1.0)
@@ -183,7 +184,7 @@ def arm_features(
         hand_reach = _norm(own - (own @ up)[:, None] * up) / arm_len
         thigh = np.full(hand.shape[0], np.nan)
         for hip, knee in thighs:
-            d = _segment_distance(hand, hip, knee)
+            d = segment_distance(hand, hip, knee)
             thigh = np.fmin(thigh, d)
         thigh_distance = thigh / arm_len
     degenerate = ~(f_len > 1e-6)

@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from deixis.errors import GeometryError, InputError
+from deixis.gesture.conditions import segment_distance
 from deixis.gesture.recognizer import GestureConfig, GestureRecognizer, PointingGesture
 from deixis.gesture.synthetic import Segment, TrackerNoise, add_tracker_noise, scripted_stream
 from deixis.sim.people import UP, SyntheticPerson
@@ -156,24 +157,18 @@ def _combine(base: Pose, other: Pose, side: str) -> Pose:
     return Pose(joints, up=base.up)
 
 
-def _segment_distance(p: Array, a: Array, b: Array) -> float:
-    ab = b - a
-    s = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + s * ab)))
-
-
 def _arm_clear_of_thighs(person: SyntheticPerson, pose: Pose, arm: str) -> bool:
     """The pointing forearm stays out of both thighs (cylinders around hip -> knee) and the hand at
     least 8 cm above their surface: a hand closer than that rests on the thigh, as far as any
     skeleton can tell."""
     elbow, hand = pose.joints[Joint(f"{arm}_elbow")], pose.joints[Joint(f"{arm}_hand")]
+    forearm = elbow + np.linspace(0.0, 1.0, 6)[:, None] * (hand - elbow)
     for side in ("left", "right"):
-        hip, knee = pose.joints[Joint(f"{side}_hip")], pose.joints[Joint(f"{side}_knee")]
-        if _segment_distance(hand, hip, knee) < person.thigh_radius + 0.08:
+        hip, knee = pose.joints[Joint(f"{side}_hip")][None], pose.joints[Joint(f"{side}_knee")][None]
+        if segment_distance(hand[None], hip, knee)[0] < person.thigh_radius + 0.08:
             return False
-        for s in np.linspace(0.0, 1.0, 6):
-            if _segment_distance(elbow + s * (hand - elbow), hip, knee) < person.thigh_radius + 0.02:
-                return False
+        if np.any(segment_distance(forearm, hip, knee) < person.thigh_radius + 0.02):
+            return False
     return True
 
 

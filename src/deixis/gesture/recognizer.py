@@ -308,6 +308,8 @@ class _Hold:
 #: What an arm's state machine reports: a hold that reached ``hold_time`` ("fired") or one that can
 #: no longer grow ("final").
 _Event = tuple[Literal["fired", "final"], _Hold]
+#: Which gesture to make of a hold (see ``_gesture``).
+_View = Literal["final", "fired", "holding"]
 
 
 class _ArmMachine:
@@ -521,12 +523,15 @@ def _gesture(
     cfg: GestureConfig,
     up: Array,
     sensor_z: Array,
-    final: bool = True,
+    view: _View = "final",
 ) -> PointingGesture:
-    """The gesture of ``hold``; ``positions`` are its frames ``(n_frames, n_joints, 3)``. Not final:
-    the hold as it fired (its frames up to ``fired``; the caller passes only those)."""
+    """The gesture of ``hold``; ``positions`` are its frames ``(n_frames, n_joints, 3)``.
+
+    ``view``: ``"final"`` the whole hold; ``"fired"`` the hold as it fired (its frames up to
+    ``fired``, ``end = fired``); ``"holding"`` the hold so far (not final).
+    """
     times = np.asarray(hold.times, dtype=np.float64)
-    if not final:
+    if view == "fired":
         times = times[times <= hold.fired]
         positions = positions[: times.size]
     fused = _fuse(positions, cfg.fusion)
@@ -545,11 +550,11 @@ def _gesture(
         arm=arm,
         onset=hold.onset,
         fired=hold.fired,
-        end=hold.end if final else hold.fired,
+        end=hold.fired if view == "fired" else hold.end,
         pose=pose,
         hold_times=times,
         forearm_angle=angle,
-        final=final,
+        final=view == "final",
     )
 
 
@@ -603,7 +608,7 @@ class GestureRecognizer:
                 pos = positions[np.asarray(hold.payloads, dtype=np.int64)]
                 gestures.append(_gesture(track.person, arm, hold, track.joints, pos, cfg, u, sz))
                 if fired:
-                    gestures.append(_gesture(track.person, arm, hold, track.joints, pos, cfg, u, sz, False))
+                    gestures.append(_gesture(track.person, arm, hold, track.joints, pos, cfg, u, sz, "fired"))
         gestures.sort(key=lambda g: (g.onset, g.arm, g.final))
         return gestures
 
@@ -688,7 +693,7 @@ class OnlineRecognizer:
             else:
                 elbow, hand, ok = inputs
                 events = machine.push(t, elbow[0], hand[0], bool(ok[0]), pose)
-            out += [self._finish(person, arm, h, kind == "final") for kind, h in events]
+            out += [self._finish(person, arm, h, kind) for kind, h in events]
         out.sort(key=lambda g: not g.final)
         return out
 
@@ -704,7 +709,7 @@ class OnlineRecognizer:
             out += self.update_events(time, person, pose)
         for (person, arm), machine in self._machines.items():
             if person not in people:
-                out += [self._finish(person, arm, h, kind == "final") for kind, h in machine.gap(float(time))]
+                out += [self._finish(person, arm, h, kind) for kind, h in machine.gap(float(time))]
         out.sort(key=lambda g: not g.final)
         return out
 
@@ -723,7 +728,7 @@ class OnlineRecognizer:
         hold. :meth:`update_events` reports the moment each one fired.
         """
         return [
-            self._finish(p, a, m.hold, final=True, in_progress=True)
+            self._finish(p, a, m.hold, "holding")
             for (p, a), m in self._machines.items()
             if m.hold is not None and (person is None or p == person)
         ]
@@ -735,9 +740,7 @@ class OnlineRecognizer:
             out += [self._finish(person, arm, h) for _, h in machine.flush()]
         return out
 
-    def _finish(
-        self, person: str, arm: str, hold: _Hold, final: bool = True, in_progress: bool = False
-    ) -> PointingGesture:
+    def _finish(self, person: str, arm: str, hold: _Hold, view: _View = "final") -> PointingGesture:
         poses: list[Pose] = hold.payloads
         joints = sorted({j for p in poses for j in p.joints}, key=lambda j: j.value)
         pos = np.full((len(poses), len(joints), 3), np.nan)
@@ -745,8 +748,7 @@ class OnlineRecognizer:
             for k, j in enumerate(joints):
                 if j in p.joints:
                     pos[i, k] = p.joints[j]
-        g = _gesture(person, arm, hold, joints, pos, self.config, self.up, self.sensor_z, final)
-        return replace(g, final=False) if in_progress else g
+        return _gesture(person, arm, hold, joints, pos, self.config, self.up, self.sensor_z, view)
 
 
 def run_online(

@@ -227,6 +227,22 @@ class TrackerNoise:
     dropouts: float = 0.5
     dropout_length: tuple[float, float] = (0.2, 0.8)
 
+    def __post_init__(self) -> None:
+        for name in ("lateral", "depth", "correlation_time", "weak", "dropouts"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise InputError(f"tracker noise {name} must be a number >= 0, got {v!r}")
+        for name in ("outliers", "missing"):
+            v = getattr(self, name)
+            if not 0 <= v <= 1:
+                raise InputError(f"tracker noise {name} is a probability in [0, 1], got {v!r}")
+        for name in ("outlier_size", "dropout_length"):
+            lo, hi = getattr(self, name)
+            if not 0 <= lo <= hi < np.inf:
+                raise InputError(
+                    f"tracker noise {name} must be (low, high) with 0 <= low <= high, got {(lo, hi)}"
+                )
+
     @classmethod
     def draw(cls, rng: np.random.Generator | int | None = None) -> TrackerNoise:
         """A tracker drawn from the ranges seen on depth trackers: 3-8 mm lateral, 8-20 mm in depth."""
