@@ -68,7 +68,7 @@ def register(app: typer.Typer) -> None:
             typer.Option(
                 "--min-hand-offset", help="Extra: least hand distance from the body axis (arm lengths)."
             ),
-        ] = 0.25,
+        ] = 0.45,
         max_hand_drop: Annotated[
             float,
             typer.Option(
@@ -108,6 +108,7 @@ def register(app: typer.Typer) -> None:
             extend_radius=max(hold_radius, GestureConfig().extend_radius),
             min_elbow_angle=None if (paper or no_elbow) else float(np.deg2rad(min_elbow_angle_deg)),
             min_hand_offset=None if (paper or no_offset) else min_hand_offset,
+            min_straight_offset=None if (paper or no_offset) else GestureConfig().min_straight_offset,
             max_hand_drop=None if (paper or no_drop) else max_hand_drop,
             min_thigh_distance=None if paper else GestureConfig().min_thigh_distance,
             phi_steep=None if paper else GestureConfig().phi_steep,
