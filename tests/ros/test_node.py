@@ -46,6 +46,7 @@ KEYS = {
     "end",
     "duration",
     "frames",
+    "final",
     "decision",
     "target",
     "candidates",

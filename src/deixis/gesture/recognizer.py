@@ -16,6 +16,16 @@ What "near-constant" means
     conditions; failing frames for less than ``max_gap`` seconds are ignored (jitter, a dropped
     joint), a longer failure ends the hold at its last good frame (its *end*).
 
+When a gesture is reported
+    It *fires* at the frame its hold reaches ``hold_time`` (the paper's trigger, when a robot should
+    act): :meth:`OnlineRecognizer.update_events` reports it then (``final=False``, the pose fused so
+    far). It is *final* once its hold has ended and no later hold can continue it (a hold whose
+    onset comes at most ``merge_gap`` after the end and that passes the per-frame conditions from
+    its first frame): reported again then, fused over the whole hold (``final=True``). With the arm
+    dropping that is ``max(max_gap, hold_time)`` to ``merge_gap + hold_time`` after the hold's last
+    good frame (0.5-1.0 s with the defaults, up to a frame more at low frame rates). The batch
+    recogniser returns the final gestures, and with ``fired=True`` also each one as it fired.
+
 Robustness
     Time is read from the stream, never counted in frames, so dropped frames and varying frame rates
     only thin the window. Duplicated frames are merged by the readers (same stamp) or are simply a
@@ -27,19 +37,34 @@ Robustness
 
 Extra evidence (on by default; ``None`` switches a condition off; :meth:`GestureConfig.paper` gives
 the paper's two conditions alone)
-    The paper's test was made for a standing user: a seated person resting the hands on the thighs
-    holds the forearms 50-65° from vertical and perfectly still, and crossed arms hold them
-    horizontal, so the paper's test fires on both. Three per-frame conditions (features defined in
-    :mod:`deixis.gesture.conditions`) reject these rest postures:
+    The paper's test was made for a standing user pointing at things around him: a seated person
+    resting the hands on the thighs holds the forearms 50-65° from vertical and perfectly still,
+    crossed arms and a phone in the hand hold them horizontal, so the paper's test fires on all of
+    them; and a person pointing at the floor nearby holds the forearm less than 45° from vertical, so
+    it misses them. The per-frame conditions of :mod:`deixis.gesture.conditions` (which names them
+    ``forearm``, ``elbow``, ``offset``, ``thigh``, ``drop``; thresholds chosen on simulated people,
+    ``docs/GESTURES.md``):
 
+    ``phi_steep`` (25°), with ``straight_elbow_angle`` (135°) and ``min_steep_reach`` (0.45 arm lengths)
+        A straight arm raised away from hanging (its hand at least ``min_steep_reach`` from its
+        shoulder, horizontally) also counts as raised when its forearm is more than ``phi_steep``
+        from vertical: pointing steeply down at the floor. A hanging arm's hand stays within about
+        0.35 arm lengths of the shoulder, even with the elbow relaxed.
     ``min_elbow_angle`` (100°)
-        The arm is extended at the elbow. Rejects crossed arms and hands on the hips (about 90-105°).
-    ``min_hand_offset`` (0.45 arm lengths)
-        The hand is away from the body's vertical axis. Rejects arms at rest by the body or crossed
-        in front of it (about 0.3-0.4).
+        The arm is extended at the elbow. Rejects crossed arms, hands on the hips, a hand at the face
+        or holding a phone (about 50-100°).
+    ``min_hand_offset`` (0.45 arm lengths), ``min_straight_offset`` (0.15) for straight arms
+        The hand is away from the body's vertical axis. Rejects hands together in the lap and arms
+        crossed in front (about 0.1-0.35, bent arms); a straight arm pointing down in front of the
+        body or across it keeps its hand near the axis, hence the lower threshold for it.
+    ``min_thigh_distance`` (0.28 arm lengths)
+        The hand is not resting on a thigh or a knee (about 0.2, seated). Needs the tracker's hips and
+        knees; where they are, it replaces ``max_hand_drop`` for straight arms, so that pointing at
+        the floor is not rejected for the hand being low.
     ``max_hand_drop`` (0.55 arm lengths)
-        The hand is not far below the shoulder. Rejects hands in the lap and hanging arms (0.6-1).
-        It also rejects pointing steeply down at the floor close to one's feet.
+        The hand is not far below the shoulder (hands in the lap, hanging arms: 0.6-1). Applies to
+        bent arms, and to every arm of a tracker without hips and knees (where it also rejects
+        pointing steeply down at the floor).
 
 Fusing the hold
     Each gesture carries one :class:`~deixis.skeleton.pose.Pose` fused from its hold frames (from
@@ -63,96 +88,22 @@ from numpy.typing import NDArray
 
 from deixis.errors import InputError
 from deixis.geometry.rays import Ray, RaySpec
-from deixis.gesture.conditions import arm_features, body_axis_point
-from deixis.skeleton.joints import ARMS, Joint
+from deixis.gesture.conditions import (
+    CONDITIONS,
+    arm_features,
+    arm_joints,
+    body_axis_point,
+    condition_checks,
+    thigh_segments,
+)
+from deixis.gesture.config import FUSIONS, Fusion, GestureConfig
+from deixis.skeleton.joints import Joint
 from deixis.skeleton.pose import Pose
 from deixis.skeleton.stream import SkeletonStream, Track
 
 __all__ = ["FUSIONS", "GestureConfig", "GestureRecognizer", "OnlineRecognizer", "PointingGesture"]
 
 Array = NDArray[np.float64]
-Fusion = Literal["median", "mean", "first", "last"]
-FUSIONS: tuple[Fusion, ...] = ("median", "mean", "first", "last")
-
-
-def _deg(x: float) -> float:
-    return float(np.deg2rad(x))
-
-
-@dataclass(frozen=True)
-class GestureConfig:
-    """Parameters of the recogniser (SI units: seconds, metres, radians). See the module docstring.
-
-    The paper's values are the defaults of ``window`` (T = 30 s), ``phi_g`` (45°) and ``hold_time``
-    (Delta t_g = 0.5 s).
-    """
-
-    window: float = 30.0
-    phi_g: float = _deg(45.0)
-    hold_time: float = 0.5
-    hold_radius: float = 0.05
-    extend_radius: float = 0.08
-    min_good: float = 0.8
-    min_frames: int = 3
-    max_gap: float = 0.4
-    merge_gap: float = 0.5
-    merge_angle: float = _deg(15.0)
-    min_confidence: float = 0.3
-    min_elbow_angle: float | None = _deg(100.0)
-    min_hand_offset: float | None = 0.45
-    max_hand_drop: float | None = 0.55
-    fuse_time: float | None = 1.0
-    fusion: Fusion = "median"
-    arms: tuple[str, ...] = ARMS
-
-    def __post_init__(self) -> None:
-        def positive(name: str) -> None:
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
-                raise InputError(f"gesture {name} must be a positive number, got {v!r}")
-
-        for name in ("window", "hold_time", "hold_radius", "extend_radius", "max_gap"):
-            positive(name)
-        if not 0 <= self.merge_gap < np.inf:
-            raise InputError(f"gesture merge_gap must be >= 0 seconds, got {self.merge_gap!r}")
-        if not 0 < self.phi_g < np.pi / 2:
-            raise InputError(f"phi_g must lie in (0, 90) degrees, got {np.rad2deg(self.phi_g):.1f}")
-        if not 0 < self.min_good <= 1:
-            raise InputError(f"min_good must lie in (0, 1], got {self.min_good!r}")
-        if not 0 <= self.min_confidence <= 1:
-            raise InputError(f"min_confidence must lie in [0, 1], got {self.min_confidence!r}")
-        if self.min_frames < 2:
-            raise InputError(f"min_frames must be at least 2, got {self.min_frames!r}")
-        if self.extend_radius < self.hold_radius:
-            raise InputError("extend_radius must be at least hold_radius")
-        if self.min_elbow_angle is not None and not 0 <= self.min_elbow_angle <= np.pi:
-            raise InputError("min_elbow_angle must lie in [0, 180] degrees")
-        if self.fuse_time is not None and not self.fuse_time > 0:
-            raise InputError(f"fuse_time must be positive or None, got {self.fuse_time!r}")
-        if self.fusion not in FUSIONS:
-            raise InputError(f"unknown fusion {self.fusion!r}; expected one of {', '.join(FUSIONS)}")
-        arms = tuple(self.arms)
-        if not arms or any(a not in ARMS for a in arms):
-            raise InputError(f"arms must be a non-empty subset of {ARMS}, got {self.arms!r}")
-        object.__setattr__(self, "arms", arms)
-
-    @classmethod
-    def paper(cls, **changes: Any) -> GestureConfig:
-        """The paper's recogniser alone: the two conditions of Sec. 3.2, no extra evidence."""
-        base = {"min_elbow_angle": None, "min_hand_offset": None, "max_hand_drop": None}
-        return cls(**{**base, **changes})
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain values, angles in degrees (``*_deg``)."""
-        out: dict[str, Any] = {}
-        for key, value in self.__dict__.items():
-            if key in ("phi_g", "merge_angle", "min_elbow_angle"):
-                out[f"{key}_deg"] = None if value is None else round(float(np.rad2deg(value)), 6)
-            elif key == "arms":
-                out[key] = list(value)
-            else:
-                out[key] = value
-        return out
 
 
 @dataclass(frozen=True)
@@ -172,6 +123,12 @@ class PointingGesture:
         Times of the frames fused into ``pose``.
     forearm_angle : float
         The fused pose's forearm angle from the vertical axis (radians).
+    final : bool
+        True for the gesture as a whole (its hold has ended and can no longer be continued; ``end``
+        is its last good frame, ``pose`` is fused from the whole hold, up to ``fuse_time``). False
+        for the gesture *as it fired* (the decision the robot acts on, made when the hold reached
+        ``hold_time``): ``end == fired`` and ``pose`` is fused from the hold's frames up to then,
+        or for a hold still in progress (:meth:`OnlineRecognizer.holding`).
     """
 
     person: str
@@ -182,6 +139,7 @@ class PointingGesture:
     pose: Pose
     hold_times: NDArray[np.float64] = field(repr=False)
     forearm_angle: float = float("nan")
+    final: bool = True
 
     @property
     def duration(self) -> float:
@@ -211,6 +169,7 @@ class PointingGesture:
             "end": round(self.end, 6),
             "duration": round(self.duration, 6),
             "frames": self.n_frames,
+            "final": self.final,
             "forearm_angle_deg": round(float(np.rad2deg(self.forearm_angle)), 3),
             "ray": ray,
         }
@@ -236,6 +195,13 @@ class _Hold:
         return out
 
 
+#: What an arm's state machine reports: a hold that reached ``hold_time`` ("fired") or one that can
+#: no longer grow ("final").
+_Event = tuple[Literal["fired", "final"], _Hold]
+#: Which gesture to make of a hold (see ``_gesture``).
+_View = Literal["final", "fired", "holding"]
+
+
 class _ArmMachine:
     """Searches one arm of one person for holds; fed one sample at a time, in time order."""
 
@@ -256,25 +222,32 @@ class _ArmMachine:
             self.pending = self.hold
             self.hold = None
 
-    def _emit_if_final(self, out: list[_Hold], now: float) -> None:
-        """Emit the pending hold once no future hold can start within ``merge_gap`` of its end.
+    def _emit_if_final(self, out: list[_Event], now: float) -> None:
+        """Emit the pending hold once no later hold can continue it (it is then final).
 
-        A hold firing at ``t' >= now`` has its onset at or after ``t' - hold_time - max_gap`` (older
-        samples leave the window, and a longer gap clears it).
+        A hold continues the pending one when its onset lies at most ``merge_gap`` after the pending
+        hold's end. An onset is the first sample of a window and must pass the per-frame conditions;
+        it is a sample still in the buffer or a future one (later than ``now``). So once ``now`` is
+        past ``end + merge_gap`` and no buffered sample up to then passes the conditions, nothing can
+        merge any more: typically ``max(max_gap, hold_time)`` after the end when the arm drops (the
+        hold's own frames must first leave the ``hold_time`` window), at most
+        ``merge_gap + hold_time`` after it.
         """
         p = self.pending
-        cfg = self.cfg
-        if p is not None and self.hold is None and now - cfg.hold_time - cfg.max_gap > p.end + cfg.merge_gap:
-            out.append(p)
+        if p is None or self.hold is not None:
+            return
+        limit = p.end + self.cfg.merge_gap + 1e-9
+        if now > limit and not any(s[3] and s[0] <= limit for s in self.buf):
+            out.append(("final", p))
             self.pending = None
 
-    def flush(self) -> list[_Hold]:
-        out: list[_Hold] = []
+    def flush(self) -> list[_Event]:
+        out: list[_Event] = []
         if self.hold is not None:
             self.pending = self.hold
             self.hold = None
         if self.pending is not None:
-            out.append(self.pending)
+            out.append(("final", self.pending))
             self.pending = None
         self.buf.clear()
         self.last_t = None
@@ -292,18 +265,20 @@ class _ArmMachine:
         if self.hold is not None and dt > max(self.cfg.max_gap, self.cfg.merge_gap):
             self._close()
 
-    def gap(self, t: float) -> list[_Hold]:
+    def gap(self, t: float) -> list[_Event]:
         """No usable sample at ``t`` (joints missing or unreliable)."""
-        out: list[_Hold] = []
+        out: list[_Event] = []
         self._skip(t)
         if self.hold is None and self.last_t is not None and t - self.last_t > self.cfg.max_gap:
             self.last_t = None
         self._emit_if_final(out, t)
         return out
 
-    def push(self, t: float, elbow: Array, hand: Array, ok: bool, payload: Any) -> list[_Hold]:
+    def push(self, t: float, elbow: Array, hand: Array, ok: bool, payload: Any) -> list[_Event]:
+        """One usable sample; returns what happened: ``("final", hold)`` for a hold that can no longer
+        grow, then ``("fired", hold)`` for a new hold that reached ``hold_time`` at this sample."""
         cfg = self.cfg
-        out: list[_Hold] = []
+        out: list[_Event] = []
         self._skip(t)
         self.last_t = t
         self.buf.append((t, elbow, hand, ok, payload))
@@ -378,9 +353,10 @@ class _ArmMachine:
             self.hold = p
             return out
         if p is not None:
-            out.append(p)
+            out.append(("final", p))
             self.pending = None
         self.hold = hold
+        out.append(("fired", hold))
         return out
 
 
@@ -388,19 +364,9 @@ class _ArmMachine:
 
 
 def _static_ok(features: dict[str, Array], cfg: GestureConfig) -> NDArray[np.bool_]:
-    """Per-frame conditions (forearm angle and the extra evidence); NaN features pass, see conditions."""
-    ok = features["forearm_angle"] > cfg.phi_g
-    checks = (
-        ("elbow_angle", cfg.min_elbow_angle, np.greater_equal),
-        ("hand_offset", cfg.min_hand_offset, np.greater_equal),
-        ("hand_drop", cfg.max_hand_drop, np.less_equal),
-    )
-    for name, threshold, op in checks:
-        if threshold is None:
-            continue
-        f = features[name]
-        ok &= np.isnan(f) | op(f, threshold)
-    out: NDArray[np.bool_] = ok
+    """All per-frame conditions (:func:`deixis.gesture.conditions.condition_checks`) pass."""
+    checks = condition_checks(features, cfg)
+    out: NDArray[np.bool_] = np.logical_and.reduce([checks[name] for name in CONDITIONS])
     return out
 
 
@@ -411,18 +377,11 @@ def _joint_arrays(track: Track, min_confidence: float) -> dict[Joint, Array]:
 def _arm_inputs(
     joints: dict[Joint, Array], arm: str, n: int, up: Array, cfg: GestureConfig
 ) -> tuple[Array, Array, NDArray[np.bool_]] | None:
-    elbow = joints.get(Joint(f"{arm}_elbow"))
-    hand = joints.get(Joint(f"{arm}_hand"))
-    wrist = joints.get(Joint(f"{arm}_wrist"))
-    if hand is None:
-        hand = wrist
-    elif wrist is not None:
-        hand = np.where(np.isnan(hand[:, :1]), wrist, hand)
-    if elbow is None or hand is None:
+    parts = arm_joints(joints, arm, n)
+    if parts is None:
         return None
-    nan = np.full((n, 3), np.nan)
-    shoulder = joints.get(Joint(f"{arm}_shoulder"), nan)
-    feats = arm_features(elbow, hand, shoulder, body_axis_point(joints, n), up)
+    elbow, hand, shoulder = parts
+    feats = arm_features(elbow, hand, shoulder, body_axis_point(joints, n), up, thigh_segments(joints, n))
     return elbow, hand, _static_ok(feats, cfg)
 
 
@@ -454,7 +413,17 @@ def _gesture(
     cfg: GestureConfig,
     up: Array,
     sensor_z: Array,
+    view: _View = "final",
 ) -> PointingGesture:
+    """The gesture of ``hold``; ``positions`` are its frames ``(n_frames, n_joints, 3)``.
+
+    ``view``: ``"final"`` the whole hold; ``"fired"`` the hold as it fired (its frames up to
+    ``fired``, ``end = fired``); ``"holding"`` the hold so far (not final).
+    """
+    times = np.asarray(hold.times, dtype=np.float64)
+    if view == "fired":
+        times = times[times <= hold.fired]
+        positions = positions[: times.size]
     fused = _fuse(positions, cfg.fusion)
     pose = Pose(
         {j: fused[k] for k, j in enumerate(joints) if not np.isnan(fused[k, 0])}, up=up, sensor_z=sensor_z
@@ -471,10 +440,11 @@ def _gesture(
         arm=arm,
         onset=hold.onset,
         fired=hold.fired,
-        end=hold.end,
+        end=hold.fired if view == "fired" else hold.end,
         pose=pose,
-        hold_times=np.asarray(hold.times, dtype=np.float64),
+        hold_times=times,
         forearm_angle=angle,
+        final=view == "final",
     )
 
 
@@ -492,9 +462,13 @@ class GestureRecognizer:
         self.config = replace(base, **changes) if changes else base
 
     def detect_track(
-        self, track: Track, *, up: Array, sensor_z: Array | None = None
+        self, track: Track, *, up: Array, sensor_z: Array | None = None, fired: bool = False
     ) -> list[PointingGesture]:
-        """Every gesture of one person's track, both arms, in onset order."""
+        """Every gesture of one person's track, both arms, in onset order.
+
+        With ``fired``, each gesture also comes as it was when it fired (``final=False``, just
+        before the final one): what :class:`OnlineRecognizer` reports at that moment.
+        """
         cfg = self.config
         u = np.asarray(up, dtype=np.float64)
         u = u / np.linalg.norm(u)
@@ -512,26 +486,32 @@ class GestureRecognizer:
             elbow, hand, ok = inputs
             valid = ~np.isnan(elbow[:, 0]) & ~np.isnan(hand[:, 0])
             machine = _ArmMachine(cfg)
-            holds: list[_Hold] = []
+            events: list[_Event] = []
             t = track.time
             for i in range(n):
                 if valid[i]:
-                    holds += machine.push(float(t[i]), elbow[i], hand[i], bool(ok[i]), i)
+                    events += machine.push(float(t[i]), elbow[i], hand[i], bool(ok[i]), i)
                 else:
-                    holds += machine.gap(float(t[i]))
-            holds += machine.flush()
-            for hold in holds:
-                idx = np.asarray(hold.payloads, dtype=np.int64)
-                gestures.append(_gesture(track.person, arm, hold, track.joints, positions[idx], cfg, u, sz))
-        gestures.sort(key=lambda g: (g.onset, g.arm))
+                    events += machine.gap(float(t[i]))
+            events += machine.flush()
+            for _, hold in (e for e in events if e[0] == "final"):
+                pos = positions[np.asarray(hold.payloads, dtype=np.int64)]
+                gestures.append(_gesture(track.person, arm, hold, track.joints, pos, cfg, u, sz))
+                if fired:
+                    gestures.append(_gesture(track.person, arm, hold, track.joints, pos, cfg, u, sz, "fired"))
+        gestures.sort(key=lambda g: (g.onset, g.arm, g.final))
         return gestures
 
-    def detect(self, stream: SkeletonStream) -> list[PointingGesture]:
-        """Always on: every gesture of every person over the whole stream, in onset order."""
+    def detect(self, stream: SkeletonStream, *, fired: bool = False) -> list[PointingGesture]:
+        """Always on: every gesture of every person over the whole stream, in onset order.
+
+        With ``fired``, each gesture also comes as it was when it fired (``final=False``), just
+        before the final one (see :meth:`detect_track`).
+        """
         out: list[PointingGesture] = []
         for track in stream.tracks:
-            out += self.detect_track(track, up=stream.up, sensor_z=stream.sensor_z)
-        out.sort(key=lambda g: (g.onset, g.person, g.arm))
+            out += self.detect_track(track, up=stream.up, sensor_z=stream.sensor_z, fired=fired)
+        out.sort(key=lambda g: (g.onset, g.person, g.arm, g.final))
         return out
 
     def request(self, stream: SkeletonStream, start: float | None = None) -> PointingGesture | None:
@@ -546,12 +526,23 @@ class GestureRecognizer:
 
 
 class OnlineRecognizer:
-    """Live recognition: feed frames as they arrive, get gestures back when their hold has ended.
+    """Live recognition: feed frames as they arrive, get each gesture when it fires and when it is final.
 
-    ``update(time, person, pose)`` returns the gestures that became final at this frame (a gesture is
-    final ``merge_gap`` seconds after its hold ends, when it can no longer be merged with a resumed
-    hold). :meth:`active` tells who is holding a gesture right now; :meth:`flush` ends everything.
-    Gives the same gestures as :meth:`GestureRecognizer.detect` on the recorded stream.
+    Every gesture is reported twice, by :meth:`update_events` (and :meth:`update_frame_events`):
+
+    * when it **fires**, at the frame its hold reaches ``hold_time`` (the paper's trigger: the
+      moment a robot should answer), as a :class:`PointingGesture` with ``final=False``, fused over
+      the hold so far, ``end == fired``;
+    * when it is **final**, once its hold has ended and no later hold can continue it (see
+      :class:`GestureRecognizer`: a hold resuming the same pointing within ``merge_gap`` is the
+      same gesture), with ``final=True``, fused over the whole hold. That is typically
+      ``max(max_gap, hold_time)`` after the hold's last good frame when the arm drops, and at most
+      ``merge_gap + hold_time`` after it.
+
+    :meth:`update` and :meth:`update_frame` return only the final gestures (the same gestures, with
+    the same onsets, ends and poses, as :meth:`GestureRecognizer.detect` on the recorded stream);
+    :meth:`holding` gives the holds in progress, :meth:`active` who is holding, :meth:`flush` ends
+    everything (final gestures).
     """
 
     def __init__(
@@ -568,8 +559,12 @@ class OnlineRecognizer:
         self._machines: dict[tuple[str, str], _ArmMachine] = {}
         self._last: dict[str, float] = {}
 
-    def update(self, time: float, person: str, pose: Pose) -> list[PointingGesture]:
-        """Process one person's pose at ``time`` (seconds, increasing per person)."""
+    def update_events(self, time: float, person: str, pose: Pose) -> list[PointingGesture]:
+        """Process one person's pose at ``time`` (seconds, increasing per person).
+
+        Returns what happened at this frame, in order: the gestures that became final (``final``
+        True), then those that fired (``final`` False). See the class docstring.
+        """
         t = float(time)
         person = str(person)
         if person in self._last and t <= self._last[person]:
@@ -584,48 +579,58 @@ class OnlineRecognizer:
             machine = self._machines.setdefault((person, arm), _ArmMachine(cfg))
             inputs = _arm_inputs(joints, arm, 1, self.up, cfg)
             if inputs is None:
-                holds = machine.gap(t)
+                events = machine.gap(t)
             else:
                 elbow, hand, ok = inputs
-                holds = machine.push(t, elbow[0], hand[0], bool(ok[0]), pose)
-            out += [self._finish(person, arm, h) for h in holds]
+                events = machine.push(t, elbow[0], hand[0], bool(ok[0]), pose)
+            out += [self._finish(person, arm, h, kind) for kind, h in events]
+        out.sort(key=lambda g: not g.final)
+        return out
+
+    def update(self, time: float, person: str, pose: Pose) -> list[PointingGesture]:
+        """:meth:`update_events`, final gestures only."""
+        return [g for g in self.update_events(time, person, pose) if g.final]
+
+    def update_frame_events(self, time: float, people: dict[str, Pose]) -> list[PointingGesture]:
+        """:meth:`update_events` for everyone in one frame; people tracked before but absent now are
+        gaps (final gestures first, then the ones that fired)."""
+        out: list[PointingGesture] = []
+        for person, pose in people.items():
+            out += self.update_events(time, person, pose)
+        for (person, arm), machine in self._machines.items():
+            if person not in people:
+                out += [self._finish(person, arm, h, kind) for kind, h in machine.gap(float(time))]
+        out.sort(key=lambda g: not g.final)
         return out
 
     def update_frame(self, time: float, people: dict[str, Pose]) -> list[PointingGesture]:
-        """:meth:`update` for everyone in one frame; people tracked before but absent now are gaps."""
-        out: list[PointingGesture] = []
-        for person, pose in people.items():
-            out += self.update(time, person, pose)
-        for (person, arm), machine in self._machines.items():
-            if person not in people:
-                out += [self._finish(person, arm, h) for h in machine.gap(float(time))]
-        return out
+        """:meth:`update_frame_events`, final gestures only."""
+        return [g for g in self.update_frame_events(time, people) if g.final]
 
     def active(self) -> list[tuple[str, str, float]]:
         """``(person, arm, onset)`` of every hold in progress."""
         return [(p, a, m.hold.onset) for (p, a), m in self._machines.items() if m.hold is not None]
 
     def holding(self, person: str | None = None) -> list[PointingGesture]:
-        """The gestures being held right now, fused over the hold so far (``person`` or everyone).
+        """The gestures being held right now (``person`` or everyone), fused over the hold so far.
 
-        :meth:`update` returns a gesture once it is final (``merge_gap`` after its hold ends): right
-        for recordings, late for a robot, which should answer when the hold is established (the
-        paper's trigger); this gives the holds in progress for that. ``onset`` identifies a hold.
+        ``final`` is False and ``end`` is the hold's last good frame so far; ``onset`` identifies a
+        hold. :meth:`update_events` reports the moment each one fired.
         """
         return [
-            self._finish(p, a, m.hold)
+            self._finish(p, a, m.hold, "holding")
             for (p, a), m in self._machines.items()
             if m.hold is not None and (person is None or p == person)
         ]
 
     def flush(self) -> list[PointingGesture]:
-        """End every hold (the stream is over) and return the gestures not yet returned."""
+        """End every hold (the stream is over) and return the gestures not yet final (now final)."""
         out: list[PointingGesture] = []
         for (person, arm), machine in self._machines.items():
-            out += [self._finish(person, arm, h) for h in machine.flush()]
+            out += [self._finish(person, arm, h) for _, h in machine.flush()]
         return out
 
-    def _finish(self, person: str, arm: str, hold: _Hold) -> PointingGesture:
+    def _finish(self, person: str, arm: str, hold: _Hold, view: _View = "final") -> PointingGesture:
         poses: list[Pose] = hold.payloads
         joints = sorted({j for p in poses for j in p.joints}, key=lambda j: j.value)
         pos = np.full((len(poses), len(joints), 3), np.nan)
@@ -633,13 +638,14 @@ class OnlineRecognizer:
             for k, j in enumerate(joints):
                 if j in p.joints:
                     pos[i, k] = p.joints[j]
-        return _gesture(person, arm, hold, joints, pos, self.config, self.up, self.sensor_z)
+        return _gesture(person, arm, hold, joints, pos, self.config, self.up, self.sensor_z, view)
 
 
 def run_online(
-    recognizer: OnlineRecognizer, frames: Iterable[tuple[float, str, Pose]]
+    recognizer: OnlineRecognizer, frames: Iterable[tuple[float, str, Pose]], *, fired: bool = False
 ) -> Iterator[PointingGesture]:
-    """Feed ``(time, person, pose)`` samples to ``recognizer`` and yield gestures as they become final."""
+    """Feed ``(time, person, pose)`` samples to ``recognizer`` and yield gestures as they become final
+    (with ``fired``, also as they fire: :meth:`OnlineRecognizer.update_events`)."""
     for t, person, pose in frames:
-        yield from recognizer.update(t, person, pose)
+        yield from (recognizer.update_events if fired else recognizer.update)(t, person, pose)
     yield from recognizer.flush()
