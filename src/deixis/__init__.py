@@ -1,4 +1,4 @@
-"""deixis: which object is a person pointing at, and when can't we tell?
+"""deixis: which object a person is pointing at, and when we can't tell.
 
 An implementation of Cosgun, Trevor and Christensen, "Did you Mean this Object?: Detecting Ambiguity in
 Pointing Gesture Targets" (2015), on today's sensors. The package's rooms follow the paper:

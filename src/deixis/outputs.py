@@ -181,8 +181,10 @@ def _written_before(folder: Path) -> set[str]:
 
 
 def _replaceable(folder: Path, names: Callable[[str], bool] | None) -> list[str]:
-    """The entries of an existing ``folder`` that forbid replacing it (empty: it may be replaced):
-    those that are neither listed in its :data:`MARKER` (deixis wrote them) nor accepted by ``names``."""
+    """The entries of an existing ``folder`` that forbid replacing it (empty: it may be replaced).
+
+    Those that are neither listed in its :data:`MARKER` (deixis wrote them) nor accepted by ``names``.
+    """
     entries = [name for name in _entries(folder) if name != MARKER]
     ours = _written_before(folder)
     return [name for name in entries if name not in ours and (names is None or not names(name))]

@@ -303,6 +303,7 @@ class TrialsDataset:
     # -- shape -----------------------------------------------------------------------------------
     @property
     def n_rows(self) -> int:
+        """The number of rows (samples; a trial has one or more)."""
         return int(self.subject.shape[0])
 
     @property
@@ -313,6 +314,7 @@ class TrialsDataset:
 
     @property
     def up(self) -> NDArray[np.float64]:
+        """The up direction ``(3,)`` of the dataset's frame, from ``meta.json``."""
         return np.asarray(self.meta.up, dtype=np.float64)
 
     @property
@@ -346,6 +348,7 @@ class TrialsDataset:
 
     @property
     def n_trials(self) -> int:
+        """The number of trials (see :meth:`trial_starts`)."""
         return int(self.trial_starts().size)
 
     @property

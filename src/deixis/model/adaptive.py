@@ -157,6 +157,7 @@ class AdaptiveErrorModel(ErrorModel):
 
     @property
     def adapts(self) -> bool:
+        """True: the model learns the person at hand from labelled gestures (:meth:`update`)."""
         return True
 
     # -- fitting -------------------------------------------------------------------------------------
@@ -326,6 +327,7 @@ class AdaptiveErrorModel(ErrorModel):
 
     # -- persistence ---------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form (module docstring): hyper-parameters, population and person state, in radians."""
         self._check_fitted()
         return {
             **self._header(),
@@ -352,8 +354,10 @@ class AdaptiveErrorModel(ErrorModel):
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "model") -> Self:
-        """Inverse of :meth:`to_dict` (the person state included); a malformed ``data`` is a
-        :class:`DataFormatError` naming the field (``source`` names the file)."""
+        """Inverse of :meth:`to_dict` (the person state included).
+
+        A malformed ``data`` is a :class:`DataFormatError` naming the field (``source`` names the file).
+        """
         f = ModelFields(data, source)
         f.check_units("radians")
         model = cls(

@@ -157,6 +157,7 @@ class AngularErrorModel(ErrorModel):
 
     @property
     def rays(self) -> tuple[str, ...]:
+        """The one ray, by its canonical name."""
         return (RaySpec.parse(self.ray).name,)
 
     def fit(
@@ -357,6 +358,7 @@ class AngularErrorModel(ErrorModel):
 
     # -- persistence -----------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form (module docstring): hyper-parameters, and the learned statistics in degrees."""
         self._check_fitted()
         return {
             **self._header(),
@@ -377,8 +379,10 @@ class AngularErrorModel(ErrorModel):
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "model") -> Self:
-        """Inverse of :meth:`to_dict`; a malformed ``data`` is a :class:`DataFormatError` naming the
-        field (``source`` names the file)."""
+        """Inverse of :meth:`to_dict`.
+
+        A malformed ``data`` is a :class:`DataFormatError` naming the field (``source`` names the file).
+        """
         f = ModelFields(data, source)
         f.check_units("degrees")
         per_target = f.child("per_target", {})

@@ -75,8 +75,10 @@ class PointingModel(Protocol):
         ...
 
     def update(self, pose: Pose, target: ArrayLike, *, arm: str = "right") -> bool:
-        """Learn from one labelled gesture (``pose`` pointed at ``target`` ``(3,)``); False when the
-        model does not learn, or the gesture cannot teach it (a failed gesture)."""
+        """Learn from one labelled gesture (``pose`` pointed at ``target`` ``(3,)``).
+
+        Returns False when the model does not learn, or the gesture cannot teach it (a failed gesture).
+        """
         ...
 
     def to_dict(self) -> dict[str, Any]:
@@ -111,8 +113,10 @@ class _Fixed:
 
 
 class ErrorModel:
-    """Base of the estimator family (module docstring). Subclasses define ``kind``, ``rays``, ``fit``,
-    ``distances_batch``, ``to_dict`` and ``from_dict``."""
+    """Base of the estimator family (module docstring).
+
+    Subclasses define ``kind``, ``rays``, ``fit``, ``distances_batch``, ``to_dict`` and ``from_dict``.
+    """
 
     #: The ``"kind"`` of this class's files.
     kind: ClassVar[str] = ""
@@ -174,8 +178,10 @@ class ErrorModel:
         return 2 * len(self.rays)
 
     def required_joints(self, arm: str = "right") -> frozenset[Joint]:
-        """The joints a posture must have for this model, pointing with ``arm`` (its rays' ends, and
-        what else it reads, such as the shoulders of a body frame)."""
+        """The joints a posture must have for this model, pointing with ``arm``.
+
+        Its rays' ends, and what else it reads, such as the shoulders of a body frame.
+        """
         return ray_joints(self.rays, arm)
 
     # -- learning and scoring -------------------------------------------------------------------------

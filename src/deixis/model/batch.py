@@ -307,8 +307,10 @@ def ray_tuple(rays: object) -> tuple[str, ...]:
 def check_ray_params(
     what: str, rays: Sequence[str], degree: object, max_degree: int, shrinkage: object
 ) -> None:
-    """Validate what the multi-ray models share: at least one ray, all distinct, an integer degree in
-    ``0..max_degree`` and a shrinkage in [0, 1]. ``what`` names the model in the message."""
+    """Validate what the multi-ray models share; ``what`` names the model in the message.
+
+    At least one ray, all distinct, an integer degree in ``0..max_degree`` and a shrinkage in [0, 1].
+    """
     if isinstance(rays, str) or not isinstance(rays, Sequence):
         raise InputError(f"{what} takes a sequence of ray names, got {rays!r}")
     if not rays:

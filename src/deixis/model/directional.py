@@ -129,6 +129,7 @@ class DirectionalErrorModel(ErrorModel):
 
     @property
     def rays(self) -> tuple[str, ...]:
+        """The one ray, by its canonical name."""
         return (RaySpec.parse(self.ray).name,)
 
     def required_joints(self, arm: str = "right") -> frozenset[Joint]:
@@ -221,6 +222,7 @@ class DirectionalErrorModel(ErrorModel):
 
     # -- persistence ---------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form (module docstring): hyper-parameters, and the learned mean and spread, in radians."""
         self._check_fitted()
         return {
             **self._header(),
@@ -244,8 +246,10 @@ class DirectionalErrorModel(ErrorModel):
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "model") -> Self:
-        """Inverse of :meth:`to_dict`; a malformed ``data`` is a :class:`DataFormatError` naming the
-        field (``source`` names the file)."""
+        """Inverse of :meth:`to_dict`.
+
+        A malformed ``data`` is a :class:`DataFormatError` naming the field (``source`` names the file).
+        """
         f = ModelFields(data, source)
         f.check_units("radians")
         model = cls(

@@ -30,8 +30,11 @@ def _shown(value: Any) -> str:
 
 
 class ModelFields:
-    """Typed reads of a model file's fields: every failure is one :class:`DataFormatError` that starts
-    with ``source`` (the file) and names the field (``per_target.T1.std_deg``)."""
+    """Typed reads of a model file's fields.
+
+    Every failure is one :class:`DataFormatError` that starts with ``source`` (the file) and names the field
+    (``per_target.T1.std_deg``).
+    """
 
     def __init__(self, data: Any, source: str, *, prefix: str = "") -> None:
         if not isinstance(data, Mapping):
@@ -50,6 +53,7 @@ class ModelFields:
         return DataFormatError(f"{self.source}: field {self.prefix + key!r}: expected {expected}, {got}")
 
     def get(self, key: str, default: Any = _MISSING, *, expected: str = "a value") -> Any:
+        """The raw value of field ``key``, or ``default`` when it is missing (without one: the error)."""
         if key in self.data:
             return self.data[key]
         if default is _MISSING:
@@ -63,18 +67,21 @@ class ModelFields:
             raise self.error("units", repr(units), value)
 
     def text(self, key: str, default: Any = _MISSING) -> str:
+        """A text field."""
         value = self.get(key, default, expected="text")
         if not isinstance(value, str):
             raise self.error(key, "text", value)
         return value
 
     def flag(self, key: str, default: Any = _MISSING) -> bool:
+        """A ``true``/``false`` field (not a number)."""
         value = self.get(key, default, expected="true or false")
         if not isinstance(value, bool):
             raise self.error(key, "true or false", value)
         return value
 
     def integer(self, key: str, default: Any = _MISSING, *, lo: int = 0, hi: int = 2**53) -> int:
+        """An integer in ``[lo, hi]`` (not a boolean, not a float)."""
         expected = f"an integer in {lo}..{hi}"
         value = self.get(key, default, expected=expected)
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
@@ -137,8 +144,11 @@ class ModelFields:
     def covariance(
         self, key: str, size: int, default: Any = _MISSING, *, bound: float = 1e6, tolerance: float = 0.0
     ) -> NDArray[np.float64]:
-        """A symmetric ``size x size`` matrix whose eigenvalues are positive (above ``-tolerance``
-        times the largest, for the state of a filter that may have become nearly singular)."""
+        """A symmetric ``size x size`` matrix whose eigenvalues are positive.
+
+        Positive here means above ``-tolerance`` times the largest, for the state of a filter that may have
+        become nearly singular.
+        """
         out = self.array(key, (size, size), default, bound=bound)
         expected = f"a symmetric positive definite {size} x {size} matrix"
         if not np.allclose(out, out.T, rtol=1e-9, atol=1e-15):
@@ -159,12 +169,14 @@ class ModelFields:
         return out
 
     def rays(self, key: str) -> list[str]:
+        """A non-empty list of ray names (text)."""
         value = self.get(key, expected="a list of ray names")
         if not isinstance(value, list) or not value or not all(isinstance(r, str) for r in value):
             raise self.error(key, "a non-empty list of ray names", value)
         return list(value)
 
     def strings(self, key: str, default: Any = _MISSING) -> list[str]:
+        """A list of text."""
         value = self.get(key, default, expected="a list of text")
         if not isinstance(value, list) or not all(isinstance(r, str) for r in value):
             raise self.error(key, "a list of text", value)
@@ -176,6 +188,7 @@ class ModelFields:
         return ModelFields(value, self.source, prefix=f"{self.prefix}{key}.")
 
     def names(self) -> list[str]:
+        """The field names, as text."""
         return [str(k) for k in self.data]
 
     def params(self, check: Callable[[], None]) -> None:

@@ -197,6 +197,7 @@ class FusedErrorModel(ErrorModel):
 
     # -- persistence ---------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form (module docstring): hyper-parameters, the learned mean and covariance (radians)."""
         self._check_fitted()
         return {
             **self._header(),
@@ -216,8 +217,10 @@ class FusedErrorModel(ErrorModel):
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "model") -> Self:
-        """Inverse of :meth:`to_dict`; a malformed ``data`` is a :class:`DataFormatError` naming the
-        field (``source`` names the file)."""
+        """Inverse of :meth:`to_dict`.
+
+        A malformed ``data`` is a :class:`DataFormatError` naming the field (``source`` names the file).
+        """
         f = ModelFields(data, source)
         f.check_units("radians")
         model = cls(

@@ -91,6 +91,7 @@ class ResolverConfig:
 
     @property
     def none_d(self) -> float:
+        """The distance of the "none" hypothesis: ``none_distance``, else ``d_thresh``."""
         return self.d_thresh if self.none_distance is None else float(self.none_distance)
 
 
@@ -129,6 +130,8 @@ class Resolution:
         return tuple(c.id for c in self.candidates if c.distance <= cfg.d_thresh)
 
     def to_dict(self) -> dict[str, Any]:
+        """The ``--json`` form: decision, candidates (non-finite distances as null), question, ray, config."""
+
         def num(x: float) -> float | None:
             return None if not np.isfinite(x) else round(float(x), 6)
 
@@ -252,7 +255,7 @@ def resolve(
     config: ResolverConfig = ResolverConfig(),
     ask: bool = True,
 ) -> Resolution:
-    """Which of ``candidates`` does ``pose`` point at? (paper Sec. 5)
+    """Decide which of ``candidates`` ``pose`` points at: none, unique or ambiguous (paper Sec. 5).
 
     ``arm`` defaults to :meth:`Pose.pointing_arm`. Raises :class:`GeometryError` when every candidate
     is behind the hand (the person points away from all of them; a caller that prefers "none" there

@@ -1,4 +1,4 @@
-"""Clarification questions: "Did you mean the cup on the left or the bowl on the right?"
+"""Clarification questions ("Did you mean the cup on the left or the bowl on the right?").
 
 Candidates are named as the *person* sees them: by label when they have one, and by a spatial relation
 in the person's own frame (their left/right, nearer/farther from them), computed from the pose: the
@@ -31,8 +31,10 @@ def _viewpoint(pose: Pose, arm: str) -> np.ndarray:
 def describe_candidates(
     labels: Sequence[str | None], positions: ArrayLike, pose: Pose, arm: str
 ) -> tuple[list[str], list[int]]:
-    """Phrases naming each candidate (``"the cup on the left"``), aligned with the input, and the order
-    in which to say them (left to right, or nearer first)."""
+    """Phrases naming each candidate (``"the cup on the left"``), aligned with the input, and their order.
+
+    The order is the one in which to say them (left to right, or nearer first).
+    """
     pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     n = pos.shape[0]
     if n != len(labels):

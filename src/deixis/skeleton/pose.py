@@ -132,12 +132,12 @@ class Pose:
         return max(score, key=lambda arm: score[arm])
 
     def translated(self, offset: ArrayLike) -> Pose:
-        """This pose moved by ``offset``."""
+        """A copy of this pose moved by ``offset``."""
         off = as_points(offset, "offset")
         return Pose({j: p + off for j, p in self.joints.items()}, up=self.up, sensor_z=self.sensor_z)
 
     def transformed(self, rotation: ArrayLike, translation: ArrayLike) -> Pose:
-        """This pose under the rigid motion ``p -> rotation @ p + translation`` (up rotates too)."""
+        """A copy of this pose under the rigid motion ``p -> rotation @ p + translation`` (up rotates too)."""
         rot = np.asarray(rotation, dtype=np.float64)
         t = as_points(translation, "translation")
         return Pose(

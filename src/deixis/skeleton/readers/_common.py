@@ -48,8 +48,9 @@ def check_values(
     rows: Sequence[int] | NDArray[np.int64],
     what: str = "row",
 ) -> None:
-    """Refuse times beyond :data:`~deixis.skeleton.stream.MAX_TIME` and coordinates beyond
-    :data:`~deixis.geometry.rays.MAX_COORDINATE`, naming ``source``, the ``what`` number and the joint.
+    """Refuse times and coordinates beyond their bounds, naming ``source``, the ``what`` number and the joint.
+
+    The bounds are :data:`~deixis.skeleton.stream.MAX_TIME` and :data:`~deixis.geometry.rays.MAX_COORDINATE`.
 
     ``positions`` has shape ``(n_rows, n_joints, 3)``; NaN (not tracked) is allowed, infinity is not.
     """

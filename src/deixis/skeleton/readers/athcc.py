@@ -128,8 +128,10 @@ class AthccEndpoints:
 
 # -- CSV cells ----------------------------------------------------------------------------------------
 class _Table:
-    """A CSV file: its header (stripped) and its data rows with their line numbers, each row checked to
-    be as wide as the header."""
+    """A CSV file: its header (stripped) and its data rows with their line numbers.
+
+    Each row is checked to be as wide as the header.
+    """
 
     def __init__(self, path: Path, *, need_rows: bool = True) -> None:
         self.path = path

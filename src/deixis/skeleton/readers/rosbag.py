@@ -302,8 +302,10 @@ def _describe(err: BaseException) -> str:
 
 
 def _field(obj: Any, path: str, where: str, kind: type | tuple[type, ...]) -> Any:
-    """``obj.a.b.c`` for ``path="a.b.c"``, of type ``kind``: the bag's own message definition could
-    name its fields otherwise."""
+    """``obj.a.b.c`` for ``path="a.b.c"``, of type ``kind``.
+
+    Checked: the bag's own message definition could name its fields otherwise.
+    """
     value = obj
     for name in path.split("."):
         value = getattr(value, name, _MISSING)
