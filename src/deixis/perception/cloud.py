@@ -142,8 +142,11 @@ MAX_IMAGE_PIXELS = 100_000_000
 
 
 def _png_header(data: bytes, path: Path, what: str) -> tuple[int, int, int, int]:
-    """Check a PNG's chunk structure and CRCs without decoding it; its ``(width, height, bit depth,
-    colour type)``. A damaged file is refused here, before OpenCV (whose libpng would print to stderr)."""
+    """Check a PNG's chunk structure and CRCs without decoding it.
+
+    Returns its ``(width, height, bit depth, colour type)``. A damaged file is refused here, before OpenCV
+    (whose libpng would print to stderr).
+    """
     pos, header = len(_PNG_SIGNATURE), None
     while pos + 12 <= len(data):
         length = int.from_bytes(data[pos : pos + 4], "big")

@@ -34,8 +34,11 @@ __all__ = ["GroundTruthTarget", "detect_corners", "local_plane", "refine_corners
 
 @dataclass(frozen=True)
 class GroundTruthTarget:
-    """One measured target: sub-pixel ``pixel`` ``(u, v)``, 3D ``point`` (camera frame, metres), the
-    ``plane`` it lies on and how many depth points supported that plane."""
+    """One measured target: its pixel, its 3D point and the plane it lies on.
+
+    Sub-pixel ``pixel`` ``(u, v)``, 3D ``point`` (camera frame, metres), the ``plane`` it lies on and how many
+    depth points supported that plane.
+    """
 
     pixel: tuple[float, float]
     point: tuple[float, float, float]
@@ -84,8 +87,10 @@ def detect_corners(
     mask: ArrayLike | None = None,
     window: int = 5,
 ) -> NDArray[np.float64]:
-    """Harris corners (OpenCV ``goodFeaturesToTrack(useHarrisDetector=True)``), refined to sub-pixel
-    accuracy; ``(n, 2)`` pixels ``(u, v)``, strongest first. ``mask`` (h, w) limits the search."""
+    """Harris corners, refined to sub-pixel accuracy: ``(n, 2)`` pixels ``(u, v)``, strongest first.
+
+    OpenCV's ``goodFeaturesToTrack(useHarrisDetector=True)``; ``mask`` (h, w) limits the search.
+    """
     import cv2
 
     gray = _gray(image)
@@ -118,8 +123,10 @@ def local_plane(
     exclude: int = 0,
     rng: np.random.Generator | int | None = None,
 ) -> tuple[Plane, int]:
-    """The plane under ``pixel`` from the organized ``cloud`` ``(h, w, 3)``: RANSAC over the valid points
-    of the ``(2 radius + 1)``-pixel window around it, then least squares on the inliers.
+    """The plane under ``pixel`` from the organized ``cloud`` ``(h, w, 3)``.
+
+    RANSAC over the valid points of the ``(2 radius + 1)``-pixel window around it, then least squares on the
+    inliers.
 
     ``exclude`` > 0 leaves out a central square of that half-size (e.g. a raised marker). Returns
     ``(plane, n_inliers)``; raises :class:`GeometryError` when the window holds no plane.

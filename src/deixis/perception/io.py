@@ -242,8 +242,10 @@ def _colors(channels: Sequence[NDArray[Any]], path: str, what: str = "point") ->
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], chunks: list[bytes]) -> None:
-    """Deprecated alias of :func:`deixis.outputs.write_bytes`, kept while ``analysis/separation.py``
-    (another engineer's file) still calls it; new code calls :func:`deixis.outputs.write_bytes`."""
+    """Deprecated alias of :func:`deixis.outputs.write_bytes`, which new code calls.
+
+    Kept while ``analysis/separation.py`` (another engineer's file) still calls it.
+    """
     write_bytes(path, chunks)
 
 
@@ -388,9 +390,10 @@ def write_ply(
     encoding: Encoding = "binary",
     fields: Mapping[str, ArrayLike] | None = None,
 ) -> None:
-    """Write points ``(n_points, 3)`` or ``(height, width, 3)`` (float32), optional RGB colours and
-    extra per-point numeric ``fields`` (int32 or float32). ``encoding="binary"`` writes
-    ``binary_little_endian``.
+    """Write points ``(n_points, 3)`` or ``(height, width, 3)`` (float32) to a PLY file.
+
+    Optional RGB colours and extra per-point numeric ``fields`` (int32 or float32). ``encoding="binary"``
+    writes ``binary_little_endian``.
     """
     pts, col, shape = _flatten(points, colors)
     extra = _check_fields(fields, pts.shape[0])

@@ -42,9 +42,11 @@ _ORDERED = {"contract", "nsz", "arcp"}
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
 def _cloud_row(drow, fi, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa):  # type: ignore[no-untyped-def]
-    """One image row: float64 camera coordinates into ``xb``, ``yb``, ``zb`` (NaN where invalid) and
-    their float32 roundings into the rows of ``soa`` (3, width); ``fi = i - cy``. Returns the valid
-    count. Branch-free, so it vectorizes."""
+    """One image row: float64 camera coordinates into ``xb``, ``yb``, ``zb`` (NaN where invalid).
+
+    Their float32 roundings go into the rows of ``soa`` (3, width); ``fi = i - cy``. Returns the valid count.
+    Branch-free, so it vectorizes.
+    """
     nan = np.nan
     n_valid = 0
     for j in range(drow.shape[0]):
@@ -67,8 +69,10 @@ def _cloud_row(drow, fi, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
 def _interleave_row(soa, orow):  # type: ignore[no-untyped-def]
-    """``orow`` (3 * width,) = the columns of ``soa`` (3, width) one after another (a plain loop: the
-    vectorizer turns a strided store of computed values into slow scatters, not this copy)."""
+    """``orow`` (3 * width,) = the columns of ``soa`` (3, width) one after another.
+
+    A plain loop: the vectorizer turns a strided store of computed values into slow scatters, not this copy.
+    """
     for j in range(soa.shape[1]):
         orow[3 * j] = soa[0, j]
         orow[3 * j + 1] = soa[1, j]
@@ -97,10 +101,12 @@ def depth_to_cloud(depth, scale, fx, fy, cx, cy, min_depth, max_depth, out):  # 
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
 def _moments_row(xb, yb, zb, plane, threshold, ref, inlier, acc):  # type: ignore[no-untyped-def]
-    """Add the row's points within ``threshold`` of ``plane`` to the running moments ``acc`` (10,)
-    about ``ref`` (see :func:`plane_moments`), in pixel order. Vectorized: the inlier test and the
-    points about ``ref``, written over ``xb``, ``yb``, ``zb``; sequential: the sums. ``inlier`` is
-    scratch (width,)."""
+    """Add the row's points within ``threshold`` of ``plane`` to the running moments ``acc`` (10,).
+
+    The moments are about ``ref`` (see :func:`plane_moments`), in pixel order. Vectorized: the inlier test and
+    the points about ``ref``, written over ``xb``, ``yb``, ``zb``; sequential: the sums. ``inlier`` is scratch
+    (width,).
+    """
     n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
     r0, r1, r2 = ref[0], ref[1], ref[2]
     w = xb.shape[0]
@@ -138,8 +144,11 @@ def _moments_row(xb, yb, zb, plane, threshold, ref, inlier, acc):  # type: ignor
 def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
     depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments
 ):
-    """:func:`depth_to_cloud` and the plane moments of :func:`plane_moments` (of the float64 points,
-    before their rounding to float32) in one sweep: the tracked-plane fast path."""
+    """:func:`depth_to_cloud` and the plane moments of :func:`plane_moments` in one sweep.
+
+    The tracked-plane fast path; the moments are those of the float64 points, before their rounding to
+    float32.
+    """
     h, w = depth.shape
     inv_fx = 1.0 / fx
     inv_fy = 1.0 / fy
@@ -164,9 +173,11 @@ def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def plane_moments(points, plane, threshold, ref, moments):  # type: ignore[no-untyped-def]
-    """Accumulate, over points within ``threshold`` of ``plane``, the count and first and second moments
-    about ``ref``: ``moments = [n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz, n_valid]`` (float64), the
-    last entry counting every valid (non-NaN) point. Returns the inlier count."""
+    """Accumulate the count and moments about ``ref`` of the points within ``threshold`` of ``plane``.
+
+    ``moments = [n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz, n_valid]`` (float64): the count, the first and
+    second moments, and last the count of every valid (non-NaN) point. Returns the inlier count.
+    """
     n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
     r0, r1, r2 = ref[0], ref[1], ref[2]
     c = 0.0
@@ -494,10 +505,11 @@ def merge_runs(  # type: ignore[no-untyped-def]
     hi,
     bbox,
 ):
-    """Second pass, over runs only: number the components ``0..n-1`` (``run_comp[r]``) and merge the
-    runs' statistics into per-component ``counts`` (and ``counts_low``, the pixels that entered the
-    sums and in-plane bounds; see :func:`label_runs`), ``sums``, bounds ``lo``/``hi`` of ``(u, v, h)``
-    and pixel ``bbox = (u_min, v_min, u_max, v_max)`` (inclusive).
+    """Second pass, over runs only: number the components and merge the runs' statistics into them.
+
+    Components are numbered ``0..n-1`` (``run_comp[r]``); the statistics go into per-component ``counts`` (and
+    ``counts_low``, the pixels that entered the sums and in-plane bounds; see :func:`label_runs`), ``sums``,
+    bounds ``lo``/``hi`` of ``(u, v, h)`` and pixel ``bbox = (u_min, v_min, u_max, v_max)`` (inclusive).
 
     Runs are visited in increasing order; since ``parent[r] <= r``, ``parent[r]`` already points at
     its final root then, so one indirection finds the root, and roots are numbered before their
@@ -553,9 +565,11 @@ def merge_runs(  # type: ignore[no-untyped-def]
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def gather_runs(points, n_runs, run_comp, run_start, run_len, remap, offsets, out_points, out_index):  # type: ignore[no-untyped-def]
-    """Copy the points of kept components grouped by object: component ``c`` goes to object
-    ``remap[c]`` (``-1``: dropped), filling ``out_points[offsets[o]:offsets[o + 1]]`` in pixel order
-    and ``out_index`` with the flat pixel indices."""
+    """Copy the points of kept components grouped by object.
+
+    Component ``c`` goes to object ``remap[c]`` (``-1``: dropped), filling
+    ``out_points[offsets[o]:offsets[o + 1]]`` in pixel order and ``out_index`` with the flat pixel indices.
+    """
     fill = offsets[:-1].copy()
     for r in range(n_runs):
         o = remap[run_comp[r]]

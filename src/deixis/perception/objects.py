@@ -59,9 +59,12 @@ def plane_frame(plane: Plane | None) -> tuple[NDArray[np.float64], NDArray[np.fl
 
 @dataclass(frozen=True)
 class SceneObject:
-    """One object: its ``points`` ``(n_points, 3)`` (camera frame, metres), centroid, extent
-    ``(width, depth, height)`` (see the module docstring), ``height`` of its top above the plane, and
-    pixel ``bbox`` ``(u_min, v_min, u_max, v_max)`` inclusive (None for unorganized clouds)."""
+    """One object: its points, centroid, extent, height and pixel box.
+
+    ``points`` ``(n_points, 3)`` (camera frame, metres), centroid, extent ``(width, depth, height)`` (see the
+    module docstring), ``height`` of its top above the plane, and pixel ``bbox``
+    ``(u_min, v_min, u_max, v_max)`` inclusive (None for unorganized clouds).
+    """
 
     id: str
     points: NDArray[np.float32]
@@ -73,9 +76,11 @@ class SceneObject:
 
     @property
     def n_points(self) -> int:
+        """The number of points."""
         return int(self.points.shape[0])
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form without the points: centroid, extent and height in metres (5 decimals), bbox."""
         return {
             "id": self.id,
             "label": self.label,
@@ -99,6 +104,8 @@ class RejectedSegment:
     reason: str
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form: centroid, extent, height in metres (4 decimals; non-finite: null), bbox, reason."""
+
         def num(v: float) -> float | None:
             return round(v, 4) if np.isfinite(v) else None
 
@@ -256,6 +263,7 @@ class Scene:
 
     @property
     def ids(self) -> tuple[str, ...]:
+        """The objects' ids, in order."""
         return tuple(o.id for o in self.objects)
 
     @property

@@ -1,5 +1,8 @@
-"""Overlay images of a segmented scene: plane points tinted, objects coloured and boxed with their ids,
-rejected segments outlined in grey with the reason."""
+"""Overlay images of a segmented scene.
+
+Plane points tinted, objects coloured and boxed with their ids, rejected segments outlined in grey with the
+reason.
+"""
 
 from __future__ import annotations
 

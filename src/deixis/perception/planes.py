@@ -86,8 +86,11 @@ class RansacConfig:
 
 @dataclass(frozen=True)
 class PlaneFit:
-    """A fitted plane: ``plane`` (normal towards the camera), ``n_inliers`` within the threshold,
-    ``n_valid`` valid points seen, ``rms`` of inlier distances (metres) and whether it was ``tracked``."""
+    """A fitted plane, with its support and how well it fits.
+
+    ``plane`` (normal towards the camera), ``n_inliers`` within the threshold, ``n_valid`` valid points seen,
+    ``rms`` of inlier distances (metres) and whether it was ``tracked``.
+    """
 
     plane: Plane
     n_inliers: int
@@ -97,6 +100,7 @@ class PlaneFit:
 
     @property
     def inlier_fraction(self) -> float:
+        """``n_inliers / n_valid`` (0 when no point was valid)."""
         return self.n_inliers / self.n_valid if self.n_valid else 0.0
 
 
@@ -117,8 +121,9 @@ def _oriented(normal: NDArray[np.float64], offset: float) -> Plane:
 
 
 def plane_from_moments(moments: NDArray[np.float64], ref: NDArray[np.float64]) -> tuple[Plane, float]:
-    """Least-squares plane (and rms distance) from ``[n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz]``
-    accumulated about ``ref``.
+    """Least-squares plane (and rms distance) from moments accumulated about ``ref``.
+
+    The moments are ``[n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz]``.
 
     Runs once per tracked frame, after the kernels have swept the caches: the covariance is built from
     Python floats (the same IEEE operations as the array expression ``S / n - outer(mean, mean)``) so
@@ -298,9 +303,11 @@ class PlaneTracker:
     def update_from_moments(
         self, points: ArrayLike, moments: NDArray[np.float64], ref: NDArray[np.float64]
     ) -> PlaneFit:
-        """Like :meth:`update`, given the inlier ``moments`` of the current plane (accumulated about
-        ``ref``, see :func:`deixis.perception.kernels.plane_moments`) already computed for ``points``
-        (the fused depth-to-cloud fast path); falls back to RANSAC on ``points``."""
+        """Like :meth:`update`, from the current plane's inlier ``moments`` already computed for ``points``.
+
+        The moments are accumulated about ``ref`` (see :func:`deixis.perception.kernels.plane_moments`) by the
+        fused depth-to-cloud fast path; falls back to RANSAC on ``points``.
+        """
         if self._last is not None and moments[0] >= 3:
             try:
                 plane, rms = plane_from_moments(moments, ref)

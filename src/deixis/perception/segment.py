@@ -163,8 +163,11 @@ class _Buffers:
 
 @dataclass
 class _Selection:
-    """Objects chosen from component statistics: each component's object (``-1``: none), the objects'
-    merged statistics, the rejected components/groups with the reason, and the silently dropped."""
+    """Objects chosen from component statistics.
+
+    Each component's object (``-1``: none), the objects' merged statistics, the rejected components/groups
+    with the reason, and the silently dropped.
+    """
 
     object_of: NDArray[np.int64]
     counts: NDArray[np.int64]
@@ -185,8 +188,10 @@ def _select(
     config: SegmentConfig,
     low: float,
 ) -> _Selection:
-    """Apply the object rules of the module docstring to per-component statistics (one numba call,
-    :func:`deixis.perception.kernels.select_objects`: every frame pays for this)."""
+    """Apply the object rules of the module docstring to per-component statistics.
+
+    One numba call, :func:`deixis.perception.kernels.select_objects`: every frame pays for this.
+    """
     from deixis.perception import kernels
 
     flags, object_of, g_counts, g_sums, g_lo, g_hi, g_box, too_large, n_small = kernels.select_objects(
@@ -277,8 +282,11 @@ def _rejected(
     hi: NDArray[np.float64],
     bbox: NDArray[np.int64] | None,
 ) -> tuple[RejectedSegment, ...]:
-    """Summaries of the rejected segments. Their centroid and in-plane extent cover the part below
-    ``max_object_height`` (NaN when nothing of it is that low); ``height`` is their true top."""
+    """Summaries of the rejected segments.
+
+    Their centroid and in-plane extent cover the part below ``max_object_height`` (NaN when nothing of it is
+    that low); ``height`` is their true top.
+    """
 
     def finite(values: NDArray[np.float64]) -> tuple[float, float, float]:
         return tuple(float(v) if np.isfinite(v) else float("nan") for v in values)  # type: ignore[return-value]
@@ -468,8 +476,10 @@ def segment_cloud(
 def euclidean_clusters(
     points: ArrayLike, tolerance: float, *, min_points: int = 1, max_points: int | None = None
 ) -> NDArray[np.int64]:
-    """Euclidean clustering: a label per point ``(n_points,)``, ``-1`` for NaN points and for clusters
-    outside ``[min_points, max_points]``. Clusters are numbered by decreasing size."""
+    """Euclidean clustering: a label per point ``(n_points,)``, clusters numbered by decreasing size.
+
+    ``-1`` for NaN points and for clusters outside ``[min_points, max_points]``.
+    """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree

@@ -104,8 +104,11 @@ def _keep_objects(scene: Scene, keep: NDArray[np.bool_]) -> Scene:
 
 
 class _ObjectIds:
-    """Stable object ids across frames: an object keeps the id of the previous frame's object whose
-    centroid is nearest, within ``radius`` metres (greedy, nearest pairs first); new ones get new ids."""
+    """Stable object ids across frames.
+
+    An object keeps the id of the previous frame's object whose centroid is nearest, within ``radius`` metres
+    (greedy, nearest pairs first); new ones get new ids.
+    """
 
     def __init__(self, radius: float = 0.1) -> None:
         self.radius = radius
@@ -250,7 +253,6 @@ class RGBDPipeline:
 
     def process(self, frame: RGBDFrame) -> FrameResult:
         """Run every step on one frame (see the module docstring)."""
-
         notes: list[str] = []
         t0 = time.perf_counter()
         joints, pixels, mask = self._person(frame)

@@ -35,7 +35,8 @@ __all__ = ["ANNOTATE_SCALES", "FrameSink", "RunSummary", "frame_selected", "run_
 class FrameSink(Protocol):
     """Anything that takes each result with its frame's images (``None`` for the closing result)."""
 
-    def log(self, result: FrameResult, color: Any | None = None, depth: Any | None = None) -> None: ...
+    def log(self, result: FrameResult, color: Any | None = None, depth: Any | None = None) -> None:
+        """Take one frame's ``result`` with its ``color`` and ``depth`` images."""
 
 
 #: The scales :func:`run_pipeline` draws annotations at (smaller is unreadable, larger a typo).
@@ -45,8 +46,10 @@ _NUMBER = re.compile(r"\d+", re.ASCII)
 
 
 def frame_selected(name: str, wanted: Collection[str]) -> bool:
-    """Whether frame ``name`` is one of ``wanted``: the same name, or the same number (``8`` is
-    ``00008`` of a PNG folder and ``000008`` of a bag)."""
+    """Whether frame ``name`` is one of ``wanted``: the same name, or the same number.
+
+    ``8`` is ``00008`` of a PNG folder and ``000008`` of a bag.
+    """
     if name in wanted:
         return True
     return _NUMBER.fullmatch(name) is not None and any(

@@ -216,9 +216,11 @@ class RenderedFrame:
         return out
 
     def candidates(self, frame: str = "world", *, noisy: bool = False) -> Any:
-        """The ground-truth objects as :class:`deixis.resolve.Candidates`: each object's points as the
-        camera sees them (its visible surface, one point per pixel), in the ``world`` or ``camera``
-        frame, ids ``"0", "1", ...`` (index into :attr:`objects`) and the objects' labels.
+        """The ground-truth objects as :class:`deixis.resolve.Candidates`.
+
+        Each object's points as the camera sees them (its visible surface, one point per pixel), in the
+        ``world`` or ``camera`` frame, ids ``"0", "1", ...`` (index into :attr:`objects`) and the objects'
+        labels.
 
         ``noisy`` uses the noisy, quantised depth instead of the exact one.
         """
@@ -273,8 +275,10 @@ def _compile() -> Any:
 
     @numba.njit(cache=True, nogil=True)  # type: ignore[untyped-decorator,unused-ignore]
     def trace(o, d, boxes, cyls, floor):  # type: ignore[no-untyped-def]
-        """Nearest hit of the ray o + t d: (t, primitive id, nx, ny, nz). id: box i, n_box + cylinder j,
-        -3 floor, -1 nothing."""
+        """Nearest hit of the ray o + t d: (t, primitive id, nx, ny, nz).
+
+        id: box i, n_box + cylinder j, -3 floor, -1 nothing.
+        """
         best = np.inf
         pid = -1
         nx = ny = nz = 0.0
@@ -570,8 +574,10 @@ def tabletop_scene(
     markers: tuple[Marker, ...] = (),
     wall_x: float | None = None,
 ) -> RenderScene:
-    """A table with two coke cans ``separation`` metres apart (the gap between their surfaces), side by
-    side along the world y axis at the table's centre (the paper's Sec. 8 setup); ``None`` for no cans.
+    """A table with two coke cans ``separation`` metres apart (the gap between their surfaces).
+
+    Side by side along the world y axis at the table's centre (the paper's Sec. 8 setup); ``None`` for no
+    cans.
 
     The table top (5 cm thick) is at ``table_height``; four legs; an optional wall at ``x = wall_x``.
     Objects: the left can (``-y``... from the robot at the origin looking along +x, the can on the
