@@ -72,9 +72,12 @@ def expected_calibration_error(confidence: ArrayLike, correct: ArrayLike, bins: 
 
 @dataclass(frozen=True)
 class Reliability:
-    """A reliability diagram's data: per bin (``edges`` has ``n_bins + 1`` values), the mean
-    probability (``predicted``), the share that was the truth (``observed``; NaN for an empty bin) and
-    the count; also the "none" hypothesis alone (``none_predicted``, ``none_count``)."""
+    """A reliability diagram's data, bin by bin, and the "none" hypothesis alone.
+
+    Per bin (``edges`` has ``n_bins + 1`` values): the mean probability (``predicted``), the share that was
+    the truth (``observed``; NaN for an empty bin) and the count; for "none": ``none_predicted``,
+    ``none_count``.
+    """
 
     edges: NDArray[np.float64]
     predicted: NDArray[np.float64]

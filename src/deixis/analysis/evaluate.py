@@ -101,6 +101,7 @@ class Metrics:
     mean_confidence: float
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form: every field, floats rounded to 6 decimals."""
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
 
 
@@ -123,17 +124,21 @@ class MethodResult:
 
     @property
     def ray(self) -> str:
+        """The rays joined by ``+`` (``head-hand+elbow-hand``)."""
         return "+".join(self.rays)
 
     @property
     def key(self) -> str:
+        """``name:ray``, which tells one method's results on different rays apart."""
         return f"{self.name}:{self.ray}"
 
     @property
     def headline(self) -> Metrics:
+        """The :class:`Metrics` under the headline ``rule``."""
         return self.by_rule[self.rule]
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form: the headline metrics at the top, every rule's under ``rules``; no ``distances``."""
         return {
             "name": self.name,
             "ray": self.ray,
@@ -174,6 +179,7 @@ class Evaluation:
         raise InputError(f"no result for method {name!r}{f' with ray {ray!r}' if ray else ''}")
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form: counts, settings, every method's results, the skipped methods and why."""
         cfg = asdict(self.config)
         return {
             "protocol": self.protocol,

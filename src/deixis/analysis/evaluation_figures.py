@@ -1,5 +1,7 @@
-"""Figures of an evaluation (:func:`deixis.analysis.evaluate.evaluate`): what a reader would rather see
-than a table. matplotlib, Agg backend; every file written atomically, the folder as a whole.
+"""Figures of an evaluation (:func:`deixis.analysis.evaluate.evaluate`).
+
+What a reader would rather see than a table. matplotlib, Agg backend; every file written atomically, the
+folder as a whole.
 
 Reliability (:func:`reliability_figure`, ``reliability.png``)
     Every hypothesis of every trial (each candidate target, and "none of these") binned by the
@@ -198,8 +200,10 @@ def confusion_figure(
 def evaluation_figures(
     evaluation: Evaluation, folder: str | os.PathLike[str], *, dpi: int = 90
 ) -> tuple[Path, ...]:
-    """Write every figure of the module docstring into ``folder``, which appears as a whole or not at
-    all (:func:`deixis.outputs.staged_directory`); returns the files' final paths."""
+    """Write every figure of the module docstring into ``folder``; returns the files' final paths.
+
+    The folder appears as a whole or not at all (:func:`deixis.outputs.staged_directory`).
+    """
     target = Path(folder)
     names: list[str] = []
     with staged_directory(target, names=is_figure) as tmp:

@@ -40,8 +40,10 @@ def _pyplot() -> Any:
 
 
 def _save(fig: Any, path: str | os.PathLike[str], dpi: int) -> Path:
-    """Save ``fig`` to ``path`` atomically (:func:`deixis.outputs.atomic_file`), in the format its suffix
-    names (PNG without one)."""
+    """Save ``fig`` to ``path`` atomically (:func:`deixis.outputs.atomic_file`).
+
+    The format is the one its suffix names (PNG without one).
+    """
     target = Path(path)
     with atomic_file(target, "wb") as fh:
         fig.savefig(fh, format=target.suffix.lstrip(".") or "png", dpi=dpi, bbox_inches="tight")

@@ -1,5 +1,7 @@
-"""The methods an evaluation compares: a fixed table of model templates, and the two that are
-evaluation's own (the perpendicular baseline, nested selection).
+"""The methods an evaluation compares.
+
+A fixed table of model templates, and the two that are evaluation's own (the perpendicular baseline, nested
+selection).
 
 Methods (:data:`METHODS`; all in one run, so they share folds; :class:`Method` adds your own template)
     ``uncorrected``  the paper's distance without the mean correction (sigma from training);
@@ -85,6 +87,7 @@ class PerpendicularBaseline(ErrorModel):
 
     @property
     def rays(self) -> tuple[str, ...]:
+        """The one ray, by its canonical name."""
         return (RaySpec.parse(self.ray).name,)
 
     def _lines(
@@ -116,6 +119,7 @@ class PerpendicularBaseline(ErrorModel):
         subjects: ArrayLike | None = None,
         target_ids: ArrayLike | None = None,
     ) -> Self:
+        """Fit ``sigma_`` to the true targets' perpendicular distances (class docstring); returns ``self``."""
         check_ray("ray", self.ray)
         js, t = check_fit_inputs(joints, targets, model=type(self).__name__)
         true_d = self._dist(js, t[:, None, :], arm)[:, 0]
@@ -134,6 +138,7 @@ class PerpendicularBaseline(ErrorModel):
         correction: bool = True,
         target_ids: Sequence[str] | None = None,
     ) -> NDArray[np.float64]:
+        """Perpendicular distances ``(n, m)`` over ``sigma_``; ``inf`` behind a hand or on a too-short ray."""
         self._check_fitted()
         out: NDArray[np.float64] = self._dist(joints, points, arm) / max(self.sigma_, 1e-6)
         return out
@@ -173,20 +178,24 @@ class SelectedModel(ErrorModel):
 
     @property
     def rays(self) -> tuple[str, ...]:
+        """The chosen model's rays once fitted; before, every candidate's, each once."""
         if hasattr(self, "best_"):
             return self.best_.rays
         return tuple(dict.fromkeys(r for c in self.candidates for r in c.rays))
 
     @property
     def dof(self) -> int:
+        """The candidates' shared ``dof`` (an :class:`InputError` if they do not share one)."""
         self._check_params()
         return self.candidates[0].dof
 
     def required_joints(self, arm: str = "right") -> frozenset[Joint]:
+        """The joints every candidate needs, pointing with ``arm``."""
         return frozenset().union(*(c.required_joints(arm) for c in self.candidates))
 
     @property
     def adapts(self) -> bool:
+        """Whether any candidate learns the person at hand."""
         return any(c.adapts for c in self.candidates)
 
     def fit(
@@ -199,6 +208,7 @@ class SelectedModel(ErrorModel):
         subjects: ArrayLike | None = None,
         target_ids: ArrayLike | None = None,
     ) -> Self:
+        """Choose the best candidate on the training people alone (class docstring); returns ``self``."""
         self._check_params()
         js, t = check_fit_inputs(joints, targets, model=type(self).__name__)
         if subjects is None:
@@ -234,11 +244,13 @@ class SelectedModel(ErrorModel):
         return self
 
     def reset(self) -> Self:
+        """Forget the person at hand (the chosen model's :meth:`reset`)."""
         self._check_fitted()
         self.best_.reset()
         return self
 
     def update(self, pose: Any, target: ArrayLike, *, arm: str = "right") -> bool:
+        """Learn from one labelled gesture, as the chosen model does."""
         self._check_fitted()
         return self.best_.update(pose, target, arm=arm)
 
@@ -251,6 +263,7 @@ class SelectedModel(ErrorModel):
         arm: str = "right",
         target_ids: Sequence[str] | None = None,
     ) -> Any:
+        """The chosen model's :class:`~deixis.model.base.Stream` over ``joints`` and ``points``."""
         self._check_fitted()
         return self.best_.stream(joints, points, up=up, arm=arm, target_ids=target_ids)
 
@@ -264,6 +277,7 @@ class SelectedModel(ErrorModel):
         correction: bool = True,
         target_ids: Sequence[str] | None = None,
     ) -> NDArray[np.float64]:
+        """The chosen model's distances ``(n, m)``; ``inf`` behind a hand."""
         self._check_fitted()
         return self.best_.distances_batch(
             joints, points, up=up, arm=arm, correction=correction, target_ids=target_ids
@@ -292,6 +306,7 @@ class Method:
 
     @property
     def key(self) -> str:
+        """``name:rays``, the key of the method's result (:attr:`MethodResult.key`)."""
         return f"{self.name}:{'+'.join(self.template.rays)}"
 
 

@@ -136,8 +136,10 @@ def headline_rule(model: PointingModel, config: EvalConfig = DEFAULT_CONFIG) -> 
 # -- the rows a fold fits and scores ----------------------------------------------------------------------
 @dataclass(frozen=True)
 class Rows:
-    """Trials as the models take them: joints ``(n, 3)``, true targets, people, target ids, and each
-    row's true candidate (``truth``), with the dataset's up and pointing arm."""
+    """Trials as the models take them, with the dataset's up and pointing arm.
+
+    Joints (``(n, 3)`` each), true targets, people, target ids, and each row's true candidate (``truth``).
+    """
 
     joints: dict[Joint, NDArray[np.float64]]
     targets: NDArray[np.float64]
@@ -149,6 +151,7 @@ class Rows:
 
     @classmethod
     def of(cls, ds: TrialsDataset) -> Rows:
+        """Every row of ``ds``; an :class:`InputError` if its people point with more than one arm."""
         arms = {str(a) for a in ds.arms.tolist()}
         if len(arms) != 1:
             raise InputError(
@@ -166,6 +169,7 @@ class Rows:
 
     @property
     def n(self) -> int:
+        """The number of rows."""
         return int(self.targets.shape[0])
 
     @property
@@ -175,6 +179,7 @@ class Rows:
         return [str(self.subjects[i]) for i in np.sort(first)]
 
     def select(self, mask: NDArray[np.bool_]) -> Rows:
+        """The rows where ``mask`` ``(n,)`` is True."""
         return Rows(
             {j: p[mask] for j, p in self.joints.items()},
             self.targets[mask],
@@ -207,8 +212,11 @@ def score(
     correction: bool = True,
     per_target: bool = False,
 ) -> NDArray[np.float64]:
-    """Distances ``(rows.n, n_candidates)``: an adaptive model streams each person's rows in order,
-    learning from the labels the robot would get (module docstring); the others score all at once."""
+    """Distances ``(rows.n, n_candidates)`` of ``rows`` to the candidates under ``model``.
+
+    An adaptive model streams each person's rows in order, learning from the labels the robot would get
+    (module docstring); the others score all at once.
+    """
     target_ids = list(ids) if per_target else None
     if not isinstance(model, ErrorModel):  # any PointingModel: one pose at a time
         poses = (Pose({j: p[i] for j, p in rows.joints.items()}, up=rows.up) for i in range(rows.n))
@@ -248,8 +256,10 @@ def available_rays(dataset: TrialsDataset) -> tuple[str, ...]:
 
 
 def check_ray(dataset: TrialsDataset, ray: str, *, default: bool = False) -> str:
-    """The canonical name of ``ray``, or an error listing the rays the dataset has (``default``: the
-    ray was not asked for, so the error says how to ask for another)."""
+    """The canonical name of ``ray``, or an error listing the rays the dataset has.
+
+    ``default``: the ray was not asked for, so the error says how to ask for another.
+    """
     name = RaySpec.parse(ray).name
     if not dataset.has_ray(name):
         have = ", ".join(available_rays(dataset)) or "none of the named rays"

@@ -109,9 +109,11 @@ class SeparationRow:
 
 @dataclass(frozen=True)
 class FramePerception:
-    """How perception did on one separation's frame: objects found, whether both cans were matched,
-    and each can's centroid offset: the horizontal distance (metres) of the perceived centroid (of the
-    visible surface) from the can's axis."""
+    """How perception did on one separation's frame.
+
+    Objects found, whether both cans were matched, and each can's centroid offset: the horizontal distance
+    (metres) of the perceived centroid (of the visible surface) from the can's axis.
+    """
 
     separation: float
     n_objects: int
@@ -130,6 +132,7 @@ class SeparationResult:
 
     @property
     def rays(self) -> tuple[str, ...]:
+        """The rays of the rows, each once, in order of first appearance."""
         return tuple(dict.fromkeys(r.ray for r in self.rows))
 
     def _select(self, ray: str, corrected: bool, separation: float | None = None) -> list[SeparationRow]:
@@ -142,8 +145,11 @@ class SeparationResult:
         ]
 
     def summary(self) -> list[dict[str, Any]]:
-        """Per separation, ray and correction: mean/min/max ``D`` of the intended and the other can, the
-        share of gestures whose other can is within ``d_thresh``, and the share decided ambiguous."""
+        """One row per separation, ray and correction.
+
+        Mean/min/max ``D`` of the intended and the other can, the share of gestures whose other can is within
+        ``d_thresh``, and the share decided ambiguous.
+        """
         out = []
         for ray in self.rays:
             for corrected in (True, False):
@@ -171,8 +177,10 @@ class SeparationResult:
         return out
 
     def ambiguity_ends(self, ray: str, corrected: bool = True) -> float | None:
-        """The smallest tested separation from which on no gesture has the other can within
-        ``d_thresh`` (metres), or None."""
+        """The smallest tested separation from which on no gesture has the other can within ``d_thresh``.
+
+        ``d_thresh`` is in metres; None if ambiguity does not end within the tested separations.
+        """
         seps = sorted(self.config.separations)
         end: float | None = None
         for sep in reversed(seps):
@@ -289,8 +297,10 @@ class SeparationResult:
         return "\n".join(lines) + "\n"
 
     def figure(self, path: str | os.PathLike[str]) -> None:
-        """Figure 7: one panel per ray, D of the intended (green) and other (red) can against the
-        separation; solid corrected, dashed uncorrected; mean over gestures with min-max bands."""
+        """Figure 7: D of the intended (green) and the other (red) can against the separation.
+
+        One panel per ray; solid corrected, dashed uncorrected; mean over gestures with min-max bands.
+        """
         import matplotlib
 
         matplotlib.use("Agg")
@@ -445,8 +455,10 @@ def run_separation(
 
 
 def write_separation(result: SeparationResult, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
-    """Write ``figure7.png``, ``separation.csv`` (every gesture), ``separation.md`` (summary) and
-    ``separation.json`` into ``out_dir``; returns the paths by kind.
+    """Write the separation experiment's figure and tables into ``out_dir``; returns the paths by kind.
+
+    The files: ``figure7.png``, ``separation.csv`` (every gesture), ``separation.md`` (summary) and
+    ``separation.json``.
 
     The folder appears whole, once the four files are written (:func:`deixis.outputs.staged_directory`);
     an existing ``out_dir`` is replaced only if deixis wrote it or it holds nothing but these files.

@@ -86,12 +86,14 @@ def reference_front_end(
 
 
 def _stages(segmenter: Any, depth: Any, repeat: int) -> dict[str, float | str]:
-    """Median milliseconds of the tracked front end's two pixel sweeps, each timed alone on the same
-    frame: ``cloud_ms`` (depth -> cloud + the tracked plane's moments) and ``label_ms`` (the labelling
-    and the merge of runs into components), and the frame's ``object_pixels`` (above the plane band,
-    below ``max_height``: what the labelling has to join). The rest of a frame (the plane refit, the
-    object rules, building the Scene) is mostly Python and numpy, which run slower inside the pipeline
-    than alone, from caches the sweeps have just emptied, so it is not reported as a difference."""
+    """Median milliseconds of the tracked front end's two pixel sweeps, each timed alone on the same frame.
+
+    ``cloud_ms`` (depth -> cloud + the tracked plane's moments) and ``label_ms`` (the labelling and the merge
+    of runs into components), and the frame's ``object_pixels`` (above the plane band, below ``max_height``:
+    what the labelling has to join). The rest of a frame (the plane refit, the object rules, building the
+    Scene) is mostly Python and numpy, which run slower inside the pipeline than alone, from caches the sweeps
+    have just emptied, so it is not reported as a difference.
+    """
     from deixis.perception import kernels
     from deixis.perception.objects import plane_frame
 
@@ -241,8 +243,10 @@ def cloud(ctx: BenchContext) -> BenchResult:
 
 
 def groundtruth(ctx: BenchContext) -> BenchResult:
-    """Sec. 6.1 ground truth on rendered checkerboards (table and wall, Kinect noise): time per frame
-    of corners + local planes + rays for 20 targets, and the largest 3D error in millimetres."""
+    """Sec. 6.1 ground truth on rendered checkerboards (table and wall, Kinect noise).
+
+    Time per frame of corners + local planes + rays for 20 targets, and the largest 3D error in millimetres.
+    """
     from deixis.perception.groundtruth import targets_from_corners
     from deixis.sim.render import DepthNoise, Marker, render, robot_camera, tabletop_scene
 

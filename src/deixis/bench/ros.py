@@ -63,8 +63,10 @@ def _bare_hop(domain: int, text: str, n: int) -> float:
 
 
 def _frame_costs(domain: int, stream: Any, model: Any, cands: Any, resolver: Any) -> tuple[float, float]:
-    """Seconds the node spends on an ordinary frame (median) and on the frames that fire (median),
-    publishing and spinning in turn in one thread, so no other thread takes the interpreter."""
+    """Seconds the node spends on an ordinary frame (median) and on the frames that fire (median).
+
+    Publishing and spinning in turn in one thread, so no other thread takes the interpreter.
+    """
     from deixis.ros.node import NodeConfig, PointingNode
     from deixis.ros.tools import TFPublisher
 
@@ -84,8 +86,10 @@ def _frame_costs(domain: int, stream: Any, model: Any, cands: Any, resolver: Any
 
 
 def _typed_cost(payload: dict[str, Any], model: Any, resolver: Any, n: int = 50) -> float:
-    """Median seconds to build and serialise the typed messages of one resolution (PointingResult,
-    PointStamped, MarkerArray), as the node does after writing the JSON."""
+    """Median seconds to build and serialise the typed messages of one resolution.
+
+    PointingResult, PointStamped, MarkerArray, as the node does after writing the JSON.
+    """
     from deixis.ros.results import marker_array, result_message, target_message
     from deixis.ros.session import Resolved
 
