@@ -145,9 +145,11 @@ def wait_matched(entity: Any, count: Callable[[], int], participant: Any, timeou
 
 
 def take_samples(reader: Any, n: int) -> list[Any]:
-    """Take up to ``n`` samples from ``reader``, one at a time: valid samples, and an
-    :class:`Undecodable` for each sample whose bytes do not deserialise. Instance-state notices
-    (disposed, no writers: samples without data) are left out."""
+    """Take up to ``n`` samples from ``reader``, one at a time.
+
+    Valid samples, and an :class:`Undecodable` for each sample whose bytes do not deserialise. Instance-state
+    notices (disposed, no writers: samples without data) are left out.
+    """
     out: list[Any] = []
     for _ in range(n):
         try:

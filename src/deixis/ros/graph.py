@@ -77,12 +77,16 @@ class GraphNode:
 
     @property
     def full_name(self) -> str:
+        """The fully qualified node name (``/robot1/deixis``; ``/deixis`` in the root namespace)."""
         return self.namespace.rstrip("/") + "/" + self.name
 
 
 class GraphObserver:
-    """Watches a domain's graph (module docstring). Use :meth:`nodes` after :meth:`update` has run a
-    while; discovery takes some tens of milliseconds on one host."""
+    """Watches a domain's graph (module docstring).
+
+    Use :meth:`nodes` after :meth:`update` has run a while; discovery takes some tens of milliseconds on one
+    host.
+    """
 
     def __init__(self, domain: int) -> None:
         from cyclonedds.builtin import (

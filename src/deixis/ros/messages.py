@@ -244,8 +244,10 @@ else:
 
 @dataclass
 class Marker(IdlStruct, typename="visualization_msgs::msg::dds_::Marker_"):
-    """``visualization_msgs/msg/Marker``, Humble's layout and later's. The type and action constants
-    are the class attributes in capitals (not fields)."""
+    """``visualization_msgs/msg/Marker``, Humble's layout and later's.
+
+    The type and action constants are the class attributes in capitals (not fields).
+    """
 
     ARROW = 0
     SPHERE = 2
@@ -313,8 +315,10 @@ else:
 
 @dataclass
 class PointingResult(IdlStruct, typename="deixis_msgs::msg::dds_::PointingResult_"):
-    """``deixis_msgs/msg/PointingResult`` (``ros/deixis_msgs/msg/PointingResult.msg``): what
-    ``/deixis/result`` carries. The ``DECISION_*`` constants are class attributes (not fields)."""
+    """``deixis_msgs/msg/PointingResult`` (``ros/deixis_msgs/msg/PointingResult.msg``).
+
+    What ``/deixis/result`` carries. The ``DECISION_*`` constants are class attributes (not fields).
+    """
 
     DECISION_NONE = 0
     DECISION_UNIQUE = 1

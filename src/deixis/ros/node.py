@@ -103,8 +103,10 @@ _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 def check_node_name(name: str, namespace: str = "/") -> tuple[str, str]:
-    """``(name, namespace)`` if they are valid ROS 2 node names (``deixis``, ``/robot1``), else an
-    :class:`~deixis.errors.InputError`."""
+    """``(name, namespace)`` if they are valid ROS 2 node names, else an :class:`~deixis.errors.InputError`.
+
+    Valid: a name such as ``deixis``, a namespace such as ``/robot1``.
+    """
     if not isinstance(name, str) or not _NAME.fullmatch(name) or len(name) > 255:
         raise InputError(
             f"not a ROS 2 node name: {name!r} (letters, digits and _, not starting with a digit)"
@@ -121,8 +123,9 @@ def check_node_name(name: str, namespace: str = "/") -> tuple[str, str]:
 
 @dataclass(frozen=True)
 class NodeConfig(SessionConfig):
-    """A :class:`~deixis.ros.session.SessionConfig` plus the DDS domain and the topics of a
-    :class:`PointingNode`. Topic names are ROS 2 names (``/tf``); ``None`` leaves an optional topic out.
+    """A :class:`~deixis.ros.session.SessionConfig` plus a :class:`PointingNode`'s DDS domain and topics.
+
+    Topic names are ROS 2 names (``/tf``); ``None`` leaves an optional topic out.
     """
 
     domain: int = 0
@@ -190,8 +193,9 @@ def _tf_event(msg: Any, static: bool = False) -> TFReceived:
 
 
 class PointingNode:
-    """Live pointing resolution on a ROS 2 graph (module docstring): a session behind DDS readers and
-    writers.
+    """Live pointing resolution on a ROS 2 graph (module docstring).
+
+    A session behind DDS readers and writers.
 
     Parameters
     ----------
@@ -389,14 +393,15 @@ class PointingNode:
         self._emit(self.session.handle(RequestReceived(payload)))
 
     def answer(self, text: str) -> list[dict[str, Any]]:
-        """The person answered the last question, as a message on the answer topic does: ``text`` is
-        the chosen candidate's id (or JSON ``{"target": id}``). Returns what was published."""
+        """The person answered the last question, as a message on the answer topic does.
+
+        ``text`` is the chosen candidate's id (or JSON ``{"target": id}``). Returns what was published.
+        """
         self._check_open()
         return self._emit(self.session.handle(AnswerReceived(text)))
 
     def spin_once(self, timeout: float = 0.1) -> list[dict[str, Any]]:
-        """Wait up to ``timeout`` s for messages, handle everything received; returns the resolutions
-        published.
+        """Wait up to ``timeout`` s, handle every message received; returns the resolutions published.
 
         Blocks in a WaitSet (no busy loop); returns early when data arrives or :meth:`stop` is called.
         """
@@ -438,8 +443,11 @@ class PointingNode:
         return published
 
     def spin(self, duration: float | None = None) -> int:
-        """Run :meth:`spin_once` for ``duration`` seconds (None: until :meth:`stop`); returns the number
-        of resolutions published. A :meth:`stop` that comes before the call makes it return at once."""
+        """Run :meth:`spin_once` for ``duration`` seconds (None: until :meth:`stop`).
+
+        Returns the number of resolutions published. A :meth:`stop` that comes before the call makes it return
+        at once.
+        """
         deadline = None if duration is None else time.monotonic() + max(0.0, duration)
         count = 0
         try:

@@ -44,8 +44,10 @@ Kind = Literal["bool", "int", "float", "str", "path", "vector"]
 
 @dataclass(frozen=True)
 class Param:
-    """A parameter's kind and an optional ``check`` of its converted value, which raises
-    ``ValueError`` (:class:`~deixis.errors.InputError` is one) with the reason."""
+    """A parameter's kind and an optional ``check`` of its converted value.
+
+    ``check`` raises ``ValueError`` (:class:`~deixis.errors.InputError` is one) with the reason.
+    """
 
     kind: Kind
     check: Callable[[Any], object] | None = None

@@ -1,5 +1,6 @@
-"""A resolution as typed ROS 2 messages: ``deixis_msgs/PointingResult``, ``geometry_msgs/PointStamped``
-and an RViz ``visualization_msgs/MarkerArray`` (beyond the paper).
+"""A resolution as typed ROS 2 messages (beyond the paper).
+
+``deixis_msgs/PointingResult``, ``geometry_msgs/PointStamped`` and an RViz ``visualization_msgs/MarkerArray``.
 
 Each builder takes a session's :class:`~deixis.ros.session.Resolved` (its JSON-able payload, the
 node frame, the stamp, ``final``); every position is in the node frame, which is the messages'
@@ -181,8 +182,11 @@ def marker_array(
     up: ArrayLike = (0.0, 0.0, 1.0),
     resolver: ResolverConfig | None = None,
 ) -> MarkerArray:
-    """The RViz markers of a resolution (module docstring). ``model`` and ``resolver`` give the cone
-    (none without a model that has one); ``up`` places the texts above what they label."""
+    """The RViz markers of a resolution (module docstring).
+
+    ``model`` and ``resolver`` give the cone (none without a model that has one); ``up`` places the texts
+    above what they label.
+    """
     from deixis.ros.messages import ColorRGBA, Marker, MarkerArray, Point, Vector3
 
     header = _header(res)

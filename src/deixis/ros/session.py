@@ -220,8 +220,10 @@ class TFReceived:
 
 @dataclass(frozen=True, slots=True, eq=False)
 class SkeletonReceived:
-    """One tracked frame of people from a source other than TF (a camera pipeline): each person's
-    joints in ``frame`` (m), at ``stamp_ns`` (integer nanoseconds of the sensor clock, ``> 0``)."""
+    """One tracked frame of people from a source other than TF (a camera pipeline).
+
+    Each person's joints in ``frame`` (m), at ``stamp_ns`` (integer nanoseconds of the sensor clock, ``> 0``).
+    """
 
     stamp_ns: int
     frame: str
@@ -230,8 +232,10 @@ class SkeletonReceived:
 
 @dataclass(frozen=True, slots=True, eq=False)
 class CandidatesReceived:
-    """Candidates from a source other than objects messages (a segmentation), in ``frame`` (None: the
-    node frame); ``None`` clears them."""
+    """Candidates from a source other than objects messages (a segmentation).
+
+    Their positions are in ``frame`` (None: the node frame); ``None`` candidates clear them.
+    """
 
     candidates: Candidates | None
     frame: str | None = None
@@ -279,8 +283,10 @@ Input: TypeAlias = (
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Resolved:
-    """A resolution to publish: :meth:`deixis.gesture.GestureResolution.to_dict` (plus ``request``,
-    or ``answered`` and ``adapted`` after an answer), or a ``decision: "none"`` for an expired window.
+    """A resolution to publish.
+
+    :meth:`deixis.gesture.GestureResolution.to_dict` (plus ``request``, or ``answered`` and ``adapted`` after
+    an answer), or a ``decision: "none"`` for an expired window.
 
     ``frame`` is the node frame its ray and positions are in (None when no frame is known yet),
     ``stamp`` (s, the sensor clock) when the gesture fired or the window closed, ``final`` whether
@@ -416,8 +422,10 @@ def _json_excerpt(value: Any) -> str:
 
 
 def _text(value: Any, where: str, limit: int, *, ids: bool = False) -> str:
-    """``value`` as a string a resolution can carry: a JSON string of valid Unicode; ``ids`` also
-    takes whole numbers and refuses the empty string."""
+    """``value`` as a string a resolution can carry: a JSON string of valid Unicode.
+
+    ``ids`` also takes whole numbers and refuses the empty string.
+    """
     if ids and isinstance(value, int) and not isinstance(value, bool):
         value = str(value)
     if not isinstance(value, str):
@@ -454,8 +462,10 @@ def _points(value: Any, where: str, max_distance: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ObjectsMessage:
-    """A parsed objects message: its ``frame_id`` (None if it names none) and its candidates (None
-    when it lists none, which clears them)."""
+    """A parsed objects message: its ``frame_id`` and its candidates.
+
+    ``frame_id`` is None if it names none; the candidates are None when it lists none, which clears them.
+    """
 
     frame_id: str | None
     candidates: Candidates | None = field(repr=False)
@@ -528,9 +538,11 @@ def candidates_from_json(text: str, frame: str | None = None) -> Candidates | No
 
 
 def objects_json(candidates: Candidates | None, frame_id: str | None = None) -> str:
-    """The ``/deixis/objects`` payload of ``candidates`` (None: the empty message, which clears them):
-    one-point candidates as ``targets``, the others as ``objects``; :func:`parse_objects` reads it
-    back to the same candidates."""
+    """The ``/deixis/objects`` payload of ``candidates`` (None: the empty message, which clears them).
+
+    One-point candidates as ``targets``, the others as ``objects``; :func:`parse_objects` reads it back to the
+    same candidates.
+    """
     targets: list[dict[str, Any]] = []
     objects: list[dict[str, Any]] = []
     if candidates is not None:
@@ -820,9 +832,11 @@ class PointingSession:
 
     # -- events -------------------------------------------------------------------------------------
     def handle(self, event: Input) -> list[Output]:
-        """Process one input event; returns the outputs, in the order to publish them. Never raises
-        for bad input: a :class:`~deixis.errors.DeixisError` from deeper down (a check this module
-        does not make itself) rejects the event as ``invalid`` too."""
+        """Process one input event; returns the outputs, in the order to publish them.
+
+        Never raises for bad input: a :class:`~deixis.errors.DeixisError` from deeper down (a check this
+        module does not make itself) rejects the event as ``invalid`` too.
+        """
         topic: Topic
         try:
             if isinstance(event, TFReceived):
@@ -857,8 +871,11 @@ class PointingSession:
         raise InputError(f"not a session input event: {type(event).__name__}")
 
     def tick(self) -> list[Output]:
-        """Let time pass: hand on frames idle for ``flush_after``, drop frames that waited too long for
-        their transform, end holds nobody continues, close request windows that expired."""
+        """Let time pass, and act on every wait that is over.
+
+        Hand on frames idle for ``flush_after``, drop frames that waited too long for their transform, end
+        holds nobody continues, close request windows that expired.
+        """
         out: list[Output] = []
         wall = self._clock()
         idle = wall - self._last_skeleton_wall
@@ -893,8 +910,10 @@ class PointingSession:
         return out
 
     def flush(self) -> list[Output]:
-        """End every hold now (the input is over); returns the gestures not yet resolved. Frames
-        still waiting for a transform get one more try and are dropped if it is not there."""
+        """End every hold now (the input is over); returns the gestures not yet resolved.
+
+        Frames still waiting for a transform get one more try and are dropped if it is not there.
+        """
         out: list[Output] = []
         for frame in self._grouper.flush():
             out += self._skeleton_in(*frame, frame=self._frame or "")
@@ -906,8 +925,10 @@ class PointingSession:
 
     # -- rejections ---------------------------------------------------------------------------------
     def _reject(self, topic: Topic, reason: Reason, message: str, *, bad: bool = True) -> list[Output]:
-        """Count a rejected input (``bad``: also in ``bad_messages``); a :class:`Warned` unless one for
-        ``(topic, reason)`` went out less than ``warn_interval`` ago."""
+        """Count a rejected input (``bad``: also in ``bad_messages``).
+
+        Returns a :class:`Warned` unless one for ``(topic, reason)`` went out less than ``warn_interval`` ago.
+        """
         message = _clip(message)
         if bad:
             self.stats["bad_messages"] += 1
@@ -1074,8 +1095,11 @@ class PointingSession:
         return out
 
     def _skeleton_in(self, t: float, user: str, joints: Mapping[Joint, Any], *, frame: str) -> list[Output]:
-        """A frame of one user in ``frame``: to the recogniser now when it is in the node frame,
-        otherwise once its transform is there (in arrival order)."""
+        """A frame of one user in ``frame``.
+
+        To the recogniser now when it is in the node frame, otherwise once its transform is there (in arrival
+        order).
+        """
         item = _Pending(
             t,
             user,
@@ -1093,8 +1117,11 @@ class PointingSession:
         return out + self._drain()
 
     def _drain(self, *, final: bool = False) -> list[Output]:
-        """Hand on the waiting frames whose transform is there, in order; drop those that can never
-        get one or waited ``transform_timeout`` (every one still waiting when ``final``)."""
+        """Hand on the waiting frames whose transform is there, in order.
+
+        Drop those that can never get one or waited ``transform_timeout`` (every one still waiting when
+        ``final``).
+        """
         out: list[Output] = []
         target = self.config.target_frame
         while self._pending:

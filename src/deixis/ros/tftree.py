@@ -1,5 +1,6 @@
-"""A TF tree with tf2's semantics, in plain numpy: static and dynamic transforms, lookups through chains
-at a stamp, with interpolation (beyond the paper).
+"""A TF tree with tf2's semantics, in plain numpy (beyond the paper).
+
+Static and dynamic transforms, lookups through chains at a stamp, with interpolation.
 
 A transform names a ``parent`` frame and a ``child`` frame and places the child in the parent: a point
 ``p_in_child`` is ``rotation @ p_in_child + translation`` in the parent (tf2's and
@@ -60,9 +61,11 @@ TransformErrorKind = Literal["unknown frame", "not connected", "future", "past",
 
 
 class TransformError(InputError):
-    """A lookup the buffer cannot answer; ``kind`` is one of ``"unknown frame"``, ``"not connected"``,
-    ``"future"`` (a link's newest transform is older than the stamp), ``"past"`` (its oldest is
-    newer), ``"loop"``."""
+    """A lookup the buffer cannot answer; ``kind`` says why.
+
+    ``kind`` is one of ``"unknown frame"``, ``"not connected"``, ``"future"`` (a link's newest transform is
+    older than the stamp), ``"past"`` (its oldest is newer), ``"loop"``.
+    """
 
     def __init__(self, message: str, kind: TransformErrorKind) -> None:
         super().__init__(message)
@@ -117,8 +120,10 @@ class _Link:
     rotations: list[NDArray[np.float64]] = field(default_factory=list)
 
     def at(self, child: str, stamp_ns: int | None, tolerance_ns: int = 0) -> NDArray[np.float64]:
-        """The 4x4 child2parent at ``stamp_ns`` (None: the newest); a stamp at most ``tolerance_ns``
-        outside the samples is taken as the nearest one."""
+        """The 4x4 child2parent at ``stamp_ns`` (None: the newest).
+
+        A stamp at most ``tolerance_ns`` outside the samples is taken as the nearest one.
+        """
         if self.static or stamp_ns is None:
             return matrix_from_transform(self.translations[-1], self.rotations[-1])
         stamps = self.stamps
@@ -183,8 +188,10 @@ class TFBuffer:
         *,
         static: bool = False,
     ) -> bool:
-        """Store one transform placing ``child`` in ``parent``; False when it is ignored (older than the
-        cache, a stamp already held, a new child beyond ``max_frames``).
+        """Store one transform placing ``child`` in ``parent``.
+
+        Returns False when it is ignored (older than the cache, a stamp already held, a new child beyond
+        ``max_frames``).
 
         Raises :class:`~deixis.errors.InputError` for a transform no buffer can hold: empty or equal
         frame names, a translation that is not three finite numbers, a rotation that is not a
@@ -287,8 +294,10 @@ class TFBuffer:
         )
 
     def latest_common_time(self, target: str, source: str) -> int | None:
-        """The newest stamp at which every dynamic link between the two frames has a transform (None
-        when the chain is static)."""
+        """The newest stamp at which every dynamic link between the two frames has a transform.
+
+        None when the chain is static.
+        """
         path_s, path_t = self._paths(target.lstrip("/"), source.lstrip("/"))
         newest = [self._links[c].stamps[-1] for c in path_s + path_t if not self._links[c].static]
         return min(newest) if newest else None

@@ -92,8 +92,11 @@ class TFPublisher:
         per_joint: bool = False,
         joint_spacing: float = 1e-4,
     ) -> list[Any]:
-        """The TFMessages of one frame: one per joint (``per_joint``, stamps ``joint_spacing`` apart,
-        as openni_tracker sends them) or one with every transform."""
+        """The TFMessages of one frame.
+
+        One per joint (``per_joint``, stamps ``joint_spacing`` apart, as openni_tracker sends them) or one
+        with every transform.
+        """
         from deixis.ros.messages import Header, TFMessage, Transform, TransformStamped, Vector3, time_from_ns
 
         out: list[Any] = []
@@ -156,9 +159,10 @@ class TFPublisher:
 
 
 class StaticTFPublisher:
-    """Publishes fixed transforms on ``/tf_static`` as tf2's static broadcaster does: every transform
-    sent so far in one ``TFMessage`` (a child's newest replaces its older one), transient local, so a
-    node that starts later still gets them while this publisher lives.
+    """Publishes fixed transforms on ``/tf_static`` as tf2's static broadcaster does.
+
+    Every transform sent so far in one ``TFMessage`` (a child's newest replaces its older one), transient
+    local, so a node that starts later still gets them while this publisher lives.
 
     ``deixis ros static-tf`` is this (``ros2 run tf2_ros static_transform_publisher`` without ROS 2).
     """
@@ -309,8 +313,10 @@ class StringWriter:
         self._writer.write(self._string(data=data))
 
     def wait_for_acknowledgments(self, timeout: float = 1.0) -> bool:
-        """Block until every matched reader acknowledged what was published (or ``timeout`` s); True
-        if so. Call before closing, so that a reliable sample is not lost with the writer."""
+        """Block until every matched reader acknowledged what was published (or ``timeout`` s).
+
+        True if so. Call before closing, so that a reliable sample is not lost with the writer.
+        """
         return bool(self._writer.wait_for_acks(ns_from_seconds(timeout)))
 
     def close(self) -> None:

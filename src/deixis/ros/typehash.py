@@ -211,8 +211,10 @@ def rihs01(description: dict[str, Any]) -> str:
 
 @functools.cache
 def type_hash(cls: type) -> str:
-    """The RIHS01 hash of an IDL struct's ROS 2 message type: ``RIHS01_df668c74...`` for
-    :class:`~deixis.ros.messages.String`."""
+    """The RIHS01 hash of an IDL struct's ROS 2 message type.
+
+    For example ``RIHS01_df668c74...`` for :class:`~deixis.ros.messages.String`.
+    """
     return rihs01(type_description(cls))
 
 
