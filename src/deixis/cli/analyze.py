@@ -14,6 +14,8 @@ __all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis analyze`` to ``app``."""
+
     @app.command("analyze")
     def analyze_cmd(
         dataset: Annotated[

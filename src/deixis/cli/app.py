@@ -70,6 +70,7 @@ class DeixisCommand(TyperCommand):
         super().__init__(*args, **_literal_help(kwargs))
 
     def get_params(self, ctx: Any) -> list[Any]:
+        """Typer's parameters, flags given an empty metavar so that no type prints beside them."""
         return _untyped_flags(super().get_params(ctx))
 
 
@@ -80,6 +81,7 @@ class DeixisGroup(TyperGroup):
         super().__init__(*args, **_literal_help(kwargs))
 
     def get_params(self, ctx: Any) -> list[Any]:
+        """Typer's parameters, flags given an empty metavar so that no type prints beside them."""
         return _untyped_flags(super().get_params(ctx))
 
 
@@ -94,8 +96,10 @@ app = typer.Typer(
 
 
 def _adopt(typer_app: typer.Typer) -> None:
-    """Build every command and group of ``typer_app`` with :class:`DeixisCommand` / :class:`DeixisGroup`
-    (command modules register with the plain ``@app.command``; the help conventions are the app's)."""
+    """Build every command and group of ``typer_app`` with :class:`DeixisCommand` / :class:`DeixisGroup`.
+
+    Command modules register with the plain ``@app.command``; the help conventions are the app's.
+    """
     for command in typer_app.registered_commands:
         if command.cls is None or command.cls is TyperCommand:
             command.cls = DeixisCommand
@@ -127,15 +131,18 @@ def _root(
         typer.Option("--version", help="Print the version and exit.", is_eager=True, callback=_print_version),
     ] = False,
 ) -> None:
-    """Which object is a person pointing at, and when is it ambiguous? (Cosgun et al. 2015, today.)"""
+    """Which object a person is pointing at, and when it is ambiguous (Cosgun et al. 2015, today)."""
 
 
 _register_all()
 
 
 class Terminated(BaseException):
-    """Raised in the main thread when the process receives SIGTERM, so that ``with`` blocks and
-    ``finally`` clauses run (temporary files are removed) before the process exits with 143."""
+    """Raised in the main thread when the process receives SIGTERM.
+
+    It unwinds the stack, so ``with`` blocks and ``finally`` clauses run (temporary files are removed) before
+    the process exits with 143.
+    """
 
 
 #: The signals received while a command ran (their exit codes win over whatever happened after).

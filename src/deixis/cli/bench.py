@@ -13,6 +13,8 @@ __all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis bench`` to ``app``."""
+
     @app.command("bench")
     def bench_cmd(
         names: Annotated[

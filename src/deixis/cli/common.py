@@ -60,8 +60,11 @@ def echo_json(data: Any) -> None:
 
 
 def model_for(ray: str | None, model: str | None, *, metric: str | None = None) -> Any:
-    """The model a command resolves with: ``model`` (preset or JSON file), else the paper's ALL-targets
-    OpenNI preset for ``ray`` (elbow-hand by default); checks that the model reads ``ray``."""
+    """The model a command resolves with; checks that the model reads ``ray``.
+
+    ``model`` (preset or JSON file), else the paper's ALL-targets OpenNI preset for ``ray`` (elbow-hand by
+    default).
+    """
     from deixis.geometry.rays import RaySpec
     from deixis.model import load_model
 

@@ -16,6 +16,7 @@ TRIALS_FILES = ("trials.csv", "targets.csv", "meta.json")
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``deixis convert`` group (``deixis convert athcc``) to ``app``."""
     convert_app = typer.Typer(
         help="Convert a pointing dataset to the trials layout (trials.csv, targets.csv, meta.json).",
         no_args_is_help=True,

@@ -14,6 +14,8 @@ __all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis demo`` to ``app``."""
+
     @app.command("demo")
     def demo_cmd(
         output: OutputFolder = Path("demo-output"),

@@ -11,6 +11,8 @@ __all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis evaluate`` to ``app``."""
+
     @app.command("evaluate")
     def evaluate_cmd(
         dataset: Annotated[

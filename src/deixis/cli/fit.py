@@ -11,6 +11,8 @@ __all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis fit`` to ``app``."""
+
     @app.command("fit")
     def fit_cmd(
         dataset: Annotated[

@@ -13,6 +13,8 @@ __all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis gestures`` to ``app``."""
+
     @app.command("gestures")
     def gestures_cmd(
         recording: Annotated[

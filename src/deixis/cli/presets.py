@@ -10,6 +10,8 @@ __all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis presets`` to ``app``."""
+
     @app.command("presets")
     def presets_cmd(
         json_out: Json = False,

@@ -1,4 +1,4 @@
-"""``deixis resolve``: which target does a pointing posture (or every gesture of a recording) refer to?"""
+"""``deixis resolve``: the target a pointing posture (or every gesture of a recording) refers to."""
 
 from __future__ import annotations
 
@@ -58,6 +58,8 @@ def _print_resolution(data: dict[str, object], title: str) -> None:
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis resolve`` to ``app``."""
+
     @app.command("resolve")
     def resolve_cmd(
         joints: Annotated[

@@ -21,8 +21,11 @@ _DOMAIN_HELP = "DDS domain id (ROS_DOMAIN_ID)."
 
 
 def _describe(payload: dict[str, Any]) -> str:
-    """One line for a resolution (rich markup; every value from the payload is escaped, so ids and
-    labels from the network print as they are and cannot break the markup)."""
+    """One line for a resolution (rich markup).
+
+    Every value from the payload is escaped, so ids and labels from the network print as they are and cannot
+    break the markup.
+    """
     from rich.markup import escape
 
     def text(value: Any) -> str:
@@ -156,6 +159,7 @@ def _send_text(domain: int, topic: str, text: str, wait: float) -> None:
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``deixis ros`` group (the node, and the tools that test it over DDS) to ``app``."""
     ros_app = typer.Typer(
         help="Run deixis on a ROS 2 graph over DDS (no ROS 2 install needed) and test it.",
         no_args_is_help=True,
@@ -267,8 +271,11 @@ def register(app: typer.Typer) -> None:
             bool, typer.Option("--json", help="Print each resolution as a JSON line.")
         ] = False,
     ) -> None:
-        """Resolve live pointing gestures from skeleton TF; publish them on /deixis/resolution (JSON),
-        /deixis/result (deixis_msgs/PointingResult), /deixis/target and /deixis/markers (RViz)."""
+        """Resolve live pointing gestures from skeleton TF.
+
+        Publish them on /deixis/resolution (JSON), /deixis/result (deixis_msgs/PointingResult), /deixis/target
+        and /deixis/markers (RViz).
+        """
         from rich.console import Console
         from rich.markup import escape
 

@@ -26,6 +26,8 @@ def _frame_names(text: str) -> frozenset[str]:
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis run`` to ``app``."""
+
     @app.command("run")
     def run_cmd(
         source: Annotated[Path, typer.Argument(help="Folder with color/ and depth/ PNGs, or a ROS bag.")],

@@ -16,6 +16,8 @@ __all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis segment`` to ``app``."""
+
     @app.command("segment")
     def segment_cmd(
         depth: Annotated[
@@ -148,8 +150,11 @@ def _segment(
     config: Any,
     seed: int,
 ) -> list[Any]:
-    """:func:`deixis.perception.segment.segment_files`; a sequence's folders are staged, so that they
-    appear whole (a bad 4th frame leaves no 3 outputs behind) and replace an earlier run's as a whole."""
+    """:func:`deixis.perception.segment.segment_files`, with a sequence's folders staged.
+
+    Staged, they appear whole (a bad 4th frame leaves no 3 outputs behind) and replace an earlier run's as a
+    whole.
+    """
     from dataclasses import replace
 
     from deixis.outputs import staged_directory

@@ -33,6 +33,8 @@ def separations_cm(text: str | tuple[float, ...]) -> tuple[float, ...]:
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``deixis separation`` to ``app``."""
+
     @app.command("separation")
     def separation_cmd(
         output: OutputFolder,
