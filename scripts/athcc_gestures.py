@@ -234,6 +234,7 @@ def fusion_report(
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Detect the gestures of the ``--pids`` repetitions and print the report as JSON; 2 without the data."""
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )

@@ -53,8 +53,10 @@ ROOT = Path(__file__).resolve().parents[1]
 # -- the readers and their seeds ----------------------------------------------------------------------
 @dataclass
 class Target:
-    """A reader and a folder of valid files for it: ``make`` writes them into a folder and returns the
-    path to read and the files a mutation may change."""
+    """A reader and a folder of valid files for it.
+
+    ``make`` writes them into a folder and returns the path to read and the files a mutation may change.
+    """
 
     name: str
     make: Callable[[Path], tuple[Path, list[Path]]]
@@ -183,8 +185,10 @@ def _read_skeleton(path: Path) -> Any:
 
 
 def _athcc_files(folder: Path) -> Path:
-    """An ATHCC-layout folder (participants, targets, endpoints, one raw trajectory) from a simulated
-    person pointing, in Unity's frame: ``(x, y, z)_unity = (-y, z, x)_ros``."""
+    """An ATHCC-layout folder (participants, targets, endpoints, one raw trajectory) of a simulated person.
+
+    The person points in Unity's frame: ``(x, y, z)_unity = (-y, z, x)_ros``.
+    """
     from deixis.skeleton.joints import Joint
 
     stream = _stream(people=1, seconds=0.2, every_joint=True)
@@ -600,6 +604,8 @@ def _place(tb: Any) -> tuple[str, str]:
 
 @dataclass
 class Tally:
+    """How one reader's mutated inputs ended: counts, seconds, and the foreign exceptions by place."""
+
     inputs: int = 0
     accepted: int = 0
     deixis: int = 0
@@ -610,6 +616,7 @@ class Tally:
 
 
 def run_target(target: Target, n: int, seed: int, workdir: Path, timeout: float, keep: Path | None) -> Tally:
+    """Read ``n`` mutated copies of ``target``'s valid files (seeded by ``seed``) and count how each ended."""
     folder = workdir / target.name
     folder.mkdir()
     path, files = target.make(folder)
@@ -658,6 +665,7 @@ def run_target(target: Target, n: int, seed: int, workdir: Path, timeout: float,
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the campaign on every reader (or the ``--only`` ones) and print the table; 1 if any was foreign."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--n", type=int, default=1000, help="mutated inputs per reader")
     parser.add_argument("--seed", type=int, default=0)

@@ -32,6 +32,7 @@ def _targets() -> dict[str, tuple[float, float, float]]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Write the sample recordings into ``--out`` (default ``examples/``) and print the true holds."""
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
