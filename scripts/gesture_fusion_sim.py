@@ -1,4 +1,4 @@
-"""Simulation: how much does fusing a pointing hold help against tracker noise? (figures in docs/GESTURES.md)
+"""Simulation: how much fusing a pointing hold helps against tracker noise (docs/GESTURES.md).
 
 A synthetic person (:class:`deixis.sim.people.SyntheticPerson`) points at a target with an exact
 elbow-hand ray; a hold of ``--frames`` frames (default 30: the paper's 1 s at 30 Hz) gets independent
@@ -25,6 +25,7 @@ import numpy as np
 def run(
     trials: int, frames: int, sigmas: list[float], outliers: list[float], size: float, seed: int
 ) -> list[dict[str, float]]:
+    """The RMS ray errors of one frame, the median and the mean, per noise and outlier setting."""
     from deixis.gesture.recognizer import _fuse
     from deixis.sim.people import SyntheticPerson
     from deixis.skeleton.joints import Joint
@@ -62,6 +63,7 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Print the table (docs/GESTURES.md); returns the exit code."""
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )

@@ -44,6 +44,7 @@ def _pct(x: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the posture evaluation and print its table (docs/GESTURES.md); returns the exit code."""
     from deixis.gesture.evaluation import NEGATIVES, POSITIVES, Evaluation, evaluate, make_sessions
     from deixis.gesture.recognizer import GestureConfig
 

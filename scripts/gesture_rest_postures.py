@@ -18,6 +18,7 @@ import numpy as np
 
 
 def main() -> int:
+    """Print each posture's features and gesture counts; returns the exit code."""
     from deixis.gesture.conditions import arm_features, body_axis_point, thigh_segments
     from deixis.gesture.recognizer import GestureConfig, GestureRecognizer
     from deixis.gesture.synthetic import Segment, scripted_stream

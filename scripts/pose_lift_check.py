@@ -52,6 +52,7 @@ def _loop_lift(px: Any, conf: Any, depth: Any, fx: float, fy: float, cx: float, 
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Print the lift's effect on the real frames; returns the exit code."""
     import cv2
 
     from deixis.perception.intrinsics import load_intrinsics

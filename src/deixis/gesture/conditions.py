@@ -106,8 +106,10 @@ Array = NDArray[np.float64]
 
 
 def body_axis_point(joints: Mapping[Joint, Array], n_frames: int) -> Array:
-    """A point on the body's vertical axis per frame ``(n_frames, 3)``: mid-shoulders, else the first of
-    :data:`BODY_AXIS_JOINTS` present, else mid-hips; NaN when none is."""
+    """A point on the body's vertical axis per frame, ``(n_frames, 3)``.
+
+    Mid-shoulders, else the first of :data:`BODY_AXIS_JOINTS` present, else mid-hips; NaN when none is.
+    """
     out = np.full((n_frames, 3), np.nan)
     candidates: list[Array] = []
     ls, rs = joints.get(Joint.LEFT_SHOULDER), joints.get(Joint.RIGHT_SHOULDER)
@@ -201,8 +203,10 @@ def arm_features(
 
 
 def arm_joints(joints: Mapping[Joint, Array], arm: str, n_frames: int) -> tuple[Array, Array, Array] | None:
-    """``(elbow, hand, shoulder)`` of ``arm``, each ``(n_frames, 3)``; the wrist stands in for a missing
-    hand (per frame), the shoulder is NaN when absent. None without an elbow or a hand/wrist."""
+    """``(elbow, hand, shoulder)`` of ``arm``, each ``(n_frames, 3)``; None without an elbow or a hand.
+
+    The wrist stands in for a missing hand (per frame); the shoulder is NaN when absent.
+    """
     elbow = joints.get(Joint(f"{arm}_elbow"))
     hand = joints.get(Joint(f"{arm}_hand"))
     wrist = joints.get(Joint(f"{arm}_wrist"))
@@ -284,8 +288,9 @@ def _why(name: str, f: Mapping[str, float], cfg: GestureConfig) -> str:
 
 @dataclass(frozen=True)
 class ArmEvidence:
-    """Whether one arm of one pose is in a pointing posture (the per-frame conditions; stillness over
-    ``hold_time`` is the recogniser's, not part of this).
+    """Whether one arm of one pose is in a pointing posture, by the per-frame conditions.
+
+    Stillness over ``hold_time`` is the recogniser's, not part of this.
 
     Attributes
     ----------
@@ -329,12 +334,15 @@ class PoseEvidence:
 
     @property
     def pointing(self) -> bool:
+        """Whether either arm is in a pointing posture."""
         return self.arm is not None
 
     @property
     def arm(self) -> str | None:
-        """The arm in a pointing posture; of two, the one whose hand reaches further from its shoulder
-        (the one raised further from hanging). None when neither is."""
+        """The arm in a pointing posture, or None when neither is.
+
+        Of two, the one whose hand reaches further from its shoulder (raised further from hanging).
+        """
         candidates = [a for a in self.arms if a.pointing]
         if not candidates:
             return None
@@ -349,6 +357,7 @@ class PoseEvidence:
         raise InputError(f"no evidence for arm {arm!r}; have {[a.arm for a in self.arms]}")
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-able: the pointing arm (or None) and each arm's evidence."""
         return {"arm": self.arm, "arms": [a.to_dict() for a in self.arms]}
 
 

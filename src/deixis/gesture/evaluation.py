@@ -1,5 +1,6 @@
-"""How the recogniser does on people who point at the floor, at tables and forward, among everyday
-postures that are not pointing (docs/GESTURES.md, ``scripts/gesture_postures_eval.py``).
+"""How the recogniser does on people pointing at the floor, at tables and forward, among everyday postures.
+
+The numbers are in docs/GESTURES.md (``scripts/gesture_postures_eval.py``).
 
 A *session* is one synthetic person (:class:`~deixis.sim.people.SyntheticPerson`: height 1.5-1.95 m,
 standing or seated, facing anywhere) doing a random sequence of activities, with smooth moves between
@@ -115,8 +116,10 @@ _HOLD_SLACK = 0.3  # a detection may fire this long after the true hold's end an
 
 @dataclass(frozen=True)
 class Activity:
-    """One part of a session: ``case`` (one of :data:`POSITIVES` or :data:`NEGATIVES`) from ``start``
-    to ``stop`` (s); for pointing, the ``arm``, the ``target`` and its horizontal ``distance`` (m)."""
+    """One part of a session: ``case`` (of :data:`POSITIVES` or :data:`NEGATIVES`) from ``start`` to ``stop``.
+
+    Times in seconds; for pointing, the ``arm``, the ``target`` and its horizontal ``distance`` (m).
+    """
 
     case: str
     start: float
@@ -127,6 +130,7 @@ class Activity:
 
     @property
     def pointing(self) -> bool:
+        """Whether this activity is pointing (a positive)."""
         return self.case in POSITIVES
 
 
@@ -141,6 +145,7 @@ class Session:
 
     @property
     def duration(self) -> float:
+        """The session's length in seconds."""
         return float(self.stream.end - self.stream.start)
 
 
@@ -158,9 +163,11 @@ def _combine(base: Pose, other: Pose, side: str) -> Pose:
 
 
 def _arm_clear_of_thighs(person: SyntheticPerson, pose: Pose, arm: str) -> bool:
-    """The pointing forearm stays out of both thighs (cylinders around hip -> knee) and the hand at
-    least 8 cm above their surface: a hand closer than that rests on the thigh, as far as any
-    skeleton can tell."""
+    """Whether the pointing forearm stays out of both thighs and the hand 8 cm above them.
+
+    Thighs are cylinders around hip -> knee; a hand closer than that rests on the thigh, as far as any
+    skeleton can tell.
+    """
     elbow, hand = pose.joints[Joint(f"{arm}_elbow")], pose.joints[Joint(f"{arm}_hand")]
     forearm = elbow + np.linspace(0.0, 1.0, 6)[:, None] * (hand - elbow)
     for side in ("left", "right"):
@@ -392,10 +399,12 @@ class CaseScore:
 
     @property
     def recall(self) -> float:
+        """Share of the true holds found (NaN without holds)."""
         return self.found / self.holds if self.holds else float("nan")
 
     @property
     def false_per_minute(self) -> float:
+        """False detections per minute of this activity (NaN without time)."""
         return self.false / self.minutes if self.minutes else float("nan")
 
 
@@ -415,18 +424,22 @@ class Evaluation:
 
     @property
     def holds(self) -> int:
+        """True pointing holds over every case."""
         return sum(c.holds for c in self.cases.values())
 
     @property
     def recall(self) -> float:
+        """Share of all true holds found (NaN without holds)."""
         return self.true / self.holds if self.holds else float("nan")
 
     @property
     def precision(self) -> float:
+        """Share of the detections that are true (NaN without detections)."""
         return self.true / self.detections if self.detections else float("nan")
 
     @property
     def false_per_minute(self) -> float:
+        """False and wrong-arm detections per minute of everyday (not pointing) time."""
         bad = self.false + self.wrong_arm
         return bad / self.everyday_minutes if self.everyday_minutes else float("nan")
 
@@ -437,6 +450,8 @@ class Evaluation:
         return sum(c.found for c in rows) / holds if holds else float("nan")
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-able: the totals and one row per case."""
+
         def row(c: CaseScore) -> dict[str, Any]:
             return {
                 "holds": c.holds,
@@ -523,8 +538,10 @@ def _bin_of(distance: float) -> str:
 
 
 def _activity_at(session: Session, t: float) -> str:
-    """The activity going on at ``t``: the last one started before it (the move after an activity
-    counts to it; after pointing, to the everyday activity that follows)."""
+    """The activity going on at ``t``: the last one started before it.
+
+    The move after an activity counts to it; after pointing, to the everyday activity that follows.
+    """
     best = session.activities[0]
     for a in session.activities:
         if a.start <= t + 1e-9:
@@ -542,8 +559,11 @@ def evaluate(
     rng: np.random.Generator | int | None = None,
     sessions: Iterable[Session] | None = None,
 ) -> Evaluation:
-    """Run the recogniser (``config``, default the default one) over ``n_people`` new sessions drawn
-    from ``rng`` (or the given ``sessions``) and :func:`score` it."""
+    """Run the recogniser over sessions and :func:`score` it.
+
+    ``config`` defaults to the default recogniser; the sessions are ``n_people`` new ones drawn from
+    ``rng``, or the given ``sessions``.
+    """
     chosen = list(sessions) if sessions is not None else make_sessions(n_people, rng)
     rec = GestureRecognizer(config)
     return score(chosen, [rec.detect(s.stream) for s in chosen])

@@ -46,18 +46,22 @@ class GestureResolution:
 
     @property
     def person(self) -> str:
+        """The gesture's person id."""
         return self.gesture.person
 
     @property
     def arm(self) -> str:
+        """The pointing arm, ``"left"`` or ``"right"``."""
         return self.gesture.arm
 
     @property
     def onset(self) -> float:
+        """The hold's first frame time (s)."""
         return self.gesture.onset
 
     @property
     def end(self) -> float:
+        """The hold's last good frame time (s); the fire time while not final."""
         return self.gesture.end
 
     @property
@@ -72,15 +76,20 @@ class GestureResolution:
 
     @property
     def decision(self) -> str:
+        """The resolution's decision: ``"unique"``, ``"ambiguous"`` or ``"none"``."""
         return self.resolution.decision
 
     @property
     def target(self) -> str | None:
+        """The unique target's id, else None."""
         return self.resolution.target
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able: person, arm, onset, fired, end, duration, frames, final, then the resolution's
-        keys (decision, target, candidates, question, probability_none, ambiguous, ray, config)."""
+        """JSON-able: the gesture's keys, then the resolution's.
+
+        Person, arm, onset, fired, end, duration, frames, final; then decision, target, candidates,
+        question, probability_none, ambiguous, ray, config.
+        """
         g = self.gesture.to_dict()
         out: dict[str, Any] = {
             k: g[k] for k in ("person", "arm", "onset", "fired", "end", "duration", "frames", "final")

@@ -254,9 +254,11 @@ class _ArmMachine:
         return out
 
     def _skip(self, t: float) -> None:
-        """Time ``t`` comes after a stretch without samples: drop the window after ``max_gap``; end a
-        hold after ``max(max_gap, merge_gap)`` (shorter data gaps inside a hold are bridged when the
-        next sample is still in place)."""
+        """Account for a stretch without samples before time ``t``.
+
+        Drop the window after ``max_gap``; end a hold after ``max(max_gap, merge_gap)`` (shorter data
+        gaps inside a hold are bridged when the next sample is still in place).
+        """
         if self.last_t is None:
             return
         dt = t - self.last_t
@@ -275,8 +277,11 @@ class _ArmMachine:
         return out
 
     def push(self, t: float, elbow: Array, hand: Array, ok: bool, payload: Any) -> list[_Event]:
-        """One usable sample; returns what happened: ``("final", hold)`` for a hold that can no longer
-        grow, then ``("fired", hold)`` for a new hold that reached ``hold_time`` at this sample."""
+        """Take one usable sample; return what happened.
+
+        ``("final", hold)`` for a hold that can no longer grow, then ``("fired", hold)`` for a new hold
+        that reached ``hold_time`` at this sample.
+        """
         cfg = self.cfg
         out: list[_Event] = []
         self._skip(t)
@@ -592,8 +597,10 @@ class OnlineRecognizer:
         return [g for g in self.update_events(time, person, pose) if g.final]
 
     def update_frame_events(self, time: float, people: dict[str, Pose]) -> list[PointingGesture]:
-        """:meth:`update_events` for everyone in one frame; people tracked before but absent now are
-        gaps (final gestures first, then the ones that fired)."""
+        """:meth:`update_events` for everyone in one frame (final gestures first, then fired ones).
+
+        People tracked before but absent now are gaps.
+        """
         out: list[PointingGesture] = []
         for person, pose in people.items():
             out += self.update_events(time, person, pose)
@@ -644,8 +651,10 @@ class OnlineRecognizer:
 def run_online(
     recognizer: OnlineRecognizer, frames: Iterable[tuple[float, str, Pose]], *, fired: bool = False
 ) -> Iterator[PointingGesture]:
-    """Feed ``(time, person, pose)`` samples to ``recognizer`` and yield gestures as they become final
-    (with ``fired``, also as they fire: :meth:`OnlineRecognizer.update_events`)."""
+    """Feed ``(time, person, pose)`` samples to ``recognizer``; yield gestures as they become final.
+
+    With ``fired``, also as they fire (:meth:`OnlineRecognizer.update_events`).
+    """
     for t, person, pose in frames:
         yield from (recognizer.update_events if fired else recognizer.update)(t, person, pose)
     yield from recognizer.flush()

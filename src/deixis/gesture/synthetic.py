@@ -28,8 +28,10 @@ __all__ = ["Segment", "TrackerNoise", "TrueHold", "add_tracker_noise", "pointing
 
 @dataclass(frozen=True)
 class Segment:
-    """One part of a script: ``kind`` is ``"rest"`` (``posture`` names a rest pose), ``"point"``
-    (``target`` is a point, ``arm`` the arm) or ``"move"`` (blend to the next segment's posture).
+    """One part of a script: a ``"rest"``, a ``"point"`` or a ``"move"`` of ``duration`` seconds.
+
+    A rest holds the rest pose ``posture``; a point points at ``target`` with ``arm``; a move blends to
+    the next segment's posture.
 
     ``pose`` gives the posture of a rest or point segment directly (then ``posture`` is not used, and
     a point segment's ``target`` is only recorded).

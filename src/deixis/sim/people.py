@@ -172,10 +172,12 @@ class SyntheticPerson:
 
     @property
     def upper_arm(self) -> float:
+        """Shoulder-elbow length (m), a share of the height."""
         return 0.186 * self.height
 
     @property
     def forearm(self) -> float:
+        """Elbow-hand length (m), a share of the height."""
         return 0.146 * self.height
 
     @property
@@ -361,8 +363,11 @@ class SyntheticPerson:
         return Pose(j, up=UP)
 
     def rest_pose(self, kind: str = "standing", *, arm_out: str | None = None) -> Pose:
-        """A pose without pointing: ``standing`` (arms hanging), ``seated_lap`` (hands on the thighs),
-        ``arms_crossed`` or ``hands_on_hips``."""
+        """A pose without pointing, by ``kind``.
+
+        ``standing`` (arms hanging), ``seated_lap`` (hands on the thighs), ``arms_crossed`` or
+        ``hands_on_hips``.
+        """
         if kind not in RESTS:
             raise InputError(f"unknown rest pose {kind!r}; expected one of {', '.join(RESTS)}")
         j = self._body()
