@@ -429,6 +429,78 @@ _PLY_LINES = (
 )  # fmt: skip
 _BAG_TOKENS = ("/tf", "tf2_msgs/msg/TFMessage", "head_1", "sqlite3", "mcap", "rosbag2_bagfile_information")
 
+
+def _make_models(folder: Path) -> tuple[Path, list[Path]]:
+    """One model file of each kind, fitted by the project's estimators on simulated trials."""
+    from deixis.model import AngularErrorModel, load_model
+
+    files = []
+    angular = AngularErrorModel.from_preset("NI-Elbow-Hand/T2")
+    files.append(folder / "angular.json")
+    angular.save(files[-1])
+    trials = _fitted_family()
+    for name, model in trials.items():
+        files.append(folder / f"{name}.json")
+        model.save(files[-1])
+    for path in files:  # every seed file loads before it is mutated
+        load_model(path)
+    return folder, files
+
+
+def _fitted_family() -> dict[str, Any]:
+    """A directional, a fused and an adaptive model fitted on simulated people pointing at a grid."""
+    import numpy as np
+
+    from deixis.model import AdaptiveErrorModel, DirectionalErrorModel, FusedErrorModel
+    from deixis.sim.people import SyntheticPerson
+
+    rng = np.random.default_rng(0)
+    targets = np.array([[2.0, y, z] for y in (-1.0, 0.0, 1.0) for z in (0.3, 1.0, 1.7)])
+    poses, points, subjects = [], [], []
+    for k, height in enumerate((1.6, 1.7, 1.8, 1.9)):
+        person = SyntheticPerson(height=height)
+        for target in targets:
+            for _ in range(2):
+                errors = {ray: tuple(rng.normal(0.0, 0.05, 2)) for ray in ("elbow-hand", "head-hand")}
+                poses.append(person.point_at(target, errors=errors))  # type: ignore[arg-type]
+                points.append(target)
+                subjects.append(str(k))
+    joints = {j: np.stack([pose.joints[j] for pose in poses]) for j in poses[0].joints}
+    kwargs = {"up": np.array([0.0, 0.0, 1.0]), "arm": "right", "subjects": np.asarray(subjects)}
+    out = {}
+    for name, model in (
+        ("directional", DirectionalErrorModel("head-hand", degree=1)),
+        ("fused", FusedErrorModel(rays=("head-hand", "elbow-hand"))),
+        ("adaptive", AdaptiveErrorModel(rays=("head-hand", "elbow-hand"), degree=1)),
+    ):
+        out[name] = model.fit(joints, np.asarray(points), **kwargs)
+    return out
+
+
+def _read_models(folder: Path) -> Any:
+    from deixis.model import load_model
+
+    return [load_model(path) for path in sorted(folder.glob("*.json"))]
+
+
+def _make_params(folder: Path) -> tuple[Path, list[Path]]:
+    path = folder / "params.yaml"
+    path.write_text(
+        "/**:\n  ros__parameters:\n    domain: 42\n    ray: head-hand\n    d_thresh: 2.0\n"
+        "    up: [0.0, 0.0, 1.0]\n    trigger: fired\n    json: true\n"
+        "deixis:\n  ros__parameters:\n    hold_time: 0.5\n    ratio: 0.5\n    on_request: false\n",
+        encoding="utf-8",
+    )
+    return path, [path]
+
+
+def _read_params(path: Path) -> Any:
+    from deixis.cli.ros import _run_parameters
+    from deixis.ros.params import read_params_file
+
+    return read_params_file(path, {k: spec for k, (_, spec) in _run_parameters().items()})
+
+
 TARGETS = [
     Target(
         "skeleton-csv", _make_csv, _read_skeleton, _check_stream, ("# up: 0,0,0", "# up: 1e400,0,1", "t,t")
@@ -453,6 +525,18 @@ TARGETS = [
     Target("intrinsics-json", _make_intrinsics, _read_intrinsics, tokens=('"width": NaN', '"fx": 0')),
     Target("trials-dataset", _make_trials, _read_trials, tokens=("subject,subject", '"up": [0, 0, 1e400]')),
     Target("rgbd-folder", _make_rgbd, _read_rgbd, tokens=("IHDR", "IEND", "name,t", "00001")),
+    Target(
+        "model-json",
+        _make_models,
+        _read_models,
+        tokens=('"kind": "fused"', '"std_deg": [0, 0]', '"mean_deg": [1e400, 0]', '"covariance": [[1]]'),
+    ),
+    Target(
+        "ros-params-yaml",
+        _make_params,
+        _read_params,
+        tokens=("ros__parameters:", "&a [*a]", "!!python/object:os.system", "domain: 1e400", "- - - -"),
+    ),
 ]
 
 # -- mutations ----------------------------------------------------------------------------------------
