@@ -47,10 +47,14 @@ __all__ = [
 _INT = re.compile(r"[+-]?\d+", re.ASCII)
 
 
+def _num(x: float) -> str:
+    """A bound as a user reads it: whole numbers in full (4294967295, not 4.29497e+09)."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e18 else f"{x:g}"
+
+
 def _bounds(gt: float | None, ge: float | None, lt: float | None, le: float | None) -> str:
-    parts = [f"> {gt:g}" if gt is not None else "", f">= {ge:g}" if ge is not None else ""]
-    parts += [f"< {lt:g}" if lt is not None else "", f"<= {le:g}" if le is not None else ""]
-    return " and ".join(p for p in parts if p)
+    marks = ((">", gt), (">=", ge), ("<", lt), ("<=", le))
+    return " and ".join(f"{mark} {_num(bound)}" for mark, bound in marks if bound is not None)
 
 
 def _in_range(x: float, gt: float | None, ge: float | None, lt: float | None, le: float | None) -> bool:
