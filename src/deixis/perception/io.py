@@ -241,14 +241,6 @@ def _colors(channels: Sequence[NDArray[Any]], path: str, what: str = "point") ->
     return np.round(rgb.clip(0, 255)).astype(np.uint8)
 
 
-def atomic_write_bytes(path: str | os.PathLike[str], chunks: list[bytes]) -> None:
-    """Deprecated alias of :func:`deixis.outputs.write_bytes`, which new code calls.
-
-    Kept while ``analysis/separation.py`` (another engineer's file) still calls it.
-    """
-    write_bytes(path, chunks)
-
-
 # -- PLY -------------------------------------------------------------------------------------------
 
 _PLY_TYPES = {
