@@ -1,8 +1,15 @@
 """Drawing what the pipeline saw and decided on the colour image (OpenCV, written atomically).
 
 Objects get their bounding box and id: green for the chosen target, amber for the candidates of an
-ambiguous decision, grey otherwise. The pose's skeleton is drawn in white, the pointing ray in cyan
-from the hand to where it meets the supporting plane (or 3 m), and the decision and question as text.
+ambiguous decision, grey otherwise. The pose's skeleton is drawn in white, and the decision and
+question as text. The pointing ray (cyan, from the hand to where it meets the supporting plane, or
+3 m) is drawn only while a gesture is pointing: at the frame it fires and while its hold lasts
+(:attr:`~deixis.rgbd.pipeline.FrameResult.held`). A gesture's final update comes after the hold has
+ended, when the arm is already down, so it is written as text without a ray; so is an
+``--every-frame`` decision.
+
+The PNG is written at zlib level 1 (:data:`deixis.rgbd.record.PNG_LEVEL`): level 9 took 390 ms a
+frame.
 """
 
 from __future__ import annotations
@@ -44,11 +51,18 @@ def _project(k: Intrinsics, p: NDArray[np.float64]) -> tuple[int, int] | None:
     return round(k.fx * p[0] / p[2] + k.cx), round(k.fy * p[1] / p[2] + k.cy)
 
 
-def _decision(result: FrameResult) -> tuple[Resolution | None, str]:
-    if result.gestures:
-        g = result.gestures[-1]
-        return g.resolution, f"gesture {g.gesture.arm} arm"
-    return result.instant, "this frame"
+def _decision(result: FrameResult) -> tuple[Resolution | None, str, bool]:
+    """What to show: the resolution, what it is, and whether its ray is drawn (a gesture pointing now)."""
+    if result.answers:
+        g = result.answers[-1]
+        return g.resolution, f"gesture {g.arm} arm", True
+    if result.held:
+        g = result.held[-1]
+        return g.resolution, f"pointing {g.arm} arm (since {g.onset:.2f} s)", True
+    if result.updates:
+        g = result.updates[-1]
+        return g.resolution, f"final {g.arm} arm ({g.onset:.2f}-{g.end:.2f} s)", False
+    return result.instant, "this frame", False
 
 
 def annotate(color_rgb: NDArray[np.uint8], result: FrameResult, intrinsics: Intrinsics) -> NDArray[np.uint8]:
@@ -56,7 +70,7 @@ def annotate(color_rgb: NDArray[np.uint8], result: FrameResult, intrinsics: Intr
     import cv2
 
     img = np.ascontiguousarray(color_rgb).copy()
-    res, what = _decision(result)
+    res, what, pointing = _decision(result)
     chosen = {res.target} if res is not None and res.target else set()
     asked = set(res.ambiguous_ids) if res is not None else set()
     if result.scene is not None:
@@ -77,7 +91,7 @@ def annotate(color_rgb: NDArray[np.uint8], result: FrameResult, intrinsics: Intr
                 pa, pb = _project(intrinsics, pose.joints[ja]), _project(intrinsics, pose.joints[jb])
                 if pa and pb:
                     cv2.line(img, pa, pb, WHITE, 2)
-    if res is not None and res.ray is not None:
+    if pointing and res is not None and res.ray is not None:
         ray = res.ray
         t_end = 3.0
         if result.scene is not None and result.scene.plane is not None:
@@ -97,6 +111,10 @@ def annotate(color_rgb: NDArray[np.uint8], result: FrameResult, intrinsics: Intr
         lines.append(f"{what}: {res.decision}{target}")
         if res.question:
             lines.append(res.question)
+        ev = result.evidence
+        if res is result.instant and ev is not None and ev.arm is None:
+            reasons = [r for a in ev.arms for r in a.reasons[:1]]
+            lines.append("not pointing: " + "; ".join(reasons))
     for i, text in enumerate(lines):
         y = 22 + 20 * i
         cv2.putText(img, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 3)
@@ -112,13 +130,13 @@ def write_annotated(
     *,
     scale: float = 1.0,
 ) -> None:
-    """:func:`annotate` and write the PNG atomically, resized by ``scale``."""
+    """:func:`annotate` and write the PNG atomically (zlib level 1), resized by ``scale``."""
     import cv2
 
-    from deixis.perception.cloud import write_color
+    from deixis.rgbd.record import write_png
 
     img = annotate(color_rgb, result, intrinsics)
     if scale != 1.0:
         size = (max(1, round(img.shape[1] * scale)), max(1, round(img.shape[0] * scale)))
         img = np.asarray(cv2.resize(img, size, interpolation=cv2.INTER_AREA), dtype=np.uint8)
-    write_color(path, img)
+    write_png(path, img)

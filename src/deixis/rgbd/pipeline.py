@@ -3,18 +3,27 @@
 Per frame:
 
 1. MediaPipe pose on the colour image (:mod:`deixis.pose.mediapipe`), with the person's segmentation
-   mask; its landmarks are lifted to 3D with the depth (:mod:`deixis.pose.lift`) and the joints the rays
-   need (hand, head) are derived (:mod:`deixis.pose.derived`).
+   mask; its landmarks are lifted to 3D with the depth read on the person's mask only
+   (:mod:`deixis.pose.lift`) and the joints the rays need (hand, head) are derived
+   (:mod:`deixis.pose.derived`).
 2. The depth is segmented into a supporting plane and the objects on it
    (:class:`deixis.perception.segment.SceneSegmenter`, plane tracked between frames); segments lying
-   mostly on the person's mask (dilated) are dropped, so a hand or a knee is never a candidate. (Cutting
-   the person out of the depth *before* segmenting was tried: it leaves fragments of the furniture
-   behind the person, e.g. a sofa's front between the legs, that look like objects.)
+   mostly on the person's mask (dilated) are dropped, so a hand or a knee is never a candidate. The
+   segmentation does not need the pose: with ``threads=True`` (the default) it runs in a worker thread
+   while MediaPipe runs (both release the GIL), and the person's mask is applied after. (Cutting the
+   person out of the depth *before* segmenting was tried: it leaves fragments of the furniture behind
+   the person, e.g. a sofa's front between the legs, that look like objects.)
 3. The plane's normal gives "up" (the camera's tilt is unknown otherwise), so the hand frame is
    gravity-aligned even from a tilted camera.
-4. The online gesture recogniser (paper Sec. 3.2) gets the pose; when a gesture ends, its fused hold pose
-   is resolved against the objects of the latest frame (paper Sec. 5). With ``every_frame=True`` each
-   frame's pose is also resolved on its own, for single images and for debugging.
+4. The online gesture recogniser (paper Sec. 3.2) gets the pose
+   (:meth:`~deixis.gesture.OnlineRecognizer.update_frame_events`). Each gesture is resolved against
+   the objects of the current frame (paper Sec. 5) twice: when it *fires* (its hold reached
+   ``hold_time``: the answer, ``final`` False, at that very frame) and when it is *final* (the hold
+   has ended: the update, fused over the whole hold, ``final`` True). Both are in
+   :attr:`FrameResult.gestures` of the frame they happen at; :attr:`FrameResult.held` keeps the
+   answer of each hold still in progress. With ``every_frame=True`` each frame's pose is also judged
+   on its own: :func:`deixis.gesture.pointing_evidence` says whether an arm is in a pointing posture
+   (a pose at rest gives decision ``none`` with the reasons) and that arm is resolved.
 
 Everything is in the camera's optical frame (x right, y down, z forward).
 
@@ -25,6 +34,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,28 +42,65 @@ import numpy as np
 from numpy.typing import NDArray
 
 from deixis.errors import DeixisError, GeometryError, InputError
+from deixis.gesture.conditions import PoseEvidence, pointing_evidence
 from deixis.gesture.pipeline import GestureResolution, resolve_gesture
-from deixis.gesture.recognizer import GestureConfig, OnlineRecognizer
+from deixis.gesture.recognizer import GestureConfig, OnlineRecognizer, PointingGesture
 from deixis.model.base import PointingModel
 from deixis.perception.intrinsics import Intrinsics
 from deixis.perception.objects import Scene
 from deixis.perception.segment import SceneSegmenter, SegmentConfig
 from deixis.pose.derived import derive_joints
 from deixis.pose.lift import lift_landmarks
-from deixis.resolve.decide import Resolution, ResolverConfig, resolve
+from deixis.resolve.candidates import Candidates
+from deixis.resolve.decide import CandidateScore, Resolution, ResolverConfig, resolve
 from deixis.rgbd.sources import RGBDFrame
 from deixis.skeleton.joints import Joint
 from deixis.skeleton.pose import Pose
 from deixis.skeleton.trackers import get_tracker
 
-__all__ = ["FrameResult", "RGBDPipeline"]
+__all__ = ["STAGES", "FrameResult", "RGBDPipeline"]
 
 PERSON = "0"
+
+#: The stages :attr:`FrameResult.timings` times (seconds): ``pose`` (MediaPipe and the depth lift),
+#: ``scene`` (segmentation, in a worker thread while the pose runs, plus the person mask and object
+#: ids), ``resolve`` (the recogniser and every resolution) and ``total`` (the frame's wall time in
+#: :meth:`RGBDPipeline.process`). :func:`deixis.rgbd.run.run_pipeline` adds ``read`` and ``annotate``.
+STAGES = ("pose", "scene", "resolve", "total")
 
 
 @dataclass(frozen=True)
 class FrameResult:
-    """What one frame produced. ``gestures`` are the gestures that *ended* at this frame."""
+    """What one frame produced.
+
+    Attributes
+    ----------
+    time, name : float, str
+        The frame's time (seconds) and name.
+    scene, pose, pixels
+        The objects found, the person's 3D pose (None without one) and their landmarks in pixels.
+    gestures : tuple of GestureResolution
+        The gestures reported at this frame, in order: those that became final (``final`` True, the
+        update over the whole hold), then those that fired (``final`` False: the answer, given the
+        moment the hold reached ``hold_time``).
+    instant : Resolution, optional
+        With ``every_frame``: this frame's pose judged on its own (``none`` when :attr:`evidence`
+        says no arm is pointing).
+    notes : tuple of str
+        What went wrong or was skipped.
+    up : ndarray of shape (3,), optional
+        The supporting plane's normal, "up".
+    timings : dict of str to float
+        Seconds per stage (:data:`STAGES`).
+    held : tuple of GestureResolution
+        The answers (as fired) of the holds still in progress at this frame, including those that
+        fired at it: what a display shows as "pointing now".
+    evidence : PoseEvidence, optional
+        With ``every_frame``: the per-frame pointing evidence of :attr:`pose`.
+    end_of_stream : bool
+        The closing result of a stream: no frame of its own (``name`` and ``time`` are the last
+        frame's), only the gestures the end of the stream made final.
+    """
 
     time: float
     name: str
@@ -64,23 +111,48 @@ class FrameResult:
     instant: Resolution | None = None
     notes: tuple[str, ...] = ()
     up: NDArray[np.float64] | None = None
-    timings: dict[str, float] = field(default_factory=dict)  #: seconds per stage: pose, scene, total
+    timings: dict[str, float] = field(default_factory=dict)
+    held: tuple[GestureResolution, ...] = ()
+    evidence: PoseEvidence | None = None
+    end_of_stream: bool = False
+
+    @property
+    def answers(self) -> tuple[GestureResolution, ...]:
+        """The gestures that fired at this frame (``final`` False): the answers to act on."""
+        return tuple(g for g in self.gestures if not g.final)
+
+    @property
+    def updates(self) -> tuple[GestureResolution, ...]:
+        """The gestures that became final at this frame: each an update of an earlier answer."""
+        return tuple(g for g in self.gestures if g.final)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able summary (objects without their points)."""
         return {
             "time": round(self.time, 6),
             "frame": self.name,
+            "end_of_stream": self.end_of_stream,
             "person": self.pose is not None,
             "objects": [o.to_dict() for o in self.scene.objects] if self.scene is not None else [],
             "plane": None
             if self.scene is None or self.scene.plane is None
             else [*self.scene.plane.normal.tolist(), self.scene.plane.offset],
             "gestures": [g.to_dict() for g in self.gestures],
+            "held": [{"arm": g.arm, "onset": round(g.onset, 6)} for g in self.held],
             "instant": self.instant.to_dict() if self.instant is not None else None,
+            "evidence": self.evidence.to_dict() if self.evidence is not None else None,
             "notes": list(self.notes),
             "timings_ms": {k: round(1000 * v, 3) for k, v in self.timings.items()},
         }
+
+
+def not_pointing(candidates: Candidates, config: ResolverConfig) -> Resolution:
+    """Decision ``none`` over ``candidates`` for a pose in no pointing posture (no ray, no arm)."""
+    scores = tuple(
+        CandidateScore(id=i, distance=float("inf"), probability=0.0, label=lab)
+        for i, lab in zip(candidates.ids, candidates.labels, strict=True)
+    )
+    return Resolution(decision="none", target=None, candidates=scores, probability_none=1.0, config=config)
 
 
 def _keep_objects(scene: Scene, keep: NDArray[np.bool_]) -> Scene:
@@ -164,12 +236,19 @@ class RGBDPipeline:
     segment : SegmentConfig
         Segmentation settings (see :data:`deixis.perception.segment.PRESETS`).
     every_frame : bool
-        Also resolve every frame's pose on its own.
+        Also judge every frame's pose on its own (:attr:`FrameResult.instant`).
     mask_dilation : int
         Pixels by which the person's mask grows before objects are checked against it.
     max_person_share : float
         Segments with more than this share of their pixels on the person (a hand, a knee) are not
         objects.
+    rng : Generator, int or None
+        Seeds the plane search.
+    threads : bool
+        Segment the depth in a worker thread while the pose model runs. The results are the same
+        as without (the segmentation never sees the pose); only the wall time differs.
+
+    Use as a context manager, or call :meth:`close`.
     """
 
     def __init__(
@@ -185,6 +264,7 @@ class RGBDPipeline:
         mask_dilation: int = 7,
         max_person_share: float = 0.3,
         rng: np.random.Generator | int | None = 0,
+        threads: bool = True,
     ) -> None:
         from deixis.pose.mediapipe import MediaPipePose
 
@@ -197,7 +277,6 @@ class RGBDPipeline:
         self.mask_dilation = mask_dilation
         self.max_person_share = max_person_share
         self.gesture = gesture if gesture is not None else GestureConfig()
-        self._pose = MediaPipePose(pose_model, masks=True, video=True)
         self._segmenter = SceneSegmenter(
             intrinsics, segment if segment is not None else SegmentConfig(), track=True, rng=rng
         )
@@ -206,9 +285,15 @@ class RGBDPipeline:
         self._tracker = get_tracker("mediapipe")
         self._state = _State()
         self._last_ms = -1
+        self._answers: dict[tuple[str, str, float], GestureResolution] = {}
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="deixis-scene") if threads else None
+        self._pose = MediaPipePose(pose_model, masks=True, video=True)
 
     def close(self) -> None:
-        """Release the pose model."""
+        """Release the pose model and the segmentation thread."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
         self._pose.close()
 
     def __enter__(self) -> RGBDPipeline:
@@ -229,7 +314,9 @@ class RGBDPipeline:
         if frame.depth.dtype == np.uint16:
             depth_m = depth_m / 1000.0
         k = self.intrinsics
-        xyz, conf = lift_landmarks(person.pixels, person.confidence, depth_m, k.fx, k.fy, k.cx, k.cy)
+        xyz, conf = lift_landmarks(
+            person.pixels, person.confidence, depth_m, k.fx, k.fy, k.cx, k.cy, mask=person.mask
+        )
         joints: dict[Joint, NDArray[np.float64]] = {}
         for name, p, c in zip(person.names, xyz, conf, strict=True):
             joint = self._tracker.get(name)
@@ -237,8 +324,17 @@ class RGBDPipeline:
                 joints[joint] = p
         return derive_joints(joints), person.pixels, person.mask
 
-    def _scene(self, frame: RGBDFrame, mask: Any) -> Scene:
-        scene = self._segmenter.segment(frame.depth, frame.color)
+    def _segment(self, frame: RGBDFrame) -> tuple[Scene | None, str | None, float]:
+        """The frame's raw scene (or why there is none) and the seconds it took; no pose needed."""
+        t0 = time.perf_counter()
+        try:
+            scene: Scene | None = self._segmenter.segment(frame.depth, frame.color)
+            why = None
+        except (GeometryError, InputError) as err:
+            scene, why = None, f"no scene: {err}"
+        return scene, why, time.perf_counter() - t0
+
+    def _without_person(self, scene: Scene, mask: Any) -> Scene:
         if mask is not None and scene.objects and scene.pixels is not None:
             import cv2
 
@@ -255,14 +351,22 @@ class RGBDPipeline:
         """Run every step on one frame (see the module docstring)."""
         notes: list[str] = []
         t0 = time.perf_counter()
-        joints, pixels, mask = self._person(frame)
-        t1 = time.perf_counter()
+        job: Future[tuple[Scene | None, str | None, float]] | None = None
+        if self._pool is not None:
+            job = self._pool.submit(self._segment, frame)
         try:
-            scene: Scene | None = self._scene(frame, mask)
-        except (GeometryError, InputError) as err:
-            scene = None
-            notes.append(f"no scene: {err}")
-        timings = {"pose": t1 - t0, "scene": time.perf_counter() - t1}
+            joints, pixels, mask = self._person(frame)
+        finally:
+            # Never leave the worker writing into the segmenter's buffers while an error unwinds.
+            raw = job.result() if job is not None else None
+        t1 = time.perf_counter()
+        raw_scene, why, seg_seconds = raw if raw is not None else self._segment(frame)
+        t2 = time.perf_counter()
+        scene = self._without_person(raw_scene, mask) if raw_scene is not None else None
+        if why is not None:
+            notes.append(why)
+        t3 = time.perf_counter()
+        timings = {"pose": t1 - t0, "scene": seg_seconds + (t3 - t2)}
         state = self._state
         if scene is not None and scene.plane is not None:
             state.up = scene.plane.normal.copy()
@@ -271,6 +375,7 @@ class RGBDPipeline:
             state.candidates = scene.to_candidates()
         if state.up is None:
             notes.append("no supporting plane yet: cannot tell up; skipping the person")
+            timings["resolve"] = 0.0
             timings["total"] = time.perf_counter() - t0
             return FrameResult(
                 frame.time, frame.name, scene, None, pixels, notes=tuple(notes), timings=timings
@@ -283,41 +388,89 @@ class RGBDPipeline:
                 pose = Pose(joints, up=state.up)
             except DeixisError as err:
                 notes.append(f"pose rejected: {err}")
-        gestures = self._recognizer.update_frame(frame.time, {PERSON: pose} if pose is not None else {})
-        resolved = tuple(self._resolve(g) for g in gestures) if state.candidates is not None else ()
-        if gestures and state.candidates is None:
-            notes.append(f"{len(gestures)} gesture(s) but no objects seen yet")
-        instant = None
+        events = self._recognizer.update_frame_events(frame.time, {PERSON: pose} if pose is not None else {})
+        resolved = self._report(events, notes)
+        held = self._held()
+        instant = evidence = None
         if self.every_frame and pose is not None and state.candidates is not None:
-            try:
-                instant = resolve(self.model, pose, state.candidates, config=self.resolver)
-            except DeixisError as err:
-                notes.append(f"no instant resolution: {err}")
+            evidence = pointing_evidence(pose, self.gesture)
+            if evidence.arm is None:
+                instant = not_pointing(state.candidates, self.resolver)
+            else:
+                try:
+                    instant = resolve(
+                        self.model, pose, state.candidates, arm=evidence.arm, config=self.resolver
+                    )
+                except DeixisError as err:
+                    notes.append(f"no instant resolution: {err}")
+        timings["resolve"] = time.perf_counter() - t3
         timings["total"] = time.perf_counter() - t0
         return FrameResult(
-            frame.time, frame.name, scene, pose, pixels, resolved, instant, tuple(notes), state.up, timings
-        )
+            frame.time, frame.name, scene, pose, pixels, resolved, instant, tuple(notes), state.up, timings,
+            held, evidence,
+        )  # fmt: skip
 
-    def _resolve(self, gesture: Any) -> GestureResolution:
+    def _report(self, events: list[PointingGesture], notes: list[str]) -> tuple[GestureResolution, ...]:
+        """Resolve the recogniser's events; remember each answer while its hold lasts."""
+        if not events:
+            return ()
+        if self._state.candidates is None:
+            notes.append(f"{len(events)} gesture event(s) but no objects seen yet")
+            for g in events:
+                self._answers.pop((g.person, g.arm, g.onset), None)
+            return ()
+        out = []
+        for g in events:
+            r = self._resolve(g)
+            key = (g.person, g.arm, g.onset)
+            if g.final:
+                self._answers.pop(key, None)
+            else:
+                self._answers[key] = r
+            out.append(r)
+        return tuple(out)
+
+    def _held(self) -> tuple[GestureResolution, ...]:
+        if self._recognizer is None or not self._answers:
+            return ()
+        active = set(self._recognizer.active())
+        return tuple(r for key, r in self._answers.items() if key in active)
+
+    def _resolve(self, gesture: PointingGesture) -> GestureResolution:
         return resolve_gesture(gesture, self.model, self._state.candidates, config=self.resolver)
 
     def finish(self) -> tuple[GestureResolution, ...]:
-        """End the stream: gestures still holding are closed and resolved."""
-        if self._recognizer is None or self._state.candidates is None:
+        """End the stream: gestures still holding or waiting to be final are resolved as final."""
+        if self._recognizer is None:
             return ()
-        return tuple(self._resolve(g) for g in self._recognizer.flush())
+        events = self._recognizer.flush()
+        self._answers.clear()
+        if self._state.candidates is None:
+            return ()
+        return tuple(self._resolve(g) for g in events)
 
     def run(self, frames: Iterable[RGBDFrame]) -> Iterator[FrameResult]:
-        """:meth:`process` every frame; the gestures that :meth:`finish` closes come last (empty frame)."""
+        """:meth:`process` every frame; the gestures that :meth:`finish` makes final come last."""
         for _, result in self.run_with_frames(frames):
             yield result
 
     def run_with_frames(self, frames: Iterable[RGBDFrame]) -> Iterator[tuple[RGBDFrame | None, FrameResult]]:
-        """:meth:`run`, each result with its frame (``None`` for the closing ``"end"`` result)."""
+        """:meth:`run`, each result with its frame.
+
+        The closing result (``end_of_stream`` True, only when the end made gestures final) has frame
+        ``None`` and carries the last frame's name and time.
+        """
         last: RGBDFrame | None = None
         for frame in frames:
             last = frame
             yield frame, self.process(frame)
         tail = self.finish()
         if tail and last is not None:
-            yield None, FrameResult(last.time, "end", None, None, None, tail, notes=("end of stream",))
+            yield None, self.closing(last, tail)
+
+    def closing(self, last: RGBDFrame, tail: tuple[GestureResolution, ...]) -> FrameResult:
+        """The ``end_of_stream`` result after frame ``last`` with the gestures ``tail`` of :meth:`finish`."""
+        return FrameResult(
+            last.time, last.name, None, None, None, tail, notes=("end of stream",), up=self._state.up,
+            end_of_stream=True,
+        )  # fmt: skip

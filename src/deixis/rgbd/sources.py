@@ -8,19 +8,29 @@ Folder layout (the one of the public RGB-D pointing frames, and what ``deixis`` 
                                 found automatically when there is exactly one JSON file
     FOLDER/times.csv            optional ``name,t`` (seconds); else frames are ``1 / fps`` apart
 
+Without ``times.csv`` a frame's time comes from its *name* when every name is a number (frame
+``00012`` is at ``12 / fps`` seconds, so a missing frame leaves a gap instead of shifting every later
+time) and from its position otherwise; :attr:`RGBDSource.notes` says which rate was assumed.
+
 Bags: ``sensor_msgs/msg/Image`` colour (``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``, ``mono8``) and depth
 (``16UC1`` millimetres, ``32FC1`` metres) topics, aligned, with ``sensor_msgs/msg/CameraInfo`` for the
 intrinsics; each depth image is paired with the colour image nearest in time (within ``max_skew``).
 
 A damaged input (a ``times.csv`` that is not text or has a bad number, a PNG that fails its checksums,
-a bag rosbags cannot read) is one :class:`~deixis.errors.DataFormatError` naming the file.
+a bag rosbags cannot read) is one :class:`~deixis.errors.DataFormatError` naming the file. With
+``skip_bad=True`` a frame that cannot be read is skipped instead and its error kept in
+:attr:`RGBDSource.skipped` (the run goes on; the caller reports the count).
+
+:func:`infer_sensor` picks the segmentation preset of :data:`deixis.perception.segment.PRESETS` that
+fits a camera's intrinsics, for a caller given no ``--sensor``.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
-from dataclasses import dataclass
+import re
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +41,7 @@ from deixis.errors import DataFormatError, InputError
 from deixis.parsing import csv_rows, read_text, strict_float
 from deixis.perception.intrinsics import MAX_IMAGE_SIZE, Intrinsics
 
-__all__ = ["RGBDFrame", "RGBDSource", "open_rgbd"]
+__all__ = ["RGBDFrame", "RGBDSource", "infer_sensor", "open_rgbd"]
 
 
 @dataclass(frozen=True)
@@ -46,12 +56,54 @@ class RGBDFrame:
 
 @dataclass(frozen=True)
 class RGBDSource:
-    """Frames and the camera they come from; iterate :attr:`frames` once."""
+    """Frames and the camera they come from; iterate :attr:`frames` once.
+
+    Attributes
+    ----------
+    intrinsics : Intrinsics
+        The colour camera's (depth is aligned to it).
+    frames : iterator of RGBDFrame
+        The frames, in time order.
+    n_frames : int or None
+        How many frames there are (None for a live camera).
+    description : str
+        What the source is, for a progress bar.
+    notes : tuple of str
+        What was assumed in reading it (a frame rate without timestamps, gaps in the frame numbers).
+    skipped : list of str
+        With ``skip_bad``: one error message per frame skipped so far (filled while iterating).
+    sensor : str or None
+        The segmentation preset the source knows it needs (a live camera knows its kind), else None.
+    """
 
     intrinsics: Intrinsics
     frames: Iterator[RGBDFrame]
     n_frames: int | None
     description: str
+    notes: tuple[str, ...] = ()
+    skipped: list[str] = field(default_factory=list)
+    sensor: str | None = None
+
+
+#: Kinect v1's colour (525 px) and depth (about 575-585 px) focal lengths at 640 x 480.
+_KINECT_FOCALS = (525.0, 580.0)
+
+
+def infer_sensor(intrinsics: Intrinsics) -> tuple[str, str]:
+    """The segmentation preset for a camera with ``intrinsics``, and why (for a run without ``--sensor``).
+
+    ``kinect`` when the focal length, scaled to 640 pixels wide, is within 3% of a Kinect v1's colour
+    (525 px) or depth (580 px) camera; ``realsense`` (the preset of current RGB-D cameras, whose depth
+    is smoother but bumpier than the Kinect v1's) for every other camera.
+    """
+    f = float(np.sqrt(intrinsics.fx * intrinsics.fy)) * 640.0 / intrinsics.width
+    size = f"{intrinsics.width}x{intrinsics.height}"
+    for kinect in _KINECT_FOCALS:
+        if abs(f - kinect) <= 0.03 * kinect:
+            return "kinect", f"a focal length of {f:.0f} px at 640 wide ({size}) is a Kinect v1's"
+    return "realsense", (
+        f"a focal length of {f:.0f} px at 640 wide ({size}) is not a Kinect v1's (525 or 580 px)"
+    )
 
 
 def _find_intrinsics(folder: Path) -> Path:
@@ -88,7 +140,25 @@ def _read_times(path: Path) -> dict[str, float]:
     return out
 
 
-def _folder(folder: Path, intrinsics: Intrinsics | None, fps: float) -> RGBDSource:
+_NUMBER = re.compile(r"\d+", re.ASCII)
+
+
+def _reader(skip_bad: bool, skipped: list[str]) -> Callable[[Callable[[], RGBDFrame]], RGBDFrame | None]:
+    """Call a frame reader; with ``skip_bad``, a :class:`DataFormatError` is kept and gives None."""
+
+    def read(make: Callable[[], RGBDFrame]) -> RGBDFrame | None:
+        try:
+            return make()
+        except DataFormatError as err:
+            if not skip_bad:
+                raise
+            skipped.append(str(err))
+            return None
+
+    return read
+
+
+def _folder(folder: Path, intrinsics: Intrinsics | None, fps: float | None, skip_bad: bool) -> RGBDSource:
     from deixis.perception.cloud import read_color, read_depth
     from deixis.perception.intrinsics import load_intrinsics
 
@@ -97,31 +167,62 @@ def _folder(folder: Path, intrinsics: Intrinsics | None, fps: float) -> RGBDSour
         raise DataFormatError(f"{folder}: expected sub-folders color/ and depth/ of PNG images")
     names = sorted(p.stem for p in color_dir.glob("*.png"))
     missing = [n for n in names if not (depth_dir / f"{n}.png").exists()]
-    if missing:
+    if missing and not skip_bad:
         raise DataFormatError(f"{depth_dir}: no depth image for colour frame {missing[0]!r}")
     if not names:
         raise DataFormatError(f"{color_dir}: no PNG frames")
     k = intrinsics if intrinsics is not None else load_intrinsics(_find_intrinsics(folder))
     times_path = folder / "times.csv"
     times = _read_times(times_path) if times_path.exists() else None
-    if not (np.isfinite(fps) and fps > 0):
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
         raise InputError(f"fps must be positive, got {fps}")
+    notes: list[str] = []
+    numbered = all(_NUMBER.fullmatch(n) for n in names)
+    if numbered:
+        names.sort(key=int)
+    if times is None:
+        rate = fps if fps is not None else 30.0
+        told = "--fps" if fps is not None else "the default, --fps"
+        by = "their numbers" if numbered else "their order"
+        notes.append(
+            f"{folder}: no times.csv: frames taken {1 / rate:.4g} s apart ({told} {rate:g}) by {by}; "
+            "a wrong rate changes which holds are gestures"
+        )
+        if numbered:
+            first = int(names[0])
+            gaps = int(names[-1]) - first + 1 - len(names)
+            if gaps:
+                notes.append(
+                    f"{color_dir}: {gaps} frame number(s) missing between {names[0]} and {names[-1]}"
+                )
+        start = int(names[0]) if numbered else 0
+        clock = {n: ((int(n) if numbered else i) - start) / rate for i, n in enumerate(names)}
+    skipped: list[str] = []
+    read = _reader(skip_bad, skipped)
 
     def frames() -> Iterator[RGBDFrame]:
         last = -np.inf
-        for i, name in enumerate(names):
-            t = times.get(name, np.nan) if times is not None else i / fps
-            if not np.isfinite(t) or t <= last:
-                raise DataFormatError(f"{times_path}: frame {name!r}: time missing or not increasing")
-            last = t
-            yield RGBDFrame(
-                float(t),
-                read_color(color_dir / f"{name}.png", shape=k.shape),
-                read_depth(depth_dir / f"{name}.png", shape=k.shape),
-                name,
-            )
+        for name in names:
+            t = times.get(name, np.nan) if times is not None else clock[name]
 
-    return RGBDSource(k, frames(), len(names), f"{folder} ({len(names)} frames)")
+            def make(name: str = name, t: float = t, last: float = last) -> RGBDFrame:
+                if not np.isfinite(t) or t <= last:
+                    raise DataFormatError(f"{times_path}: frame {name!r}: time missing or not increasing")
+                if not (depth_dir / f"{name}.png").exists():
+                    raise DataFormatError(f"{depth_dir}: no depth image for colour frame {name!r}")
+                return RGBDFrame(
+                    float(t),
+                    read_color(color_dir / f"{name}.png", shape=k.shape),
+                    read_depth(depth_dir / f"{name}.png", shape=k.shape),
+                    name,
+                )
+
+            frame = read(make)
+            if frame is not None:
+                last = frame.time
+                yield frame
+
+    return RGBDSource(k, frames(), len(names), f"{folder} ({len(names)} frames)", tuple(notes), skipped)
 
 
 def _image_array(msg: Any, path: Path, topic: str) -> NDArray[Any]:
@@ -170,6 +271,7 @@ def _bag(
     depth_topic: str | None,
     intrinsics: Intrinsics | None,
     max_skew: float,
+    skip_bad: bool,
 ) -> RGBDSource:
     from deixis.skeleton.readers.rosbag import bag_messages, open_bag
 
@@ -230,34 +332,49 @@ def _bag(
     t0 = pairs[0][0] if pairs else 0.0
     shape = k.shape
 
+    skipped: list[str] = []
+    read = _reader(skip_bad, skipped)
+
     def frames() -> Iterator[RGBDFrame]:
         last = -np.inf
         for j, (t, cmsg, dmsg) in enumerate(pairs):
             if t <= last:
                 continue
             last = t
-            color = _image_array(cmsg, path, ctopic)
-            depth = _image_array(dmsg, path, dtopic)
-            if color.shape[:2] != shape or depth.shape != shape:
-                raise DataFormatError(
-                    f"{path}: frame {j}: colour {color.shape[:2]} and depth {depth.shape} must both be "
-                    f"{shape} (aligned depth)"
-                )
-            yield RGBDFrame(t - t0, color, depth, f"{j:06d}")
 
-    return RGBDSource(k, frames(), len(pairs), f"{path} ({ctopic} + {dtopic}, {len(pairs)} pairs)")
+            def make(j: int = j, t: float = t, cmsg: Any = cmsg, dmsg: Any = dmsg) -> RGBDFrame:
+                color = _image_array(cmsg, path, ctopic)
+                depth = _image_array(dmsg, path, dtopic)
+                if color.shape[:2] != shape or depth.shape != shape:
+                    raise DataFormatError(
+                        f"{path}: frame {j}: colour {color.shape[:2]} and depth {depth.shape} must both be "
+                        f"{shape} (aligned depth)"
+                    )
+                return RGBDFrame(t - t0, color, depth, f"{j:06d}")
+
+            frame = read(make)
+            if frame is not None:
+                yield frame
+
+    description = f"{path} ({ctopic} + {dtopic}, {len(pairs)} pairs)"
+    return RGBDSource(k, frames(), len(pairs), description, skipped=skipped)
 
 
 def open_rgbd(
     source: str | os.PathLike[str],
     *,
     intrinsics: Intrinsics | None = None,
-    fps: float = 30.0,
+    fps: float | None = None,
     color_topic: str | None = None,
     depth_topic: str | None = None,
     max_skew: float = 0.02,
+    skip_bad: bool = False,
 ) -> RGBDSource:
-    """Open a folder of PNG pairs or a ROS bag (``.bag``, ``.db3``, ``.mcap`` or a ROS 2 bag folder)."""
+    """Open a folder of PNG pairs or a ROS bag (``.bag``, ``.db3``, ``.mcap`` or a ROS 2 bag folder).
+
+    ``fps`` is the frame rate of a folder without ``times.csv`` (default 30, said in
+    :attr:`RGBDSource.notes`); ``skip_bad`` skips frames that cannot be read (module docstring).
+    """
     path = Path(source)
     if not path.exists():
         raise DataFormatError(f"{path}: no such file or folder")
@@ -265,7 +382,7 @@ def open_rgbd(
         path.is_dir() and (path / "metadata.yaml").exists()
     )
     if is_bag:
-        return _bag(path, color_topic, depth_topic, intrinsics, max_skew)
+        return _bag(path, color_topic, depth_topic, intrinsics, max_skew, skip_bad)
     if path.is_dir():
-        return _folder(path, intrinsics, fps)
+        return _folder(path, intrinsics, fps, skip_bad)
     raise DataFormatError(f"{path}: expected a folder with color/ and depth/, or a ROS bag")
