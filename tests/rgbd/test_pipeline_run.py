@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import threading
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from deixis.errors import InputError
+from deixis.errors import DataFormatError, InputError
 from deixis.perception.intrinsics import Intrinsics
-from deixis.rgbd.run import frame_selected, run_pipeline
-from deixis.rgbd.sources import RGBDSource
+from deixis.rgbd.run import Prefetch, frame_selected, run_pipeline
+from deixis.rgbd.sources import RGBDFrame, RGBDSource
 
 
 @pytest.mark.parametrize(
@@ -52,3 +55,85 @@ def test_empty_frame_names_are_refused(tmp_path: Path) -> None:
             _source(), None, tmp_path / "none.task", annotate=tmp_path / "ann", annotate_frames=[" "]
         )  # type: ignore[arg-type]
     assert list(tmp_path.iterdir()) == []
+
+
+def _frames(n, fail_at=None):
+    for i in range(n):
+        if i == fail_at:
+            raise DataFormatError(f"frame {i}: damaged")
+        yield RGBDFrame(0.1 * i, np.zeros((2, 2, 3), np.uint8), np.zeros((2, 2), np.uint16), f"{i:05d}")
+
+
+def test_prefetch_yields_every_frame_in_order_with_its_read_time():
+    with Prefetch(_frames(20)) as frames:
+        got = list(frames)
+    assert [f.name for f, _ in got] == [f"{i:05d}" for i in range(20)]
+    assert all(s >= 0 for _, s in got)
+
+
+def test_prefetch_raises_a_read_error_in_order():
+    seen = []
+    with Prefetch(_frames(5, fail_at=3)) as frames, pytest.raises(DataFormatError, match="frame 3: damaged"):
+        for f, _ in frames:
+            seen.append(f.name)
+    assert seen == ["00000", "00001", "00002"]
+
+
+def test_prefetch_stops_its_thread_when_the_consumer_stops():
+    read = []
+
+    def endless():
+        i = 0
+        while True:
+            read.append(i)
+            yield RGBDFrame(float(i), np.zeros((2, 2, 3), np.uint8), np.zeros((2, 2), np.uint16), str(i))
+            i += 1
+
+    with pytest.raises(KeyboardInterrupt), Prefetch(endless(), depth=2) as frames:
+        for f, _ in frames:
+            if f.name == "3":
+                raise KeyboardInterrupt
+    n = len(read)
+    time.sleep(0.2)
+    assert len(read) == n <= 4 + 2 + 1  # the thread is gone: no frame read after the stop
+    assert not any(t.name == "deixis-read" for t in threading.enumerate())
+
+
+def _result(**kw):
+    from deixis.rgbd.pipeline import FrameResult
+
+    return FrameResult(0.0, "00000", None, None, None, **kw)
+
+
+def test_the_ray_is_drawn_only_for_a_gesture_pointing_now():
+    from deixis.geometry.rays import Ray
+    from deixis.gesture.pipeline import GestureResolution
+    from deixis.gesture.recognizer import PointingGesture
+    from deixis.resolve.decide import Resolution
+    from deixis.rgbd.annotate import annotate
+    from deixis.skeleton.joints import Joint
+    from deixis.skeleton.pose import Pose
+
+    pose = Pose(
+        {Joint("right_elbow"): np.array([0.0, 0.0, 1.0]), Joint("right_hand"): np.array([0.1, 0.0, 1.0])}
+    )
+    ray = Ray(np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+
+    def gesture(final):
+        g = PointingGesture("0", "right", 1.0, 1.5, 2.0 if final else 1.5, pose, np.array([1.0]), final=final)
+        return GestureResolution(g, Resolution("none", None, (), 1.0, ray=ray, arm="right"))
+
+    k = Intrinsics(500.0, 500.0, 320.0, 240.0, 640, 480)
+    blank = np.zeros((480, 640, 3), np.uint8)
+    cyan = (0, 220, 255)
+
+    def has_ray(result):
+        img = annotate(blank, result, k)
+        return bool(np.any(np.all(img[200:280, 330:640] == cyan, axis=-1)))
+
+    answer, final = gesture(False), gesture(True)
+    assert has_ray(_result(gestures=(answer,)))  # fired at this frame
+    assert has_ray(_result(held=(answer,)))  # its hold goes on
+    assert not has_ray(_result(gestures=(final,)))  # final, after the hold: the arm is down
+    assert not has_ray(_result(instant=answer.resolution))  # an every-frame decision
+    assert not has_ray(_result())

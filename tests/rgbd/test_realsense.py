@@ -134,9 +134,11 @@ def test_a_camera_without_frames_times_out_with_one_clear_error():
 
     k = Intrinsics(500.0, 500.0, 16.0, 12.0, 32, 24)
     cam = SoftwareCamera(k, [], period_ms=33.0)
-    with open_camera(width=32, height=24, device=cam.device, timeout=0.3) as src:
-        with pytest.raises(DataFormatError, match="no frames for 0.3 s"):
-            next(src.frames)
+    with (
+        open_camera(width=32, height=24, device=cam.device, timeout=0.3) as src,
+        pytest.raises(DataFormatError, match=r"no frames for 0\.3 s"),
+    ):
+        next(src.frames)
 
 
 def test_no_camera_is_one_clear_line(capsys):

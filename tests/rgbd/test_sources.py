@@ -216,3 +216,56 @@ def test_mutated_folders_are_read_or_refused(tmp_path):
         read_or_refuse(lambda p: list(open_rgbd(p).frames), folder)
 
     check()
+
+
+def test_without_times_csv_times_follow_the_frame_numbers_and_the_rate_is_said(tmp_path):
+    folder = make_folder(tmp_path, n=4)
+    for sub in ("color", "depth"):
+        (folder / sub / "00002.png").unlink()  # a frame lost: later times must not shift
+    src = open_rgbd(folder, fps=5)
+    assert [(f.name, f.time) for f in src.frames] == [("00000", 0.0), ("00001", 0.2), ("00003", 0.6)]
+    assert any("no times.csv: frames taken 0.2 s apart (--fps 5)" in n for n in src.notes)
+    assert any("1 frame number(s) missing" in n for n in src.notes)
+    default = open_rgbd(folder)
+    assert any("(the default, --fps 30)" in n for n in default.notes)
+    (tmp_path / "t").mkdir()
+    assert open_rgbd(make_folder(tmp_path / "t", times=[0.5, 0.7, 1.5])).notes == ()
+
+
+def test_names_that_are_not_numbers_take_their_order(tmp_path):
+    folder = make_folder(tmp_path, n=2)
+    for sub in ("color", "depth"):
+        (folder / sub / "00001.png").rename(folder / sub / "b.png")
+        (folder / sub / "00000.png").rename(folder / sub / "a.png")
+    src = open_rgbd(folder, fps=10)
+    assert [(f.name, f.time) for f in src.frames] == [("a", 0.0), ("b", 0.1)]
+    assert "by their order" in src.notes[0]
+
+
+def test_bad_frames_are_skipped_and_counted_when_asked(tmp_path):
+    folder = make_folder(tmp_path, n=4)
+    (folder / "depth" / "00001.png").write_bytes(b"not a png")
+    (folder / "depth" / "00003.png").unlink()
+    with pytest.raises(DataFormatError, match="no depth image"):
+        open_rgbd(folder)
+    src = open_rgbd(folder, skip_bad=True)
+    assert [f.name for f in src.frames] == ["00000", "00002"]
+    assert len(src.skipped) == 2
+    assert "00001.png: not a PNG file" in src.skipped[0] and "'00003'" in src.skipped[1]
+
+
+@pytest.mark.parametrize(
+    ("k", "sensor"),
+    [
+        (Intrinsics(525.0, 525.0, 319.5, 239.5, 640, 480), "kinect"),  # Kinect v1 colour
+        (Intrinsics(580.0, 580.0, 320.0, 240.0, 640, 480), "kinect"),  # Kinect v1 depth
+        (Intrinsics(262.5, 262.5, 160.0, 120.0, 320, 240), "kinect"),  # the same at half size
+        (Intrinsics(617.25, 617.55, 317.4, 246.0, 640, 480), "realsense"),  # the real frames'
+        (Intrinsics(910.0, 910.0, 640.0, 360.0, 1280, 720), "realsense"),
+    ],
+)
+def test_the_sensor_preset_is_inferred_from_the_intrinsics(k, sensor):
+    from deixis.rgbd.sources import infer_sensor
+
+    name, why = infer_sensor(k)
+    assert name == sensor and "focal length" in why
