@@ -6,8 +6,8 @@ Entity layout (camera optical frame, "[Right, Down, Forward]" as Rerun writes it
     camera/image           colour image               camera/depth     depth (metres)
     camera/objects         2D boxes of the objects    camera/skeleton  2D landmarks
     scene/objects/<id>     object points (green = chosen, amber = asked about, grey = other)
-    scene/skeleton         3D bones                   scene/ray        the pointing ray (to the plane)
-    decision               text log: decision, target, question, per gesture and (optionally) per frame
+    scene/skeleton         3D bones                   scene/ray        the ray of the gesture pointing now
+    decision               text log: each answer and final update (decision, target, question), per frame
 
 Time line ``time`` is the frame's time in seconds. Use :class:`RerunLogger` as a context manager; the file
 is written the way every deixis output is (:func:`deixis.outputs.atomic_file`): into a hidden temporary
@@ -94,7 +94,16 @@ class RerunLogger:
         if depth is not None:
             d = np.asarray(depth)
             rec.log("camera/depth", rr.DepthImage(d, meter=1000.0 if d.dtype == np.uint16 else 1.0))
-        res = result.gestures[-1].resolution if result.gestures else result.instant
+        # The answer pointing now (fired at this frame, or its hold goes on) draws the ray; a final
+        # update (after the hold, the arm is down) and an every-frame decision only colour the objects.
+        pointing = result.answers or result.held
+        res = (
+            pointing[-1].resolution
+            if pointing
+            else result.gestures[-1].resolution
+            if result.gestures
+            else result.instant
+        )
         chosen = {res.target} if res is not None and res.target else set()
         asked = set(res.ambiguous_ids) if res is not None else set()
         if result.scene is not None:
@@ -127,15 +136,18 @@ class RerunLogger:
                 if Joint(a) in joints and Joint(b) in joints
             ]
             rec.log("scene/skeleton", rr.LineStrips3D(strips, colors=(255, 255, 255)))
-        if res is not None and res.ray is not None:
+        if pointing and res is not None and res.ray is not None:
             length = self._ray_length(result, res)
             rec.log(
                 "scene/ray",
                 rr.Arrows3D(origins=[res.ray.origin], vectors=[res.ray.direction * length], colors=_CYAN),
             )
+        else:  # Rerun shows an entity's latest value: clear the ray, or it stays drawn at rest
+            rec.log("scene/ray", rr.Clear(recursive=False))
         for g in result.gestures:
             r = g.resolution
-            text = f"gesture {g.gesture.arm} arm {g.gesture.onset:.2f}-{g.gesture.end:.2f} s: {r.decision}"
+            kind = "final" if g.final else "answer"
+            text = f"{kind}: {g.gesture.arm} arm {g.gesture.onset:.2f}-{g.gesture.end:.2f} s: {r.decision}"
             if r.target:
                 text += f" -> {r.target}"
             if r.question:
