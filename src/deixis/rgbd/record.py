@@ -5,9 +5,10 @@
 folder is staged (:func:`deixis.outputs.staged_directory`): it appears whole when the recording ends,
 and an interrupted one leaves nothing behind.
 
-PNGs are written at zlib level 1 (:data:`PNG_LEVEL`): on the 640 x 480 frames of the real sequence a
-colour frame takes about 8 ms at level 1 and 390 ms at level 9 for a file about 15% larger, and a
-recorder (or an annotator) has one frame period, 33 ms at 30 Hz, for everything.
+PNGs are written at zlib level 1 (:data:`PNG_LEVEL`), not 9: a 640 x 480 colour frame of the real
+sequence then takes tens of milliseconds instead of hundreds, for a file about a tenth larger
+(``docs/RGBD.md`` has the measurement), and a recorder or an annotator has one frame period, 33 ms
+at 30 Hz, for everything.
 """
 
 from __future__ import annotations
