@@ -197,7 +197,7 @@ class RerunLogger:
         rec, self._rec = self._rec, None
         try:
             if rec is not None:
-                self._stream.read(flush=False)  # drop what is buffered (Rerun warns about unread data)
+                self._stream.read(flush=True)  # drop everything buffered (Rerun warns about unread data)
                 rec.disconnect()
         finally:
             self._output.__exit__(exc_type, exc, tb)  # removes the temporary file
