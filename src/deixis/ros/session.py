@@ -51,10 +51,13 @@ What happens, in order of arrival
     holds every joint the user had before, or after ``flush_after`` seconds without skeleton TF (the
     robot's own transforms do not count, here nor for ending holds nobody continues); frames older
     than the user's last are skipped (``stats["late_frames"]``). Each frame goes to the paper's
-    online recogniser (Sec. 3.2). With ``trigger="fired"`` a gesture is resolved (Sec. 5) when its
-    hold is established, fused over the hold so far (the resolution is not ``final``); with
-    ``"final"`` when the recogniser returns it (``merge_gap`` after the hold ends), fused over the
-    whole hold, exactly as ``deixis resolve --skeleton`` computes it (``final``).
+    online recogniser (Sec. 3.2), which reports each gesture when it fires and again when it is final
+    (:meth:`~deixis.gesture.recognizer.OnlineRecognizer.update_events`). With ``trigger="fired"`` a
+    gesture is resolved (Sec. 5) when it fires, its hold established, fused over the hold so far (the
+    resolution is not ``final``); with ``"final"`` when it is final (``max(max_gap, hold_time)``
+    after the hold ends when the arm drops, at most ``merge_gap + hold_time``: 0.5-1.0 s with the
+    defaults), fused over the whole hold, exactly as ``deixis resolve --skeleton`` computes it
+    (``final``).
 
     A request opens a window of ``T`` seconds (``GestureConfig.window``; ``{"window": 10}`` sets
     another) in which the first gesture is answered and tagged ``"request"``; with
@@ -729,7 +732,6 @@ class PointingSession:
         self._up: np.ndarray | None = None
         self._grouper = TFFrameGrouper(cfg.frame_tolerance)
         self._pending: deque[_Pending] = deque()
-        self._announced: set[tuple[str, str, float]] = set()
         self._last_frame: dict[str, float] = {}
         self._frame: str | None = None
         self._window: _Window | None = None
@@ -896,7 +898,8 @@ class PointingSession:
                 now = self.stream_now()
                 expired = now >= w.start + w.length
                 if expired and self.config.trigger == "final":
-                    # A hold that fired inside the window is only final later: wait for it.
+                    # A hold that fired inside the window is only final later (at most merge_gap +
+                    # hold_time after its end, max_gap more when the tracker stops): wait for it.
                     finality = cfg.merge_gap + cfg.hold_time + cfg.max_gap
                     active = self._recognizer is not None and self._recognizer.active()
                     expired = not active and now - self._last_active > finality
@@ -1172,18 +1175,11 @@ class PointingSession:
         rec = self._recognizer_for_frames()
         pose = Pose({j: np.asarray(xyz, dtype=np.float64) for j, xyz in item.joints.items()}, up=self.up)
         out: list[Output] = []
-        finals = rec.update(t, user, pose)
-        holding = rec.holding(user)
-        if holding:
+        # The recogniser reports each gesture twice: when it fires (final False) and when it is final.
+        for g in rec.update_events(t, user, pose):
+            out += self._final_gesture(g) if g.final else self._fired_gesture(g)
+        if any(person == user for person, _, _ in rec.active()):
             self._last_active = t
-        if self.config.trigger == "fired":
-            for g in holding:
-                key = (g.person, g.arm, float(g.onset))
-                if key not in self._announced:
-                    self._announced.add(key)
-                    out += self._gesture(g, final=False)
-        for g in finals:
-            out += self._final_gesture(g)
         return out
 
     # -- requests, objects, answers -----------------------------------------------------------------
@@ -1292,12 +1288,13 @@ class PointingSession:
         return [Resolved(answered, frame=self.target_frame, stamp=float(gesture.fired), final=True)]
 
     # -- gestures -----------------------------------------------------------------------------------
+    def _fired_gesture(self, g: PointingGesture) -> list[Output]:
+        """A gesture whose hold was just established: answered now with ``trigger="fired"``."""
+        return self._gesture(g, final=False) if self.config.trigger == "fired" else []
+
     def _final_gesture(self, g: PointingGesture) -> list[Output]:
-        key = (g.person, g.arm, float(g.onset))
-        if self.config.trigger == "fired" and key in self._announced:
-            self._announced.discard(key)
-            return []
-        return self._gesture(g, final=True)
+        """A gesture that is final: answered now with ``trigger="final"`` (else when it fired)."""
+        return self._gesture(g, final=True) if self.config.trigger == "final" else []
 
     def _gesture(self, g: PointingGesture, *, final: bool) -> list[Output]:
         from deixis.gesture.pipeline import resolve_gesture
