@@ -111,6 +111,13 @@ def register(app: typer.Typer) -> None:
         fmt: Annotated[
             str | None, typer.Option("--format", help="Recording format, if not from the extension.")
         ] = None,
+        fired: Annotated[
+            bool,
+            typer.Option(
+                "--fired",
+                help="--skeleton: also each gesture as it fired (final false), before its final resolution.",
+            ),
+        ] = False,
         json_out: Json = False,
     ) -> None:
         """Resolve one pointing posture (--joints) or every gesture in a recording (--skeleton).
@@ -150,7 +157,7 @@ def register(app: typer.Typer) -> None:
         assert skeleton is not None
         stream = read_skeleton(skeleton, format=fmt, up=up)
         results = resolve_recording(
-            stream, pm, cands, config=config, recognizer=GestureConfig(hold_time=hold_time)
+            stream, pm, cands, config=config, recognizer=GestureConfig(hold_time=hold_time), fired=fired
         )
         for r in results:
             data = r.to_dict()

@@ -124,6 +124,17 @@ def _run_parameters() -> dict[str, Any]:
         "duration": ("duration", Param("float", at_least_zero)),
         "count": ("count", Param("int", at_least_one)),
         "json": ("json_out", Param("bool")),
+        "stats": ("stats", Param("path")),
+    }
+
+
+def _node_stats(node: Any) -> dict[str, Any]:
+    """What ``deixis ros run --stats`` writes: the session's counters, rejections, the TF backlog's peak."""
+    return {
+        "stats": dict(node.stats),
+        "rejected": {topic: dict(reasons) for topic, reasons in node.rejected.items()},
+        "backlog_peak": int(node.backlog_peak),
+        "errors": list(node.errors),
     }
 
 
@@ -270,6 +281,14 @@ def register(app: typer.Typer) -> None:
         json_out: Annotated[
             bool, typer.Option("--json", help="Print each resolution as a JSON line.")
         ] = False,
+        stats: Annotated[
+            Path | None,
+            typer.Option(
+                "--stats",
+                help="When the node stops (also on Ctrl-C), write its counters and rejections there (JSON).",
+                dir_okay=False,
+            ),
+        ] = None,
     ) -> None:
         """Resolve live pointing gestures from skeleton TF.
 
@@ -282,6 +301,7 @@ def register(app: typer.Typer) -> None:
         from deixis.cli.common import echo_json, model_for, parse_vector
         from deixis.errors import InputError
         from deixis.gesture.recognizer import GestureConfig
+        from deixis.outputs import check_output, write_json
         from deixis.perception.io import read_object_cloud
         from deixis.resolve.decide import ResolverConfig
         from deixis.resolve.io import read_targets_csv
@@ -330,6 +350,11 @@ def register(app: typer.Typer) -> None:
 
         if count is not None and count < 1:
             raise InputError(f"--count must be at least 1, got {count}")
+        stats_path = opts["stats"]
+        if stats_path is not None:
+            check_output(
+                stats_path, option="--stats", inputs=[p for p in (targets, objects, params_file) if p]
+            )
         published = 0
 
         def on_publish(role: str, payload: Any) -> None:
@@ -361,7 +386,11 @@ def register(app: typer.Typer) -> None:
                     ),
                     soft_wrap=True,
                 )
-            node.spin(opts["duration"])
+            try:
+                node.spin(opts["duration"])
+            finally:
+                if stats_path is not None:
+                    write_json(stats_path, _node_stats(node))
             if not json_out:
                 s = node.stats
                 err.print(
@@ -439,23 +468,145 @@ def register(app: typer.Typer) -> None:
         fmt: Annotated[
             str | None, typer.Option("--format", help="Recording format, if not from the extension.")
         ] = None,
+        start_offset: Annotated[
+            float,
+            typer.Option(
+                "--start-offset", help="Start this many seconds into the recording (as ros2 bag play)."
+            ),
+        ] = 0.0,
+        json_out: Annotated[
+            bool,
+            typer.Option(
+                "--json",
+                help="Print a JSON line per frame sent: frame, time (the recording's), stamp, sent "
+                "(the wall clock after its last message went out), messages.",
+            ),
+        ] = False,
     ) -> None:
         """Publish a recording's skeleton as live TF, to test a node without a robot."""
+        import time
+
         from rich.console import Console
 
+        from deixis.cli.common import echo_json
         from deixis.errors import InputError
         from deixis.ros.tools import TFPublisher, play_stream
         from deixis.skeleton.readers import read_skeleton
 
         if names not in ("openni", "deixis"):
             raise InputError(f"--names must be openni or deixis, got {names!r}")
+        if not (math.isfinite(start_offset) and start_offset >= 0):
+            raise InputError(f"--start-offset must be a number of seconds >= 0, got {start_offset}")
         stream = read_skeleton(recording, format=fmt)
+        if start_offset > 0:
+            rest = stream.between(stream.start + start_offset, None)
+            if not rest.n_samples:
+                raise InputError(
+                    f"{recording}: --start-offset {start_offset:g} s is past the recording's end "
+                    f"({stream.duration:.3f} s)"
+                )
+            stream = rest
         err = Console(stderr=True, highlight=False)
+        times = iter([f.time for f in stream.frames()])
+        count = 0
+
+        def on_frame(stamp: float, messages: int) -> None:
+            nonlocal count
+            sent = time.time()
+            echo_json(
+                {"frame": count, "time": next(times), "stamp": stamp, "sent": sent, "messages": messages}
+            )
+            count += 1
+
         with TFPublisher(domain, tf_topic, names=names) as pub:  # type: ignore[arg-type]
             if wait > 0 and not pub.wait_for_subscribers(wait):
                 err.print(f"[yellow]warning:[/yellow] nobody subscribes to {tf_topic} on domain {domain}")
-            sent = play_stream(stream, pub, speed=speed, restamp=not keep_stamps, per_joint=per_joint)
+            sent = play_stream(
+                stream,
+                pub,
+                speed=speed,
+                restamp=not keep_stamps,
+                per_joint=per_joint,
+                on_frame=on_frame if json_out else None,
+            )
         err.print(f"{recording}: {len(stream)} frames, {sent} TF messages on {tf_topic}")
+
+    @ros_app.command("record")
+    def record_cmd(
+        output: Annotated[
+            Path,
+            typer.Argument(
+                help="The bag folder to write: OUT/metadata.yaml and OUT/OUT.mcap (rosbag2, MCAP)."
+            ),
+        ],
+        topic: Annotated[
+            list[str] | None,
+            typer.Option(
+                "--topic",
+                help="A topic to record (repeat it); default: the node's outputs. Known: /deixis/result, "
+                "/deixis/target, /deixis/markers, /deixis/resolution, /deixis/question, /tf, /tf_static, "
+                "/deixis/request, /deixis/objects, /deixis/answer.",
+            ),
+        ] = None,
+        domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,
+        duration: Annotated[
+            float | None, typer.Option(help="Stop after this many seconds (default: until Ctrl-C).")
+        ] = None,
+        count: Annotated[
+            int | None, typer.Option(help="Stop after this many messages on the first topic.")
+        ] = None,
+    ) -> None:
+        """Record the node's outputs (or other topics) as a ROS 2 bag with MCAP storage, as ros2 bag record.
+
+        Ctrl-C, SIGTERM, --duration or --count end the recording; the bag is complete in each case.
+        """
+        import signal
+        import threading
+        import time
+
+        from rich.console import Console
+
+        from deixis.cli.app import Terminated
+        from deixis.errors import InputError
+        from deixis.ros.bag import OUTPUT_TOPICS, BagRecorder
+
+        if count is not None and count < 1:
+            raise InputError(f"--count must be at least 1, got {count}")
+        if duration is not None and not (math.isfinite(duration) and duration >= 0):
+            raise InputError(f"--duration must be a number of seconds >= 0, got {duration}")
+        topics = tuple(topic) if topic else OUTPUT_TOPICS
+        err = Console(stderr=True, highlight=False)
+        # Ctrl-C and SIGTERM are a recorder's usual end: they stop it between two messages (never in
+        # the middle of writing one), the bag is finished, and then the command exits as interrupted.
+        stop = threading.Event()
+        caught: list[int] = []
+
+        def on_signal(signum: int, _frame: object) -> None:
+            caught.append(signum)
+            stop.set()
+
+        previous = {}
+        if threading.current_thread() is threading.main_thread():
+            previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            with BagRecorder(output, domain, topics) as rec:
+                err.print(
+                    f"recording {', '.join(rec.topics)} on domain {domain} into {output}", soft_wrap=True
+                )
+                deadline = None if duration is None else time.monotonic() + duration
+                while not stop.is_set() and (count is None or rec.counts[rec.topics[0]] < count):
+                    left = 0.2 if deadline is None else min(0.2, deadline - time.monotonic())
+                    if left <= 0:
+                        break
+                    rec.spin_once(left)
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        total = sum(rec.counts.values())
+        detail = ", ".join(f"{t} {n}" for t, n in rec.counts.items())
+        err.print(f"{output}: {total} messages ({detail})", soft_wrap=True)
+        if caught:
+            raise KeyboardInterrupt if caught[0] == signal.SIGINT else Terminated
 
     @ros_app.command("request")
     def request_cmd(

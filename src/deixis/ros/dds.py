@@ -6,7 +6,9 @@ raises :class:`~deixis.errors.MissingDependencyError` without it.
 :func:`take_samples` is how every reader of deixis takes data: one sample at a time, so that a sample
 whose bytes do not deserialise (invalid UTF-8 in a string, truncated CDR from a foreign writer) is
 reported as an :class:`Undecodable` on its own and costs nothing else; cyclonedds' ``take(N=k)``
-raises on the first bad sample and loses the batch with it.
+raises on the first bad sample and loses the batch with it. :func:`take_raw` takes samples as the
+bytes that arrived (CDR with its 4-byte encapsulation header), without deserialising them: what a
+recorder stores, and how the node empties its TF readers quickly (it decodes them later).
 """
 
 from __future__ import annotations
@@ -28,9 +30,11 @@ __all__ = [
     "Undecodable",
     "check_domain",
     "dds",
+    "decode",
     "ns_from_seconds",
     "participant",
     "ros_qos",
+    "take_raw",
     "take_samples",
     "wait_matched",
 ]
@@ -144,6 +148,14 @@ def wait_matched(entity: Any, count: Callable[[], int], participant: Any, timeou
         waitset.detach(entity)
 
 
+def decode(idl: Any, cdr: bytes) -> Any:
+    """``cdr`` (header first) deserialised as the IDL struct ``idl``, or an :class:`Undecodable`."""
+    try:
+        return idl.deserialize(cdr)
+    except _UNDECODABLE as err:
+        return Undecodable(f"{type(err).__name__}: {err}")
+
+
 def take_samples(reader: Any, n: int) -> list[Any]:
     """Take up to ``n`` samples from ``reader``, one at a time.
 
@@ -164,3 +176,22 @@ def take_samples(reader: Any, n: int) -> list[Any]:
         if info is not None and info.valid_data:
             out.append(sample)
     return out
+
+
+def take_raw(reader: Any, n: int) -> list[tuple[bytes, int]]:
+    """Take up to ``n`` samples from ``reader`` as they arrived: ``(cdr, source_timestamp_ns)`` pairs.
+
+    ``cdr`` is the serialised sample with its encapsulation header, as the writer sent it (Cyclone
+    DDS pads it with zeros to a multiple of 4 bytes). Nothing is deserialised, so this costs
+    microseconds per sample whatever the type. Instance-state notices (samples without data) are
+    left out.
+    """
+    m = dds()
+    # cyclonedds' own take() is this call followed by deserialising each sample in Python.
+    from cyclonedds._clayer import ddspy_take
+
+    mask = m.core.SampleState.Any | m.core.ViewState.Any | m.core.InstanceState.Any
+    got = ddspy_take(reader._ref, mask, int(n))
+    if isinstance(got, int):  # a DDS return code
+        raise DeixisError(f"cannot take samples from a DDS reader: {m.core.DDSException(got, 'take')}")
+    return [(bytes(data), int(info.source_timestamp)) for data, info in got if info.valid_data]

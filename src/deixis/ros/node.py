@@ -43,6 +43,15 @@ read conditions of its readers and a guard condition that :meth:`PointingNode.st
 thread. Samples are taken one at a time (:func:`~deixis.ros.dds.take_samples`), so one that does not
 deserialise is rejected on its own. No message stops the node: see :mod:`deixis.ros.session` for
 what is rejected and how it is counted and reported.
+
+TF goes through a backlog. A DDS reader keeps its last 100 samples and overwrites older ones
+without a word when its owner falls behind (a recording replayed fast, many people, a CPU shared
+with other work). So the node takes TF undecoded (:func:`~deixis.ros.dds.take_raw`, microseconds a
+message) into a queue of its own, decodes and handles it one message at a time, and empties the
+readers again between messages: a burst is processed late but whole. The queue holds at most
+``max_backlog_bytes`` of dynamic TF; beyond, the oldest messages are dropped, counted in
+``stats["overload_dropped"]`` and ``rejected["tf"]["overload"]``, and warned about (static TF is
+never dropped). :attr:`PointingNode.backlog_peak` is the longest the queue has been.
 """
 
 from __future__ import annotations
@@ -68,9 +77,11 @@ from deixis.ros.dds import (
     Undecodable,
     check_domain,
     dds,
+    decode,
     ns_from_seconds,
     participant,
     ros_qos,
+    take_raw,
     take_samples,
     wait_matched,
 )
@@ -81,6 +92,7 @@ from deixis.ros.session import (
     Input,
     ObjectsReceived,
     Output,
+    Overloaded,
     PointingSession,
     RequestReceived,
     Resolved,
@@ -95,10 +107,13 @@ from deixis.ros.session import (
 if TYPE_CHECKING:
     from deixis.model.base import PointingModel
 
-__all__ = ["DISCOVERY_TOPIC", "NodeConfig", "PointingNode", "check_node_name"]
+__all__ = ["DISCOVERY_TOPIC", "MAX_BACKLOG_BYTES", "NodeConfig", "PointingNode", "check_node_name"]
 
 #: The DDS topic ROS 2 nodes announce themselves on (not a ROS topic: no ``rt/`` prefix).
 DISCOVERY_TOPIC = "ros_discovery_info"
+#: Bytes of ``/tf`` messages taken but not processed yet that the node keeps at most (64 MiB: some
+#: 2000 frames of 16 people); beyond, the oldest are dropped and counted.
+MAX_BACKLOG_BYTES = 1 << 26
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
@@ -126,6 +141,8 @@ class NodeConfig(SessionConfig):
     """A :class:`~deixis.ros.session.SessionConfig` plus a :class:`PointingNode`'s DDS domain and topics.
 
     Topic names are ROS 2 names (``/tf``); ``None`` leaves an optional topic out.
+    ``max_backlog_bytes``: how many bytes of TF the node holds taken but not yet processed (the
+    module docstring says why); beyond, it drops the oldest and counts them.
     """
 
     domain: int = 0
@@ -142,11 +159,15 @@ class NodeConfig(SessionConfig):
     node_name: str = "deixis"
     namespace: str = "/"
     announce: bool = True
+    max_backlog_bytes: int = MAX_BACKLOG_BYTES
 
     def __post_init__(self) -> None:
         check_domain(self.domain)
         super().__post_init__()
         check_node_name(self.node_name, self.namespace)
+        value = self.max_backlog_bytes
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise InputError(f"max_backlog_bytes must be a positive whole number, got {value!r}")
         if self.listen == "request" and self.request_topic is None:
             raise InputError("listen='request' needs a request topic")
 
@@ -241,6 +262,11 @@ class PointingNode:
         self._on_publish = on_publish
         self._stop = threading.Event()
         self._closed = False
+        self._backlog: deque[bytes] = deque()
+        self._static_backlog: deque[bytes] = deque()
+        self._backlog_bytes = 0
+        #: The most ``/tf`` messages that waited in the backlog at once.
+        self.backlog_peak = 0
 
         m = dds()
         core = m.core
@@ -404,6 +430,9 @@ class PointingNode:
         """Wait up to ``timeout`` s, handle every message received; returns the resolutions published.
 
         Blocks in a WaitSet (no busy loop); returns early when data arrives or :meth:`stop` is called.
+        TF is taken from DDS as it arrives and handled one message at a time (so that a slow frame
+        never makes DDS overwrite the next ones); a :meth:`stop` ends the call after the message in
+        hand, and the next call goes on with the rest.
         """
         self._check_open()
         published: list[dict[str, Any]] = []
@@ -411,7 +440,7 @@ class PointingNode:
         limit = self.session.tick_within()
         if limit is not None:
             wait = min(wait, limit)
-        if wait > 0:
+        if wait > 0 and not self._backlog:
             self._waitset.wait(ns_from_seconds(wait))
         self._guard.take()
         while True:
@@ -424,23 +453,69 @@ class PointingNode:
                     else:
                         event = _TEXT_EVENTS[role](str(sample.data))
                     published += self._emit(self.session.handle(event))
-            for static, tf_reader, depth in (
-                (True, self._tf_static_reader, TF_STATIC_DEPTH),
-                (False, self._tf_reader, TF_DEPTH),
-            ):
-                if tf_reader is None:
-                    continue
-                for sample in take_samples(tf_reader, depth):
-                    n += 1
-                    if isinstance(sample, Undecodable):
-                        event = UndecodableReceived("tf", sample.detail)
-                    else:
-                        event = _tf_event(sample, static)
-                    published += self._emit(self.session.handle(event))
-            if n == 0:
+            published += self._fill_backlog()
+            while self._static_backlog:
+                published += self._handle_tf(self._static_backlog.popleft(), static=True)
+                n += 1
+            if self._backlog:
+                # One at a time, emptying the readers in between: DDS never overwrites what waits there.
+                cdr = self._backlog.popleft()
+                self._backlog_bytes -= len(cdr)
+                published += self._handle_tf(cdr, static=False)
+                n += 1
+            if n == 0 or self._stop.is_set():
                 break
         published += self._emit(self.session.tick())
         return published
+
+    def _fill_backlog(self) -> list[dict[str, Any]]:
+        """Take every TF sample waiting in the DDS readers into the node's backlogs, undecoded.
+
+        When the dynamic backlog holds more than ``max_backlog_bytes``, its oldest messages are
+        dropped, counted and reported (:class:`~deixis.ros.session.Overloaded`); static TF is never
+        dropped.
+        """
+        for static, reader, depth in (
+            (True, self._tf_static_reader, TF_STATIC_DEPTH),
+            (False, self._tf_reader, TF_DEPTH),
+        ):
+            if reader is None:
+                continue
+            while True:
+                got = take_raw(reader, depth)
+                for cdr, _ in got:
+                    if static:
+                        self._static_backlog.append(cdr)
+                    else:
+                        self._backlog.append(cdr)
+                        self._backlog_bytes += len(cdr)
+                if len(got) < depth:
+                    break
+        self.backlog_peak = max(self.backlog_peak, len(self._backlog))
+        dropped = 0
+        while self._backlog_bytes > self.config.max_backlog_bytes and len(self._backlog) > 1:
+            self._backlog_bytes -= len(self._backlog.popleft())
+            dropped += 1
+        if not dropped:
+            return []
+        detail = f"{len(self._backlog)} messages ({self._backlog_bytes} bytes) still waiting"
+        return self._emit(self.session.handle(Overloaded("tf", dropped, detail)))
+
+    def _handle_tf(self, cdr: bytes, *, static: bool) -> list[dict[str, Any]]:
+        """Decode one TF message and hand it to the session; returns the resolutions published."""
+        from deixis.ros.messages import TFMessage
+
+        sample = decode(TFMessage, cdr)
+        if isinstance(sample, Undecodable):
+            event: Input = UndecodableReceived("tf", sample.detail)
+        else:
+            event = _tf_event(sample, static)
+        return self._emit(self.session.handle(event))
+
+    @property
+    def backlog(self) -> int:
+        """``/tf`` messages taken from DDS and not processed yet."""
+        return len(self._backlog)
 
     def spin(self, duration: float | None = None) -> int:
         """Run :meth:`spin_once` for ``duration`` seconds (None: until :meth:`stop`).
@@ -467,9 +542,19 @@ class PointingNode:
             self._guard.set(True)
 
     def flush(self) -> list[dict[str, Any]]:
-        """End every hold now (the input is over) and publish the gestures not yet published."""
+        """End every hold now (the input is over) and publish the gestures not yet published.
+
+        TF still waiting in the backlog is handled first.
+        """
         self._check_open()
-        return self._emit(self.session.flush())
+        published = self._fill_backlog()
+        while self._static_backlog:
+            published += self._handle_tf(self._static_backlog.popleft(), static=True)
+        while self._backlog:
+            cdr = self._backlog.popleft()
+            self._backlog_bytes -= len(cdr)
+            published += self._handle_tf(cdr, static=False)
+        return published + self._emit(self.session.flush())
 
     def close(self) -> None:
         """Leave the DDS domain (idempotent)."""

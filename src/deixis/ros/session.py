@@ -8,7 +8,8 @@ Inputs (:meth:`PointingSession.handle`)
     :class:`TFReceived` (one ``tf2_msgs/TFMessage`` from ``/tf``, or from ``/tf_static`` with
     ``static=True``; its transforms as :class:`TFSample`), :class:`RequestReceived`,
     :class:`ObjectsReceived`, :class:`AnswerReceived` (the text of a ``std_msgs/String``),
-    :class:`UndecodableReceived` (a sample the transport could not decode). For sources other than
+    :class:`UndecodableReceived` (a sample the transport could not decode), :class:`Overloaded`
+    (messages the transport received but dropped unread, its backlog full). For sources other than
     TF (a camera pipeline that tracks people and segments objects itself): :class:`SkeletonReceived`
     (one tracked frame of people, in a named frame) and :class:`CandidatesReceived` (candidates in a
     named frame); they take the same path as the skeletons grouped from TF and the candidates parsed
@@ -99,6 +100,9 @@ short line whatever arrived. The checks, per topic:
     asked about).
 any topic
     ``undecodable``: the transport could not deserialise the sample (e.g. a string that is not UTF-8).
+    ``overload`` (not malformed, not in ``bad_messages``; ``stats["overload_dropped"]``): messages
+    the transport received but dropped unread because more came than the node could process
+    (:class:`Overloaded`, one per drop with its count).
 """
 
 from __future__ import annotations
@@ -139,6 +143,7 @@ __all__ = [
     "ObjectsMessage",
     "ObjectsReceived",
     "Output",
+    "Overloaded",
     "PointingSession",
     "Reason",
     "RequestReceived",
@@ -174,6 +179,7 @@ Reason = Literal[
     "no question",
     "not asked",
     "undecodable",
+    "overload",
 ]
 
 #: Nesting limit of JSON payloads (an objects message needs 5: ``{"objects": [{"points": [[x, y, z]]}]}``).
@@ -273,12 +279,25 @@ class UndecodableReceived:
     detail: str
 
 
+@dataclass(frozen=True, slots=True)
+class Overloaded:
+    """The transport dropped ``count`` messages of ``topic`` unread: more arrived than it could process.
+
+    ``detail`` says how far behind it was (one clipped line).
+    """
+
+    topic: Topic
+    count: int
+    detail: str
+
+
 Input: TypeAlias = (
     TFReceived
     | RequestReceived
     | ObjectsReceived
     | AnswerReceived
     | UndecodableReceived
+    | Overloaded
     | SkeletonReceived
     | CandidatesReceived
 )
@@ -660,6 +679,7 @@ _STATS = (
     "objects_updates",
     "answers",
     "adaptations",
+    "overload_dropped",
     "bad_messages",
 )
 
@@ -698,7 +718,8 @@ class PointingSession:
         ``tree_transforms`` (stored in the TF tree), ``tree_ignored``, ``frames``, ``late_frames``,
         ``other_parent``, ``dropped_frames`` (no transform into the node frame), ``gestures``,
         ``ignored_gestures``, ``resolutions``, ``questions``, ``requests``, ``timeouts``,
-        ``objects_updates``, ``answers``, ``adaptations``, ``bad_messages`` (every rejected input:
+        ``objects_updates``, ``answers``, ``adaptations``, ``overload_dropped`` (messages the
+        transport dropped unread, :class:`Overloaded`), ``bad_messages`` (every rejected input:
         messages, or transforms on ``tf``).
     rejected : dict of str to dict of str to int
         ``rejected[topic][reason]``: rejected inputs (and missing transforms) per topic and reason.
@@ -860,6 +881,9 @@ class PointingSession:
                     "undecodable",
                     f"{topic}: a sample that does not decode ({_excerpt(event.detail, 200)})",
                 )
+            if isinstance(event, Overloaded):
+                topic = event.topic
+                return self._overloaded(event)
             if isinstance(event, SkeletonReceived):
                 topic = "tf"
                 return self._skeleton(event)
@@ -947,6 +971,21 @@ class PointingSession:
             message += f" [{state.suppressed} more like this in the last {now - state.last:.0f} s, not shown]"
         self._warned[(topic, reason)] = _WarnState(now)
         return [Warned(topic, reason, message)]
+
+    def _overloaded(self, event: Overloaded) -> list[Output]:
+        """Messages the transport dropped unread: counted (not as bad messages), warned about."""
+        count = max(0, int(event.count))
+        if count == 0:
+            return []
+        self.stats["overload_dropped"] += count
+        out = self._reject(
+            event.topic,
+            "overload",
+            f"{event.topic}: {count} message(s) dropped unread, the node is behind: {event.detail}",
+            bad=False,
+        )
+        self.rejected[event.topic]["overload"] += count - 1  # _reject counted one
+        return out
 
     def _oversized(self, topic: Topic, text: str, limit: int) -> list[Output] | None:
         """A rejection when ``text`` is over ``limit`` bytes as UTF-8 or not valid Unicode, else None."""
