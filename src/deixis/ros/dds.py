@@ -30,7 +30,6 @@ __all__ = [
     "Undecodable",
     "check_domain",
     "dds",
-    "decode",
     "ns_from_seconds",
     "participant",
     "ros_qos",
@@ -146,14 +145,6 @@ def wait_matched(entity: Any, count: Callable[[], int], participant: Any, timeou
         return True
     finally:
         waitset.detach(entity)
-
-
-def decode(idl: Any, cdr: bytes) -> Any:
-    """``cdr`` (header first) deserialised as the IDL struct ``idl``, or an :class:`Undecodable`."""
-    try:
-        return idl.deserialize(cdr)
-    except _UNDECODABLE as err:
-        return Undecodable(f"{type(err).__name__}: {err}")
 
 
 def take_samples(reader: Any, n: int) -> list[Any]:

@@ -70,6 +70,7 @@ from deixis.errors import InputError
 from deixis.gesture.recognizer import GestureConfig
 from deixis.resolve.candidates import Candidates
 from deixis.resolve.decide import ResolverConfig
+from deixis.ros.cdr import CdrError, decode_tf_message
 from deixis.ros.dds import (
     TF_DEPTH,
     TF_STATIC_DEPTH,
@@ -77,7 +78,6 @@ from deixis.ros.dds import (
     Undecodable,
     check_domain,
     dds,
-    decode,
     ns_from_seconds,
     participant,
     ros_qos,
@@ -98,7 +98,6 @@ from deixis.ros.session import (
     Resolved,
     SessionConfig,
     TFReceived,
-    TFSample,
     Topic,
     UndecodableReceived,
     Warned,
@@ -193,24 +192,6 @@ _TEXT_EVENTS: dict[Topic, Callable[[str], Input]] = {
     "objects": ObjectsReceived,
     "answer": AnswerReceived,
 }
-
-
-def _tf_event(msg: Any, static: bool = False) -> TFReceived:
-    """A :class:`~deixis.ros.messages.TFMessage` as a session event (plain values, not yet checked)."""
-    out = []
-    for tfs in msg.transforms:
-        tr, rot, stamp = tfs.transform.translation, tfs.transform.rotation, tfs.header.stamp
-        out.append(
-            TFSample(
-                parent=str(tfs.header.frame_id),
-                child=str(tfs.child_frame_id),
-                sec=int(stamp.sec),
-                nanosec=int(stamp.nanosec),
-                translation=(float(tr.x), float(tr.y), float(tr.z)),
-                rotation=(float(rot.x), float(rot.y), float(rot.z), float(rot.w)),
-            )
-        )
-    return TFReceived(tuple(out), static=static)
 
 
 class PointingNode:
@@ -502,14 +483,11 @@ class PointingNode:
         return self._emit(self.session.handle(Overloaded("tf", dropped, detail)))
 
     def _handle_tf(self, cdr: bytes, *, static: bool) -> list[dict[str, Any]]:
-        """Decode one TF message and hand it to the session; returns the resolutions published."""
-        from deixis.ros.messages import TFMessage
-
-        sample = decode(TFMessage, cdr)
-        if isinstance(sample, Undecodable):
-            event: Input = UndecodableReceived("tf", sample.detail)
-        else:
-            event = _tf_event(sample, static)
+        """Decode one TF message (:mod:`deixis.ros.cdr`), hand it to the session; returns what went out."""
+        try:
+            event: Input = TFReceived(decode_tf_message(cdr), static=static)
+        except CdrError as err:
+            event = UndecodableReceived("tf", f"{type(err).__name__}: {err}")
         return self._emit(self.session.handle(event))
 
     @property

@@ -684,6 +684,7 @@ _STATS = (
 )
 
 _OPTICAL_SUFFIXES = ("_optical_frame", "_optical")
+_MAX_NAMES = 4096  # child frame names whose reading as a skeleton joint is remembered
 _STAMP_TOLERANCE_NS = 1000  # stamps travel as float seconds inside the recogniser: 1 us of slack
 
 
@@ -753,6 +754,7 @@ class PointingSession:
         self._up: np.ndarray | None = None
         self._grouper = TFFrameGrouper(cfg.frame_tolerance)
         self._pending: deque[_Pending] = deque()
+        self._joint_names: dict[str, tuple[str, Joint] | None] = {}
         self._last_frame: dict[str, float] = {}
         self._frame: str | None = None
         self._window: _Window | None = None
@@ -1013,6 +1015,30 @@ class PointingSession:
     def _check_transform(
         self, tf: TFSample, now: float, *, skeleton: bool, static: bool
     ) -> tuple[Reason, str] | None:
+        """None for a valid transform, else the reason and the warning (the module docstring's checks)."""
+        cfg = self.config
+        limit = cfg.max_distance if skeleton else cfg.max_tree_distance
+        x, y, z = tf.translation
+        qx, qy, qz, qw = tf.rotation
+        # The common case first, in a few comparisons (NaN and infinities fail every one of them).
+        if (
+            abs(x) <= limit
+            and abs(y) <= limit
+            and abs(z) <= limit
+            and abs(qx * qx + qy * qy + qz * qz + qw * qw - 1.0) <= 0.01
+            and tf.sec >= 0
+            and 0 <= tf.nanosec < 1_000_000_000
+            and (static or cfg.max_future is None or tf.sec + tf.nanosec * 1e-9 <= now + cfg.max_future)
+        ):
+            parent, child = tf.parent.strip("/"), tf.child.strip("/")
+            if parent and child and child != parent:
+                return None
+        return self._transform_problem(tf, now, skeleton=skeleton, static=static)
+
+    def _transform_problem(
+        self, tf: TFSample, now: float, *, skeleton: bool, static: bool
+    ) -> tuple[Reason, str] | None:
+        """What is wrong with a transform, checked one rule after the other, with its warning."""
         cfg = self.config
         name = _excerpt(tf.child)
         limit = cfg.max_distance if skeleton else cfg.max_tree_distance
@@ -1052,7 +1078,6 @@ class PointingSession:
         return None
 
     def _tf(self, transforms: Sequence[TFSample], *, static: bool = False) -> list[Output]:
-        cfg = self.config
         self.stats["tf_static_messages" if static else "tf_messages"] += 1
         now = self._clock()
         out: list[Output] = []
@@ -1060,13 +1085,7 @@ class PointingSession:
         frames: list[GroupedFrame] = []
         tree_changed = False
         for tf in transforms:
-            hit = (
-                None
-                if static
-                else tf_skeleton_joint(
-                    tf.child, self._tracker, mirrored=cfg.mirrored, prefix=cfg.frame_prefix
-                )
-            )
+            hit = None if static else self._skeleton_joint(tf.child)
             problem = self._check_transform(tf, now, skeleton=hit is not None, static=static)
             if problem is not None:
                 out += self._reject("tf", *problem)
@@ -1106,6 +1125,19 @@ class PointingSession:
         if tree_changed:
             out += self._drain()
         return out
+
+    def _skeleton_joint(self, child: str) -> tuple[str, Joint] | None:
+        """``(user, joint)`` of a skeleton child frame (``head_1``), None for another frame; remembered."""
+        try:
+            return self._joint_names[child]
+        except KeyError:
+            pass
+        cfg = self.config
+        hit = tf_skeleton_joint(child, self._tracker, mirrored=cfg.mirrored, prefix=cfg.frame_prefix)
+        if len(self._joint_names) >= _MAX_NAMES:  # a flood of new names must not grow it for ever
+            self._joint_names.clear()
+        self._joint_names[child] = hit
+        return hit
 
     def _skeleton(self, event: SkeletonReceived) -> list[Output]:
         """A tracked frame from another source: checked like TF, then the same path."""
