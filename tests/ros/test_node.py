@@ -490,3 +490,75 @@ def test_no_message_stops_the_node(domain: int) -> None:
     # One warning per topic and reason (rate-limited), each one short line.
     assert len(warnings) == sum(len(reasons) for reasons in node.rejected.values()) == 15
     assert all(len(w) <= 400 and "\n" not in w for w in warnings)
+
+
+def _still(n_frames: int) -> SkeletonStream:
+    """Someone standing still for ``n_frames`` frames at 30 Hz, stamped from now."""
+    stream, _ = scripted_stream([Segment("rest", (n_frames - 0.5) / 30.0)], rate=30, start=time.time())
+    return stream
+
+
+def test_a_burst_beyond_the_dds_history_is_processed_whole(domain: int) -> None:
+    # The node is slow (10 ms a TF message) and 400 messages come at once, four times what its DDS reader
+    # keeps: it takes them into its backlog between two messages, so none is overwritten.
+    stream = _still(400)
+    assert len(stream) == 400
+    with _node(domain) as node, TFPublisher(domain, names="deixis") as pub:
+        _connect(pub)
+        handle = node.session.handle
+
+        def slow(event: Any) -> Any:
+            time.sleep(0.01)
+            return handle(event)
+
+        node.session.handle = slow  # type: ignore[method-assign]
+
+        def burst() -> None:
+            for frame in stream.frames():
+                pub.publish(frame.time, frame.people, stream.frame)
+
+        thread = threading.Thread(target=burst)
+        thread.start()
+        deadline = time.monotonic() + 60.0
+        while node.stats["tf_messages"] < 400 and time.monotonic() < deadline:
+            node.spin_once(0.1)
+        thread.join()
+    assert node.stats["tf_messages"] == 400 and node.stats["frames"] == 400
+    assert node.stats["overload_dropped"] == 0
+    assert node.backlog_peak > 100  # more waited at once than DDS would have kept
+
+
+def test_a_full_backlog_drops_the_oldest_and_says_so(domain: int) -> None:
+    stream = _still(60)
+    warnings: list[str] = []
+
+    def on_publish(role: str, payload: Any) -> None:
+        if role == "error":
+            warnings.append(str(payload))
+
+    config = NodeConfig(domain=domain, tracker="deixis", max_backlog_bytes=5000)
+    with (
+        PointingNode(MODEL, CANDS, config=config, on_publish=on_publish) as node,
+        TFPublisher(domain, names="deixis") as pub,
+    ):
+        _connect(pub)
+        for frame in stream.frames():
+            pub.publish(frame.time, frame.people, stream.frame)
+        deadline = time.monotonic() + 30.0
+        while (
+            len(node._tf_reader.read(N=100)) < 60 and time.monotonic() < deadline
+        ):  # all arrived, none taken
+            time.sleep(0.05)
+        node.spin_once(0.0)
+    dropped = node.stats["overload_dropped"]
+    assert node.stats["tf_messages"] + dropped == 60
+    assert dropped >= 55  # 5000 bytes hold two or three frames of one person
+    assert node.rejected["tf"]["overload"] == dropped and node.stats["bad_messages"] == 0
+    (warning,) = warnings
+    assert f"{dropped} message(s) dropped unread" in warning
+
+
+def test_max_backlog_bytes_is_checked() -> None:
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(InputError, match="max_backlog_bytes"):
+            NodeConfig(max_backlog_bytes=bad)  # type: ignore[arg-type]

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from deixis.errors import InputError
-from deixis.gesture.synthetic import pointing_script, scripted_stream
+from deixis.gesture.synthetic import Segment, pointing_script, scripted_stream
 from deixis.model import load_model
 from deixis.resolve.candidates import Candidates
 from deixis.resolve.decide import ResolverConfig
@@ -29,6 +29,7 @@ from deixis.ros.session import (
     Asked,
     ObjectsReceived,
     Output,
+    Overloaded,
     PointingSession,
     RequestReceived,
     Resolved,
@@ -559,3 +560,58 @@ def test_a_deixis_error_from_deeper_down_rejects_the_input_and_the_session_goes_
     assert (warning.topic, warning.reason) == ("answer", "invalid") and "refuses the pose" in warning.message
     (again,) = _resolved(_play(session, clock, _stream(START + 10.0)))
     assert again["decision"] == "ambiguous" and session.pending_question == again
+
+
+def test_messages_the_transport_dropped_are_counted_and_warned_not_bad() -> None:
+    clock = Clock()
+    session = _session(clock, warn_interval=10.0)
+    (warning,) = _warned(session.handle(Overloaded("tf", 5, "120 messages still waiting")))
+    assert (warning.topic, warning.reason) == ("tf", "overload")
+    assert "5 message(s) dropped unread" in warning.message and "120 messages" in warning.message
+    assert _warned(session.handle(Overloaded("tf", 2, "more"))) == []  # rate-limited, still counted
+    assert session.stats["overload_dropped"] == 7 and session.rejected["tf"]["overload"] == 7
+    assert session.stats["bad_messages"] == 0  # not malformed: the node was behind
+    assert session.handle(Overloaded("tf", 0, "nothing")) == []
+    _answers_the_next_gesture(session, clock)
+
+
+def _when_published(
+    session: PointingSession, clock: Clock, stream: SkeletonStream
+) -> list[tuple[float, dict[str, Any]]]:
+    out = []
+    for t, event in _messages(stream):
+        clock.t = t + 0.001
+        out += [(t, p) for p in _resolved(session.handle(event) + session.tick())]
+    return out
+
+
+def _two_gestures() -> SkeletonStream:
+    short = {"before": 0.5, "move": 0.4, "hold": 1.0, "after": 1.5}
+    script = (
+        pointing_script(A, **short) + [Segment("move", 0.4)] + pointing_script(B, arm="left", **short)[2:]
+    )
+    stream, _ = scripted_stream(script, rate=30, start=START, noise=0.002, rng=3)
+    return stream
+
+
+def test_the_fired_trigger_answers_each_gesture_once_at_the_frame_it_fires() -> None:
+    clock = Clock()
+    got = _when_published(_session(clock), clock, _two_gestures())
+    assert [(p["arm"], p["target"], p["final"]) for _, p in got] == [
+        ("right", "a", False),
+        ("left", "b", False),
+    ]
+    for t, p in got:
+        assert p["end"] == p["fired"] == pytest.approx(t, abs=1e-5)  # the frame that established the hold
+        assert p["fired"] - p["onset"] == pytest.approx(0.5, abs=0.04)  # hold_time
+
+
+def test_the_final_trigger_answers_half_a_second_to_a_second_after_the_hold_ends() -> None:
+    clock = Clock()
+    got = _when_published(_session(clock, trigger="final"), clock, _two_gestures())
+    assert [(p["arm"], p["target"], p["final"]) for _, p in got] == [
+        ("right", "a", True),
+        ("left", "b", True),
+    ]
+    for t, p in got:
+        assert 0.5 <= t - p["end"] <= 1.0, t - p["end"]

@@ -1,10 +1,13 @@
-"""A fast reader of ``tf2_msgs/msg/TFMessage`` CDR: the node's TF path without cyclonedds' Python decoder.
+"""Fast ``tf2_msgs/msg/TFMessage`` CDR: the TF paths of the node and the player without cyclonedds' Python.
 
-Cyclone DDS' Python binding deserialises a sample field by field in Python: about 25 us per
-transform, 5 ms for a frame of 16 people with 12 joints each. The node reads TF as bytes
-(:func:`~deixis.ros.dds.take_raw`) and decodes it here, a few ``struct`` calls per transform, into
-the session's :class:`~deixis.ros.session.TFSample` directly; ``tests/ros/test_cdr.py`` checks it
-against cyclonedds' decoder on random messages and on damaged bytes.
+Cyclone DDS' Python binding serialises and deserialises a sample field by field in Python: about
+25 us per transform to read, 5 ms for a frame of 16 people with 12 joints each, and about as much
+to write. The node reads TF as bytes (:func:`~deixis.ros.dds.take_raw`) and decodes it here
+(:func:`decode_tf_message`), a few ``struct`` calls per transform, into the session's
+:class:`~deixis.ros.session.TFSample` directly; :class:`~deixis.ros.tools.TFPublisher` encodes
+with :func:`encode_tf_message` and writes the bytes (:func:`~deixis.ros.dds.write_raw`).
+``tests/ros/test_cdr.py`` checks both against cyclonedds' and rosbags' CDR on random messages, and
+the decoder on damaged bytes.
 
 The layout is plain CDR (XCDR1), as every ROS 2 RMW sends it: a 4-byte encapsulation header (``00
 01`` little endian, ``00 00`` big endian, then two option bytes), then, aligned to each primitive's
@@ -18,10 +21,11 @@ DDS pads a sample to a multiple of 4) are ignored, as by cyclonedds.
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterable
 
 from deixis.ros.session import TFSample
 
-__all__ = ["CdrError", "decode_tf_message"]
+__all__ = ["CdrError", "decode_tf_message", "encode_tf_message"]
 
 _HEADER = 4
 # The smallest transform: two int32, two strings of one byte (just the NUL) each with its length,
@@ -85,3 +89,41 @@ def decode_tf_message(cdr: bytes) -> tuple[TFSample, ...]:
     except struct.error as err:
         raise CdrError(f"truncated: {err}") from None
     return tuple(out)
+
+
+_LE_TIME = struct.Struct("<iI")
+_LE_U32 = struct.Struct("<I")
+_LE_FLOATS = struct.Struct("<7d")
+
+
+def encode_tf_message(transforms: Iterable[TFSample]) -> bytes:
+    """One ``TFMessage`` of ``transforms`` as little-endian plain CDR, header included.
+
+    The same bytes as cyclonedds' and rosbags' serialisers (no padding after the last field).
+    Raises :class:`CdrError` for a stamp or a string CDR cannot carry.
+    """
+    items = list(transforms)
+    out = bytearray(b"\x00\x01\x00\x00")
+    out += _LE_U32.pack(len(items))
+
+    def align(n: int) -> None:
+        out.extend(b"\x00" * (-(len(out) - _HEADER) % n))
+
+    def text(value: str) -> None:
+        data = value.encode("utf-8")
+        align(4)
+        out.extend(_LE_U32.pack(len(data) + 1))
+        out.extend(data)
+        out.append(0)
+
+    try:
+        for tf in items:
+            align(4)
+            out.extend(_LE_TIME.pack(tf.sec, tf.nanosec))
+            text(tf.parent)
+            text(tf.child)
+            align(8)
+            out.extend(_LE_FLOATS.pack(*tf.translation, *tf.rotation))
+    except (struct.error, UnicodeEncodeError) as err:
+        raise CdrError(f"cannot encode a transform as CDR: {err}") from None
+    return bytes(out)

@@ -8,7 +8,8 @@ whose bytes do not deserialise (invalid UTF-8 in a string, truncated CDR from a 
 reported as an :class:`Undecodable` on its own and costs nothing else; cyclonedds' ``take(N=k)``
 raises on the first bad sample and loses the batch with it. :func:`take_raw` takes samples as the
 bytes that arrived (CDR with its 4-byte encapsulation header), without deserialising them: what a
-recorder stores, and how the node empties its TF readers quickly (it decodes them later).
+recorder stores, and how the node empties its TF readers quickly (it decodes them later);
+:func:`write_raw` is the other way round.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ __all__ = [
     "take_raw",
     "take_samples",
     "wait_matched",
+    "write_raw",
 ]
 
 #: History depth of ``/tf`` (tf2's dynamic listener and broadcaster QoS).
@@ -186,3 +188,19 @@ def take_raw(reader: Any, n: int) -> list[tuple[bytes, int]]:
     if isinstance(got, int):  # a DDS return code
         raise DeixisError(f"cannot take samples from a DDS reader: {m.core.DDSException(got, 'take')}")
     return [(bytes(data), int(info.source_timestamp)) for data, info in got if info.valid_data]
+
+
+def write_raw(writer: Any, cdr: bytes) -> None:
+    """Write one serialised sample (encapsulation header first) as ``writer.write`` would write it.
+
+    Padded with zeros to a multiple of 4 bytes, as cyclonedds' own ``write`` does; the bytes must
+    be a valid sample of the writer's type (:mod:`deixis.ros.cdr` makes ``TFMessage`` ones).
+    """
+    m = dds()
+    from cyclonedds._clayer import ddspy_write
+
+    data = bytes(cdr)
+    data += b"\x00" * (-len(data) % 4)
+    ret = ddspy_write(writer._ref, data)
+    if ret < 0:
+        raise DeixisError(f"cannot write a sample to DDS: {m.core.DDSException(ret, 'write')}")

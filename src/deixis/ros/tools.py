@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 
 from deixis.errors import DataFormatError, InputError
 from deixis.parsing import loads_json
+from deixis.ros.cdr import encode_tf_message
 from deixis.ros.dds import (
     TF_DEPTH,
     TOPIC_DEPTH,
@@ -30,7 +31,9 @@ from deixis.ros.dds import (
     ros_qos,
     take_samples,
     wait_matched,
+    write_raw,
 )
+from deixis.ros.session import TFSample
 from deixis.skeleton.joints import Joint, parse_joint
 from deixis.skeleton.pose import Pose
 from deixis.skeleton.readers.rosbag import tf_joint_name
@@ -83,7 +86,7 @@ class TFPublisher:
             w, lambda: int(w.get_publication_matched_status().current_count), self._participant, timeout
         )
 
-    def messages(
+    def transforms(
         self,
         time_s: float,
         people: Mapping[str, Pose | Mapping[Joint | str, ArrayLike]],
@@ -91,16 +94,10 @@ class TFPublisher:
         *,
         per_joint: bool = False,
         joint_spacing: float = 1e-4,
-    ) -> list[Any]:
-        """The TFMessages of one frame.
-
-        One per joint (``per_joint``, stamps ``joint_spacing`` apart, as openni_tracker sends them) or one
-        with every transform.
-        """
-        from deixis.ros.messages import Header, TFMessage, Transform, TransformStamped, Vector3, time_from_ns
-
-        out: list[Any] = []
-        batch: list[Any] = []
+    ) -> list[list[TFSample]]:
+        """The transforms of one frame, grouped into messages (see :meth:`messages`)."""
+        out: list[list[TFSample]] = []
+        batch: list[TFSample] = []
         for person, pose in people.items():
             if not str(person).isdigit():
                 raise InputError(
@@ -118,18 +115,63 @@ class TFPublisher:
                     continue
                 t = time_s + (k * joint_spacing if per_joint else 0.0)
                 k += 1
-                tf = TransformStamped(
-                    header=Header(stamp=time_from_ns(round(t * 1e9)), frame_id=frame),
-                    child_frame_id=f"{name}_{person}",
-                    transform=Transform(translation=Vector3(float(p[0]), float(p[1]), float(p[2]))),
+                ns = round(t * 1e9)
+                if ns < 0:
+                    raise InputError(f"ROS 2 time must not be negative, got {t!r} s")
+                tf = TFSample(
+                    frame,
+                    f"{name}_{person}",
+                    ns // 1_000_000_000,
+                    ns % 1_000_000_000,
+                    (float(p[0]), float(p[1]), float(p[2])),
                 )
                 if per_joint:
-                    out.append(TFMessage(transforms=[tf]))
+                    out.append([tf])
                 else:
                     batch.append(tf)
         if batch:
-            out.append(TFMessage(transforms=batch))
+            out.append(batch)
         return out
+
+    def messages(
+        self,
+        time_s: float,
+        people: Mapping[str, Pose | Mapping[Joint | str, ArrayLike]],
+        frame: str,
+        *,
+        per_joint: bool = False,
+        joint_spacing: float = 1e-4,
+    ) -> list[Any]:
+        """The TFMessages of one frame (:class:`~deixis.ros.messages.TFMessage`).
+
+        One per joint (``per_joint``, stamps ``joint_spacing`` apart, as openni_tracker sends them) or one
+        with every transform.
+        """
+        from deixis.ros.messages import (
+            Header,
+            Quaternion,
+            TFMessage,
+            Time,
+            Transform,
+            TransformStamped,
+            Vector3,
+        )
+
+        return [
+            TFMessage(
+                transforms=[
+                    TransformStamped(
+                        header=Header(stamp=Time(tf.sec, tf.nanosec), frame_id=tf.parent),
+                        child_frame_id=tf.child,
+                        transform=Transform(Vector3(*tf.translation), Quaternion(*tf.rotation)),
+                    )
+                    for tf in group
+                ]
+            )
+            for group in self.transforms(
+                time_s, people, frame, per_joint=per_joint, joint_spacing=joint_spacing
+            )
+        ]
 
     def publish(
         self,
@@ -140,11 +182,15 @@ class TFPublisher:
         per_joint: bool = False,
         joint_spacing: float = 1e-4,
     ) -> int:
-        """Publish one frame (see :meth:`messages`); returns the number of messages written."""
-        msgs = self.messages(time_s, people, frame, per_joint=per_joint, joint_spacing=joint_spacing)
-        for m in msgs:
-            self._writer.write(m)
-        return len(msgs)
+        """Publish one frame (see :meth:`messages`); returns the number of messages written.
+
+        The messages are encoded by :func:`deixis.ros.cdr.encode_tf_message` (the same bytes as
+        :meth:`messages` serialised, several times faster).
+        """
+        groups = self.transforms(time_s, people, frame, per_joint=per_joint, joint_spacing=joint_spacing)
+        for group in groups:
+            write_raw(self._writer, encode_tf_message(group))
+        return len(groups)
 
     def close(self) -> None:
         """Leave the domain."""
