@@ -176,6 +176,13 @@ def test_resolve_skeleton_recording_one_line_per_gesture(tmp_path):
     g = lines[0]
     assert {"person", "arm", "onset", "end", "ray", "decision", "target", "candidates", "question"} <= set(g)
     assert g["target"] == "a" and g["arm"] == "right"
+    # --fired: each gesture also as it fired (what deixis ros run --trigger fired answers), before its final.
+    result = CliRunner().invoke(
+        app, [*args, "--model", "NI-Head-Hand", "--no-correction", "--fired", "--json"]
+    )
+    fired, final = [json.loads(line) for line in result.stdout.splitlines()]
+    assert (fired["final"], final["final"]) == (False, True) and final == g
+    assert fired["end"] == fired["fired"] == g["fired"] and fired["onset"] == g["onset"]
 
 
 @pytest.mark.parametrize(

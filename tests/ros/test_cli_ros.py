@@ -310,3 +310,86 @@ def test_static_tf_gives_a_node_the_transform(domain: int) -> None:
     m = node.session.tf.lookup("base_link", "camera_link")
     np.testing.assert_allclose(m[:3, 3], [0.0, 0.0, 1.3])
     np.testing.assert_allclose(m[:3, :3], Rotation.from_euler("xyz", [0.0, 0.1, 0.5]).as_matrix(), atol=1e-12)
+
+
+# -- recording, the player's log, the node's counters --------------------------------------------------
+
+
+def test_play_logs_each_frame_and_starts_at_an_offset(domain: int, tmp_path: Path) -> None:
+    rec = tmp_path / "rec.csv"
+    stream = _stream()
+    write_skeleton(stream, rec)
+    args = ["ros", "play", str(rec), "--domain", str(domain), "--wait", "0", "--speed", "20", "--json"]
+    result = runner.invoke(app, [*args, "--start-offset", "1.0"])
+    assert result.exit_code == 0, result.output
+    rows = [json.loads(line) for line in result.stdout.splitlines()]
+    times = [t for t in stream.tracks[0].time.tolist() if t >= stream.start + 1.0]
+    assert [r["frame"] for r in rows] == list(range(len(times)))
+    assert [r["time"] for r in rows] == pytest.approx(times)
+    stamps = np.array([r["stamp"] for r in rows])
+    assert np.diff(stamps) == pytest.approx(np.diff(times), abs=1e-6)  # restamped, spacing kept
+    assert stamps[0] == pytest.approx(time.time(), abs=30.0)
+    sent = np.array([r["sent"] for r in rows])
+    assert np.all(np.diff(sent) >= 0) and all(r["messages"] == 1 for r in rows)
+
+
+def test_play_refuses_an_offset_past_the_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rec = tmp_path / "rec.csv"
+    write_skeleton(_stream(), rec)
+    for offset, message in (("100", "past the recording's end"), ("-1", "--start-offset must be")):
+        with pytest.raises(SystemExit) as exc:
+            main(["ros", "play", str(rec), "--wait", "0", "--start-offset", offset])
+        assert exc.value.code == 1
+        assert message in capsys.readouterr().err
+
+
+def test_run_writes_its_counters(domain: int, targets: Path, tmp_path: Path) -> None:
+    stats = tmp_path / "stats.json"
+
+    def player() -> None:
+        with TFPublisher(domain) as pub:
+            assert pub.wait_for_subscribers(30.0)
+            play_stream(_stream(), pub, speed=4.0)
+
+    args = ["ros", "run", "--targets", str(targets), "--ray", "head-hand", "--no-correction", "--json"]
+    args += ["--domain", str(domain), "--duration", "30", "--count", "1", "--stats", str(stats)]
+    with _background(player):
+        result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    data = json.loads(stats.read_text())
+    assert set(data) == {"stats", "rejected", "backlog_peak", "errors"}
+    assert data["stats"]["resolutions"] == 1 and data["stats"]["tf_messages"] > 0
+    assert data["rejected"] == {} and data["backlog_peak"] >= 1
+    with pytest.raises(SystemExit) as exc:  # an output that would overwrite an input
+        main(["ros", "run", "--targets", str(targets), "--stats", str(targets), "--duration", "0"])
+    assert exc.value.code == 1
+
+
+def test_record_writes_a_bag_of_what_was_published(domain: int, tmp_path: Path) -> None:
+    from rosbags.highlevel import AnyReader
+
+    out = tmp_path / "bag"
+    payload = {"decision": "unique", "target": "a", "person": "1"}
+
+    def talker() -> None:
+        with StringWriter(domain, "/deixis/resolution") as w:
+            assert w.wait_for_subscribers(30.0)
+            w.publish(payload)
+            w.wait_for_acknowledgments(5.0)
+
+    args = ["ros", "record", str(out), "--topic", "/deixis/resolution", "--domain", str(domain)]
+    with _background(talker):
+        result = runner.invoke(app, [*args, "--count", "1", "--duration", "30"])
+    assert result.exit_code == 0, result.output
+    assert f"{out}: 1 messages (/deixis/resolution 1)" in result.stderr
+    with AnyReader([out]) as reader:
+        (got,) = [json.loads(reader.deserialize(raw, c.msgtype).data) for c, _, raw in reader.messages()]
+    assert got == payload
+
+
+def test_record_refuses_unknown_topics(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["ros", "record", str(tmp_path / "bag"), "--topic", "/chatter", "--duration", "0"])
+    assert exc.value.code == 1
+    assert "unknown topic '/chatter'; deixis records /deixis/result" in capsys.readouterr().err
+    assert not (tmp_path / "bag").exists()

@@ -388,12 +388,18 @@ class _Receiver(threading.Thread):
 
 
 def run_graph(
-    scenario: Scenario, work: Path | None = None, *, seed: int = 0, limit: float = 120.0
+    scenario: Scenario,
+    work: Path | None = None,
+    *,
+    seed: int = 0,
+    limit: float = 120.0,
+    domain: int | None = None,
 ) -> GraphRun:
     """Run one scenario across processes (module docstring); returns what was measured.
 
     ``work`` holds the recording, the logs and the bag (a temporary folder by default, removed
     after). ``limit`` (s) bounds each wait (for the processes to start, for results to come).
+    ``domain``: the DDS domain (default: a random one in 100-200).
     """
     from deixis.outputs import write_text
     from deixis.ros.bag import OUTPUT_TOPICS, RawListener
@@ -402,7 +408,7 @@ def run_graph(
 
     if work is None:
         with tempfile.TemporaryDirectory(prefix="deixis-ros-graph-") as tmp:
-            return run_graph(scenario, Path(tmp), seed=seed, limit=limit)
+            return run_graph(scenario, Path(tmp), seed=seed, limit=limit, domain=domain)
     t_start = time.monotonic()
     run = GraphRun(scenario)
     recording, targets = work / "recording.csv", work / "targets.csv"
@@ -410,7 +416,8 @@ def run_graph(
     stream = read_skeleton(recording)  # what the player and deixis resolve read
     lines = [f"{i},{x!r},{y!r},{z!r}" for i, (x, y, z) in zip(_TARGET_IDS, TARGETS.tolist(), strict=True)]
     write_text(targets, "id,x,y,z\n" + "\n".join(lines) + "\n")
-    domain = random.SystemRandom().randint(100, 200)
+    if domain is None:
+        domain = random.SystemRandom().randint(100, 200)
     d = ["--domain", str(domain)]
     procs: dict[str, subprocess.Popen[bytes]] = {}
     receiver: _Receiver | None = None

@@ -560,13 +560,13 @@ def register(app: typer.Typer) -> None:
 
         Ctrl-C, SIGTERM, --duration or --count end the recording; the bag is complete in each case.
         """
+        import os
         import signal
         import threading
         import time
 
         from rich.console import Console
 
-        from deixis.cli.app import Terminated
         from deixis.errors import InputError
         from deixis.ros.bag import OUTPUT_TOPICS, BagRecorder
 
@@ -577,7 +577,8 @@ def register(app: typer.Typer) -> None:
         topics = tuple(topic) if topic else OUTPUT_TOPICS
         err = Console(stderr=True, highlight=False)
         # Ctrl-C and SIGTERM are a recorder's usual end: they stop it between two messages (never in
-        # the middle of writing one), the bag is finished, and then the command exits as interrupted.
+        # the middle of writing one), the bag is finished, and then the signal goes to the handler that
+        # was there before (deixis' own: exit 130 or 143, as for every command).
         stop = threading.Event()
         caught: list[int] = []
 
@@ -587,7 +588,9 @@ def register(app: typer.Typer) -> None:
 
         previous = {}
         if threading.current_thread() is threading.main_thread():
-            previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(sig) is not signal.SIG_IGN:  # an ignored SIGINT stays ignored
+                    previous[sig] = signal.signal(sig, on_signal)
         try:
             with BagRecorder(output, domain, topics) as rec:
                 err.print(
@@ -606,7 +609,7 @@ def register(app: typer.Typer) -> None:
         detail = ", ".join(f"{t} {n}" for t, n in rec.counts.items())
         err.print(f"{output}: {total} messages ({detail})", soft_wrap=True)
         if caught:
-            raise KeyboardInterrupt if caught[0] == signal.SIGINT else Terminated
+            os.kill(os.getpid(), caught[0])
 
     @ros_app.command("request")
     def request_cmd(
