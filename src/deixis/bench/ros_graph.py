@@ -399,7 +399,8 @@ def run_graph(
 
     ``work`` holds the recording, the logs and the bag (a temporary folder by default, removed
     after). ``limit`` (s) bounds each wait (for the processes to start, for results to come).
-    ``domain``: the DDS domain (default: a random one in 100-200).
+    ``domain``: the DDS domain (default: a random one in 201-232, apart from the tests' 100-200, so
+    that a test run elsewhere on the machine does not share it).
     """
     from deixis.outputs import write_text
     from deixis.ros.bag import OUTPUT_TOPICS, RawListener
@@ -417,7 +418,7 @@ def run_graph(
     lines = [f"{i},{x!r},{y!r},{z!r}" for i, (x, y, z) in zip(_TARGET_IDS, TARGETS.tolist(), strict=True)]
     write_text(targets, "id,x,y,z\n" + "\n".join(lines) + "\n")
     if domain is None:
-        domain = random.SystemRandom().randint(100, 200)
+        domain = random.SystemRandom().randint(201, 232)
     d = ["--domain", str(domain)]
     procs: dict[str, subprocess.Popen[bytes]] = {}
     receiver: _Receiver | None = None

@@ -25,9 +25,12 @@ The modules:
     :class:`~deixis.ros.tools.TFPublisher` and :func:`~deixis.ros.tools.play_stream` (a recording as
     live TF), :class:`~deixis.ros.tools.StaticTFPublisher`, :class:`~deixis.ros.tools.StringWriter`,
     :class:`~deixis.ros.tools.JsonListener`.
-:mod:`deixis.ros.messages`, :mod:`deixis.ros.typehash`, :mod:`deixis.ros.dds`
-    The ROS 2 message types as IDL structs and their RIHS01 type hashes; QoS, participants and safe
-    takes.
+:mod:`deixis.ros.bag`
+    :class:`~deixis.ros.bag.BagRecorder` (``deixis ros record``: topics into a rosbag2 bag with
+    MCAP storage) and :class:`~deixis.ros.bag.RawListener` (samples as the bytes that arrived).
+:mod:`deixis.ros.messages`, :mod:`deixis.ros.typehash`, :mod:`deixis.ros.dds`, :mod:`deixis.ros.cdr`
+    The ROS 2 message types as IDL structs and their RIHS01 type hashes; QoS, participants, safe
+    and raw takes; a fast ``TFMessage`` CDR reader and writer.
 
 ``docs/ROS.md`` has topics, types, QoS, frames, markers, discovery, parameters, the malformed-message
 rules and the measured latency. The interface package ``deixis_msgs`` is ``ros/deixis_msgs/`` at the
@@ -42,11 +45,13 @@ import importlib
 from typing import Any
 
 __all__ = [
+    "BagRecorder",
     "GraphObserver",
     "JsonListener",
     "NodeConfig",
     "PointingNode",
     "PointingSession",
+    "RawListener",
     "SessionConfig",
     "StaticTFPublisher",
     "StringWriter",
@@ -62,11 +67,13 @@ __all__ = [
 ]
 
 _HOMES = {
+    "BagRecorder": "deixis.ros.bag",
     "GraphObserver": "deixis.ros.graph",
     "JsonListener": "deixis.ros.tools",
     "NodeConfig": "deixis.ros.node",
     "PointingNode": "deixis.ros.node",
     "PointingSession": "deixis.ros.session",
+    "RawListener": "deixis.ros.bag",
     "SessionConfig": "deixis.ros.session",
     "StaticTFPublisher": "deixis.ros.tools",
     "StringWriter": "deixis.ros.tools",
