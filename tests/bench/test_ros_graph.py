@@ -80,3 +80,11 @@ def test_results_are_matched_to_the_reference_by_the_frame_they_fired_at() -> No
     assert len(run.different) == 1 and "'t2'" in run.different[0]
     assert len(run.extra) == 1
     assert run.latencies_ms == pytest.approx([10.0], abs=0.01)
+
+
+def test_frame_cost_times_every_frame() -> None:
+    from deixis.bench.ros_graph import frame_cost
+
+    cost = frame_cost(2, 5.0)
+    assert cost["frames"] == 150
+    assert 0 < cost["median_ms"] and 0 < cost["firing_median_ms"]  # 5 s: each of the two fires once

@@ -50,6 +50,7 @@ __all__ = [
     "TARGETS",
     "GraphRun",
     "Scenario",
+    "frame_cost",
     "people_recording",
     "run_graph",
     "scenarios",
@@ -531,6 +532,57 @@ def run_graph(
     return run
 
 
+def frame_cost(n_people: int, duration: float = 20.0, *, seed: int = 0) -> dict[str, float]:
+    """The node's own work per frame of :func:`people_recording` (ms), in one thread, without DDS.
+
+    Each frame is encoded as the player sends it, then decoded and handed to a
+    :class:`~deixis.ros.session.PointingSession` as the node does. Keys: ``median_ms`` over frames
+    where nothing fired, ``firing_median_ms`` over frames that published, ``frames``.
+    """
+    from deixis.model import load_model
+    from deixis.resolve.candidates import Candidates
+    from deixis.resolve.decide import ResolverConfig
+    from deixis.ros.cdr import decode_tf_message, encode_tf_message
+    from deixis.ros.session import PointingSession, TFReceived, TFSample
+    from deixis.skeleton.readers.rosbag import tf_joint_name
+
+    stream = people_recording(n_people, duration, seed=seed)
+    clock = [0.0]
+    session = PointingSession(
+        load_model("NI-Head-Hand"),
+        Candidates.from_points(list(_TARGET_IDS), TARGETS),
+        clock=lambda: clock[0],
+        resolver=ResolverConfig(correction=False),
+    )
+    start = 1_700_000_000
+    quiet: list[float] = []
+    firing: list[float] = []
+    for frame in stream.frames():
+        ns = start * 1_000_000_000 + round(frame.time * 1e9)
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        cdr = encode_tf_message(
+            TFSample(
+                stream.frame,
+                f"{tf_joint_name(j, 'openni')}_{person}",
+                sec,
+                nanosec,
+                (float(xyz[0]), float(xyz[1]), float(xyz[2])),
+            )
+            for person, pose in frame.people.items()
+            for j, xyz in pose.joints.items()
+        )
+        clock[0] = start + frame.time
+        t0 = time.perf_counter()
+        out = session.handle(TFReceived(decode_tf_message(cdr)))
+        out += session.tick()
+        (firing if out else quiet).append(time.perf_counter() - t0)
+    return {
+        "median_ms": float(np.median(quiet)) * 1e3,
+        "firing_median_ms": float(np.median(firing)) * 1e3 if firing else float("nan"),
+        "frames": float(len(quiet) + len(firing)),
+    }
+
+
 def _row(r: GraphRun) -> str:
     s = r.node_stats.get("stats", {})
     rate = r.frames_played / r.play_seconds if r.play_seconds > 0 else float("nan")
@@ -551,8 +603,19 @@ HEADER = (
 
 
 def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a command-line entry
-    """``python -m deixis.bench.ros_graph [--quick] [--json FILE]``: run the scenarios, print the table."""
+    """``python -m deixis.bench.ros_graph [--quick] [--json FILE] [--frame-costs]``: run, print the table.
+
+    ``--frame-costs`` prints :func:`frame_cost` for 1, 4 and 16 people instead.
+    """
     args = sys.argv[1:] if argv is None else argv
+    if "--frame-costs" in args:
+        for n in (1, 4, 16):
+            c = frame_cost(n)
+            sys.stdout.write(
+                f"{n} {'person' if n == 1 else 'people'}: {c['median_ms']:.2f} ms a frame, {c['firing_median_ms']:.2f} ms when a gesture "
+                f"fires (medians of {c['frames']:.0f} frames)\n"
+            )
+        return
     runs = []
     sys.stdout.write(HEADER + "\n")
     sys.stdout.flush()
