@@ -87,4 +87,4 @@ def test_frame_cost_times_every_frame() -> None:
 
     cost = frame_cost(2, 5.0)
     assert cost["frames"] == 150
-    assert 0 < cost["median_ms"] and 0 < cost["firing_median_ms"]  # 5 s: each of the two fires once
+    assert cost["median_ms"] > 0 and cost["firing_median_ms"] > 0  # 5 s: each of the two fires once

@@ -612,8 +612,8 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a comman
         for n in (1, 4, 16):
             c = frame_cost(n)
             sys.stdout.write(
-                f"{n} {'person' if n == 1 else 'people'}: {c['median_ms']:.2f} ms a frame, {c['firing_median_ms']:.2f} ms when a gesture "
-                f"fires (medians of {c['frames']:.0f} frames)\n"
+                f"{n} {'person' if n == 1 else 'people'}: {c['median_ms']:.2f} ms a frame, "
+                f"{c['firing_median_ms']:.2f} ms when a gesture fires (medians of {c['frames']:.0f} frames)\n"
             )
         return
     runs = []
