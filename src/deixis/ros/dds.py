@@ -6,7 +6,10 @@ raises :class:`~deixis.errors.MissingDependencyError` without it.
 :func:`take_samples` is how every reader of deixis takes data: one sample at a time, so that a sample
 whose bytes do not deserialise (invalid UTF-8 in a string, truncated CDR from a foreign writer) is
 reported as an :class:`Undecodable` on its own and costs nothing else; cyclonedds' ``take(N=k)``
-raises on the first bad sample and loses the batch with it.
+raises on the first bad sample and loses the batch with it. :func:`take_raw` takes samples as the
+bytes that arrived (CDR with its 4-byte encapsulation header), without deserialising them: what a
+recorder stores, and how the node empties its TF readers quickly (it decodes them later);
+:func:`write_raw` is the other way round.
 """
 
 from __future__ import annotations
@@ -31,8 +34,10 @@ __all__ = [
     "ns_from_seconds",
     "participant",
     "ros_qos",
+    "take_raw",
     "take_samples",
     "wait_matched",
+    "write_raw",
 ]
 
 #: History depth of ``/tf`` (tf2's dynamic listener and broadcaster QoS).
@@ -164,3 +169,38 @@ def take_samples(reader: Any, n: int) -> list[Any]:
         if info is not None and info.valid_data:
             out.append(sample)
     return out
+
+
+def take_raw(reader: Any, n: int) -> list[tuple[bytes, int]]:
+    """Take up to ``n`` samples from ``reader`` as they arrived: ``(cdr, source_timestamp_ns)`` pairs.
+
+    ``cdr`` is the serialised sample with its encapsulation header, as the writer sent it (Cyclone
+    DDS pads it with zeros to a multiple of 4 bytes). Nothing is deserialised, so this costs
+    microseconds per sample whatever the type. Instance-state notices (samples without data) are
+    left out.
+    """
+    m = dds()
+    # cyclonedds' own take() is this call followed by deserialising each sample in Python.
+    from cyclonedds._clayer import ddspy_take
+
+    mask = m.core.SampleState.Any | m.core.ViewState.Any | m.core.InstanceState.Any
+    got = ddspy_take(reader._ref, mask, int(n))
+    if isinstance(got, int):  # a DDS return code
+        raise DeixisError(f"cannot take samples from a DDS reader: {m.core.DDSException(got, 'take')}")
+    return [(bytes(data), int(info.source_timestamp)) for data, info in got if info.valid_data]
+
+
+def write_raw(writer: Any, cdr: bytes) -> None:
+    """Write one serialised sample (encapsulation header first) as ``writer.write`` would write it.
+
+    Padded with zeros to a multiple of 4 bytes, as cyclonedds' own ``write`` does; the bytes must
+    be a valid sample of the writer's type (:mod:`deixis.ros.cdr` makes ``TFMessage`` ones).
+    """
+    m = dds()
+    from cyclonedds._clayer import ddspy_write
+
+    data = bytes(cdr)
+    data += b"\x00" * (-len(data) % 4)
+    ret = ddspy_write(writer._ref, data)
+    if ret < 0:
+        raise DeixisError(f"cannot write a sample to DDS: {m.core.DDSException(ret, 'write')}")

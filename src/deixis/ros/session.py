@@ -8,7 +8,8 @@ Inputs (:meth:`PointingSession.handle`)
     :class:`TFReceived` (one ``tf2_msgs/TFMessage`` from ``/tf``, or from ``/tf_static`` with
     ``static=True``; its transforms as :class:`TFSample`), :class:`RequestReceived`,
     :class:`ObjectsReceived`, :class:`AnswerReceived` (the text of a ``std_msgs/String``),
-    :class:`UndecodableReceived` (a sample the transport could not decode). For sources other than
+    :class:`UndecodableReceived` (a sample the transport could not decode), :class:`Overloaded`
+    (messages the transport received but dropped unread, its backlog full). For sources other than
     TF (a camera pipeline that tracks people and segments objects itself): :class:`SkeletonReceived`
     (one tracked frame of people, in a named frame) and :class:`CandidatesReceived` (candidates in a
     named frame); they take the same path as the skeletons grouped from TF and the candidates parsed
@@ -51,10 +52,13 @@ What happens, in order of arrival
     holds every joint the user had before, or after ``flush_after`` seconds without skeleton TF (the
     robot's own transforms do not count, here nor for ending holds nobody continues); frames older
     than the user's last are skipped (``stats["late_frames"]``). Each frame goes to the paper's
-    online recogniser (Sec. 3.2). With ``trigger="fired"`` a gesture is resolved (Sec. 5) when its
-    hold is established, fused over the hold so far (the resolution is not ``final``); with
-    ``"final"`` when the recogniser returns it (``merge_gap`` after the hold ends), fused over the
-    whole hold, exactly as ``deixis resolve --skeleton`` computes it (``final``).
+    online recogniser (Sec. 3.2), which reports each gesture when it fires and again when it is final
+    (:meth:`~deixis.gesture.recognizer.OnlineRecognizer.update_events`). With ``trigger="fired"`` a
+    gesture is resolved (Sec. 5) when it fires, its hold established, fused over the hold so far (the
+    resolution is not ``final``); with ``"final"`` when it is final (``max(max_gap, hold_time)``
+    after the hold ends when the arm drops, at most ``merge_gap + hold_time``: 0.5-1.0 s with the
+    defaults), fused over the whole hold, exactly as ``deixis resolve --skeleton`` computes it
+    (``final``).
 
     A request opens a window of ``T`` seconds (``GestureConfig.window``; ``{"window": 10}`` sets
     another) in which the first gesture is answered and tagged ``"request"``; with
@@ -96,6 +100,9 @@ short line whatever arrived. The checks, per topic:
     asked about).
 any topic
     ``undecodable``: the transport could not deserialise the sample (e.g. a string that is not UTF-8).
+    ``overload`` (not malformed, not in ``bad_messages``; ``stats["overload_dropped"]``): messages
+    the transport received but dropped unread because more came than the node could process
+    (:class:`Overloaded`, one per drop with its count).
 """
 
 from __future__ import annotations
@@ -136,6 +143,7 @@ __all__ = [
     "ObjectsMessage",
     "ObjectsReceived",
     "Output",
+    "Overloaded",
     "PointingSession",
     "Reason",
     "RequestReceived",
@@ -171,6 +179,7 @@ Reason = Literal[
     "no question",
     "not asked",
     "undecodable",
+    "overload",
 ]
 
 #: Nesting limit of JSON payloads (an objects message needs 5: ``{"objects": [{"points": [[x, y, z]]}]}``).
@@ -270,12 +279,25 @@ class UndecodableReceived:
     detail: str
 
 
+@dataclass(frozen=True, slots=True)
+class Overloaded:
+    """The transport dropped ``count`` messages of ``topic`` unread: more arrived than it could process.
+
+    ``detail`` says how far behind it was (one clipped line).
+    """
+
+    topic: Topic
+    count: int
+    detail: str
+
+
 Input: TypeAlias = (
     TFReceived
     | RequestReceived
     | ObjectsReceived
     | AnswerReceived
     | UndecodableReceived
+    | Overloaded
     | SkeletonReceived
     | CandidatesReceived
 )
@@ -657,10 +679,12 @@ _STATS = (
     "objects_updates",
     "answers",
     "adaptations",
+    "overload_dropped",
     "bad_messages",
 )
 
 _OPTICAL_SUFFIXES = ("_optical_frame", "_optical")
+_MAX_NAMES = 4096  # child frame names whose reading as a skeleton joint is remembered
 _STAMP_TOLERANCE_NS = 1000  # stamps travel as float seconds inside the recogniser: 1 us of slack
 
 
@@ -695,7 +719,8 @@ class PointingSession:
         ``tree_transforms`` (stored in the TF tree), ``tree_ignored``, ``frames``, ``late_frames``,
         ``other_parent``, ``dropped_frames`` (no transform into the node frame), ``gestures``,
         ``ignored_gestures``, ``resolutions``, ``questions``, ``requests``, ``timeouts``,
-        ``objects_updates``, ``answers``, ``adaptations``, ``bad_messages`` (every rejected input:
+        ``objects_updates``, ``answers``, ``adaptations``, ``overload_dropped`` (messages the
+        transport dropped unread, :class:`Overloaded`), ``bad_messages`` (every rejected input:
         messages, or transforms on ``tf``).
     rejected : dict of str to dict of str to int
         ``rejected[topic][reason]``: rejected inputs (and missing transforms) per topic and reason.
@@ -729,7 +754,7 @@ class PointingSession:
         self._up: np.ndarray | None = None
         self._grouper = TFFrameGrouper(cfg.frame_tolerance)
         self._pending: deque[_Pending] = deque()
-        self._announced: set[tuple[str, str, float]] = set()
+        self._joint_names: dict[str, tuple[str, Joint] | None] = {}
         self._last_frame: dict[str, float] = {}
         self._frame: str | None = None
         self._window: _Window | None = None
@@ -858,6 +883,9 @@ class PointingSession:
                     "undecodable",
                     f"{topic}: a sample that does not decode ({_excerpt(event.detail, 200)})",
                 )
+            if isinstance(event, Overloaded):
+                topic = event.topic
+                return self._overloaded(event)
             if isinstance(event, SkeletonReceived):
                 topic = "tf"
                 return self._skeleton(event)
@@ -896,7 +924,8 @@ class PointingSession:
                 now = self.stream_now()
                 expired = now >= w.start + w.length
                 if expired and self.config.trigger == "final":
-                    # A hold that fired inside the window is only final later: wait for it.
+                    # A hold that fired inside the window is only final later (at most merge_gap +
+                    # hold_time after its end, max_gap more when the tracker stops): wait for it.
                     finality = cfg.merge_gap + cfg.hold_time + cfg.max_gap
                     active = self._recognizer is not None and self._recognizer.active()
                     expired = not active and now - self._last_active > finality
@@ -945,6 +974,21 @@ class PointingSession:
         self._warned[(topic, reason)] = _WarnState(now)
         return [Warned(topic, reason, message)]
 
+    def _overloaded(self, event: Overloaded) -> list[Output]:
+        """Messages the transport dropped unread: counted (not as bad messages), warned about."""
+        count = max(0, int(event.count))
+        if count == 0:
+            return []
+        self.stats["overload_dropped"] += count
+        out = self._reject(
+            event.topic,
+            "overload",
+            f"{event.topic}: {count} message(s) dropped unread, the node is behind: {event.detail}",
+            bad=False,
+        )
+        self.rejected[event.topic]["overload"] += count - 1  # _reject counted one
+        return out
+
     def _oversized(self, topic: Topic, text: str, limit: int) -> list[Output] | None:
         """A rejection when ``text`` is over ``limit`` bytes as UTF-8 or not valid Unicode, else None."""
         if len(text) > limit:  # at least one byte per character: no need to encode it
@@ -971,6 +1015,30 @@ class PointingSession:
     def _check_transform(
         self, tf: TFSample, now: float, *, skeleton: bool, static: bool
     ) -> tuple[Reason, str] | None:
+        """None for a valid transform, else the reason and the warning (the module docstring's checks)."""
+        cfg = self.config
+        limit = cfg.max_distance if skeleton else cfg.max_tree_distance
+        x, y, z = tf.translation
+        qx, qy, qz, qw = tf.rotation
+        # The common case first, in a few comparisons (NaN and infinities fail every one of them).
+        if (
+            abs(x) <= limit
+            and abs(y) <= limit
+            and abs(z) <= limit
+            and abs(qx * qx + qy * qy + qz * qz + qw * qw - 1.0) <= 0.01
+            and tf.sec >= 0
+            and 0 <= tf.nanosec < 1_000_000_000
+            and (static or cfg.max_future is None or tf.sec + tf.nanosec * 1e-9 <= now + cfg.max_future)
+        ):
+            parent, child = tf.parent.strip("/"), tf.child.strip("/")
+            if parent and child and child != parent:
+                return None
+        return self._transform_problem(tf, now, skeleton=skeleton, static=static)
+
+    def _transform_problem(
+        self, tf: TFSample, now: float, *, skeleton: bool, static: bool
+    ) -> tuple[Reason, str] | None:
+        """What is wrong with a transform, checked one rule after the other, with its warning."""
         cfg = self.config
         name = _excerpt(tf.child)
         limit = cfg.max_distance if skeleton else cfg.max_tree_distance
@@ -1010,7 +1078,6 @@ class PointingSession:
         return None
 
     def _tf(self, transforms: Sequence[TFSample], *, static: bool = False) -> list[Output]:
-        cfg = self.config
         self.stats["tf_static_messages" if static else "tf_messages"] += 1
         now = self._clock()
         out: list[Output] = []
@@ -1018,13 +1085,7 @@ class PointingSession:
         frames: list[GroupedFrame] = []
         tree_changed = False
         for tf in transforms:
-            hit = (
-                None
-                if static
-                else tf_skeleton_joint(
-                    tf.child, self._tracker, mirrored=cfg.mirrored, prefix=cfg.frame_prefix
-                )
-            )
+            hit = None if static else self._skeleton_joint(tf.child)
             problem = self._check_transform(tf, now, skeleton=hit is not None, static=static)
             if problem is not None:
                 out += self._reject("tf", *problem)
@@ -1064,6 +1125,19 @@ class PointingSession:
         if tree_changed:
             out += self._drain()
         return out
+
+    def _skeleton_joint(self, child: str) -> tuple[str, Joint] | None:
+        """``(user, joint)`` of a skeleton child frame (``head_1``), None for another frame; remembered."""
+        try:
+            return self._joint_names[child]
+        except KeyError:
+            pass
+        cfg = self.config
+        hit = tf_skeleton_joint(child, self._tracker, mirrored=cfg.mirrored, prefix=cfg.frame_prefix)
+        if len(self._joint_names) >= _MAX_NAMES:  # a flood of new names must not grow it for ever
+            self._joint_names.clear()
+        self._joint_names[child] = hit
+        return hit
 
     def _skeleton(self, event: SkeletonReceived) -> list[Output]:
         """A tracked frame from another source: checked like TF, then the same path."""
@@ -1172,18 +1246,11 @@ class PointingSession:
         rec = self._recognizer_for_frames()
         pose = Pose({j: np.asarray(xyz, dtype=np.float64) for j, xyz in item.joints.items()}, up=self.up)
         out: list[Output] = []
-        finals = rec.update(t, user, pose)
-        holding = rec.holding(user)
-        if holding:
+        # The recogniser reports each gesture twice: when it fires (final False) and when it is final.
+        for g in rec.update_events(t, user, pose):
+            out += self._final_gesture(g) if g.final else self._fired_gesture(g)
+        if any(person == user for person, _, _ in rec.active()):
             self._last_active = t
-        if self.config.trigger == "fired":
-            for g in holding:
-                key = (g.person, g.arm, float(g.onset))
-                if key not in self._announced:
-                    self._announced.add(key)
-                    out += self._gesture(g, final=False)
-        for g in finals:
-            out += self._final_gesture(g)
         return out
 
     # -- requests, objects, answers -----------------------------------------------------------------
@@ -1292,12 +1359,13 @@ class PointingSession:
         return [Resolved(answered, frame=self.target_frame, stamp=float(gesture.fired), final=True)]
 
     # -- gestures -----------------------------------------------------------------------------------
+    def _fired_gesture(self, g: PointingGesture) -> list[Output]:
+        """A gesture whose hold was just established: answered now with ``trigger="fired"``."""
+        return self._gesture(g, final=False) if self.config.trigger == "fired" else []
+
     def _final_gesture(self, g: PointingGesture) -> list[Output]:
-        key = (g.person, g.arm, float(g.onset))
-        if self.config.trigger == "fired" and key in self._announced:
-            self._announced.discard(key)
-            return []
-        return self._gesture(g, final=True)
+        """A gesture that is final: answered now with ``trigger="final"`` (else when it fired)."""
+        return self._gesture(g, final=True) if self.config.trigger == "final" else []
 
     def _gesture(self, g: PointingGesture, *, final: bool) -> list[Output]:
         from deixis.gesture.pipeline import resolve_gesture
