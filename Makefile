@@ -13,7 +13,8 @@ FUZZ_N ?= 10000
 export UV_PYTHON_DOWNLOADS := never
 export UV_PROJECT_ENVIRONMENT := $(VENV)
 
-.PHONY: demo test install install-dev lint typecheck pytest fuzz bench lock test-latest clean
+.PHONY: demo test install install-dev lint typecheck pytest fuzz bench warmup anchors bench-anchors lock \
+	test-latest clean
 
 $(UV): requirements/uv.txt
 	$(PYTHON) -m venv $(TOOLS)
@@ -22,20 +23,28 @@ $(UV): requirements/uv.txt
 	touch $@
 
 # Stamp files so that a second `make` does not reinstall unless the lock or pyproject.toml changed.
-# --locked refuses a uv.lock that no longer matches pyproject.toml (run `make lock`).
+# --locked refuses a uv.lock that no longer matches pyproject.toml (run `make lock`). Every extra but
+# `anchors` (Open3D, 0.9 GB, for measuring only: `make anchors`).
+EXTRAS := --all-extras --no-extra anchors
 $(VENV)/.installed: uv.lock pyproject.toml | $(UV)
-	$(UV) sync --locked --all-extras --no-dev --python $(PYTHON) --quiet
+	$(UV) sync --locked $(EXTRAS) --no-dev --python $(PYTHON) --quiet
 	touch $@
 
 $(VENV)/.installed-dev: uv.lock pyproject.toml | $(UV)
-	$(UV) sync --locked --all-extras --python $(PYTHON) --quiet
+	$(UV) sync --locked $(EXTRAS) --python $(PYTHON) --quiet
 	touch $(VENV)/.installed $@
 
 install: $(VENV)/.installed
 install-dev: $(VENV)/.installed-dev
 
+# `deixis warmup` first: it compiles the numba kernels once (about 7 s after an install), so that the
+# demo, and every command after it, loads them from the cache instead.
 demo: install
+	$(BIN)/deixis warmup
 	$(BIN)/deixis demo
+
+warmup: install
+	$(BIN)/deixis warmup
 
 lint: install-dev
 	$(BIN)/ruff check src tests scripts
@@ -56,6 +65,20 @@ fuzz: install-dev
 bench: install
 	$(BIN)/deixis bench
 
+# The speed anchors (docs/PERCEPTION.md): Open3D in its own environment, .venv-anchors, from the same
+# lock. Needs Debian's libusb-1.0-0 and libgomp1 (apt-get install -y libusb-1.0-0 libgomp1). Never part
+# of `make test` or CI.
+ANCHORS_VENV := .venv-anchors
+$(ANCHORS_VENV)/.installed: uv.lock pyproject.toml | $(UV)
+	UV_PROJECT_ENVIRONMENT=$(ANCHORS_VENV) $(UV) sync --locked --all-extras --no-dev --python $(PYTHON) --quiet
+	touch $@
+
+anchors: $(ANCHORS_VENV)/.installed
+
+bench-anchors: anchors
+	$(ANCHORS_VENV)/bin/deixis warmup
+	$(ANCHORS_VENV)/bin/deixis bench perception --anchor open3d
+
 # Regenerate uv.lock at the newest releases pyproject.toml's bounds allow. Commit the result.
 lock: $(UV)
 	$(UV) lock --upgrade --python $(PYTHON)
@@ -71,4 +94,4 @@ test-latest: $(UV)
 	.venv-latest/bin/python -m pytest
 
 clean:
-	rm -rf $(VENV) $(TOOLS) .venv-latest demo-output .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(TOOLS) .venv-latest $(ANCHORS_VENV) demo-output .pytest_cache .mypy_cache .ruff_cache

@@ -226,3 +226,26 @@ def test_cloud_and_moments_in_one_sweep(seed: int, dtype: type) -> None:
     second = [inl[:, a] * inl[:, b] for a, b in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))]
     np.testing.assert_allclose(moments[1:4], inl.sum(axis=0), rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(moments[4:10], [s.sum() for s in second], rtol=1e-9, atol=1e-9)
+
+
+@given(st.integers(0, 2**32 - 1), st.sampled_from([np.uint16, np.float32, np.float64]))
+@settings(max_examples=25, deadline=None)
+def test_pixel_samples_are_the_cloud_values(seed: int, dtype: type) -> None:
+    from deixis.perception.cloud import cloud_from_depth, points_at_pixels
+
+    rng = np.random.default_rng(seed)
+    d = rng.integers(0, 5000, size=(K.height, K.width)).astype(np.uint16)
+    d[rng.random(d.shape) < 0.3] = 0
+    scale = 0.001
+    if dtype is not np.uint16:
+        d, scale = (d / 1000).astype(dtype), 1.0
+    cloud = cloud_from_depth(d, K).reshape(-1, 3)
+    pixels = rng.integers(0, d.size, 200)
+    pts, ok = points_at_pixels(d, pixels, K, scale)
+    want = cloud[pixels]
+    assert np.array_equal(ok, np.isfinite(want[:, 2]))
+    assert np.array_equal(pts[ok], want[ok].astype(np.float64))  # bit for bit
+    out = np.empty((50, 3))
+    got = kernels.sample_pixels(d, pixels, scale, K.fx, K.fy, K.cx, K.cy, 0.1, 10.0, out)
+    assert got == min(50, int(ok.sum()))
+    assert np.array_equal(out[:got], pts[ok][:got])

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from deixis.errors import GeometryError, InputError
 from deixis.geometry.planes import Plane
+from deixis.perception.intrinsics import Intrinsics
 from deixis.perception.planes import (
     PlaneTracker,
     RansacConfig,
@@ -139,3 +140,69 @@ def test_config_validation() -> None:
         RansacConfig(up_hint=(0.0, 0.0, 0.0))
     with pytest.raises(InputError):
         RansacConfig(max_tilt=3.0)
+
+
+def _depth_of(plane: Plane, k: Intrinsics, rng: np.random.Generator) -> np.ndarray:
+    """A uint16 depth image of ``plane`` (plus a box of clutter) seen by ``k``."""
+    v, u = np.mgrid[0 : k.height, 0 : k.width]
+    rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(u.shape)], axis=-1)
+    with np.errstate(divide="ignore"):
+        t = -plane.offset / (rays @ plane.normal)
+    t = np.where((t > 0) & (t < 8), t, 0) + rng.normal(0, 0.002, t.shape) * (t > 0)
+    t[: k.height // 4, : k.width // 3] = 1.5  # clutter
+    return np.round(t * 1000).astype(np.uint16)
+
+
+def test_ransac_on_depth_pixels_is_ransac_on_the_cloud() -> None:
+    from deixis.perception.cloud import cloud_from_depth
+    from deixis.perception.planes import fit_plane_ransac_depth
+
+    k = Intrinsics(300.0, 300.0, 79.5, 59.5, 160, 120)
+    depth = _depth_of(_floor(), k, np.random.default_rng(3))
+    for refits in (1, 2, 3):
+        cfg = RansacConfig(refits=refits)
+        out = np.empty((k.height * k.width, 3), np.float32)
+        fused = fit_plane_ransac_depth(
+            depth, k, 0.001, out, cfg, min_depth=0.1, max_depth=10.0, rng=np.random.default_rng(5)
+        )
+        cloud = cloud_from_depth(depth, k)
+        assert np.array_equal(out.reshape(cloud.shape), cloud)
+        plain = fit_plane_ransac(cloud, cfg, rng=np.random.default_rng(5))
+        # The same sample and hypotheses; the first refit's moments come from float64 points, not the
+        # float32 cloud's: the planes agree to far below the sensor's noise.
+        assert abs(fused.plane.normal @ plain.plane.normal - 1) < 1e-12
+        assert abs(fused.plane.offset - plain.plane.offset) < 1e-6
+        assert abs(fused.n_inliers - plain.n_inliers) <= 2 and fused.n_valid == plain.n_valid
+
+
+def test_ransac_on_depth_pixels_sparse_and_empty() -> None:
+    from deixis.perception.planes import fit_plane_ransac_depth
+
+    k = Intrinsics(300.0, 300.0, 79.5, 59.5, 160, 120)
+    depth = _depth_of(_floor(), k, np.random.default_rng(1))
+    sparse = np.zeros_like(depth)
+    keep = np.random.default_rng(2).random(depth.shape) < 0.02  # fewer valid draws than the sample wants
+    sparse[keep] = depth[keep]
+    out = np.empty((k.height * k.width, 3), np.float32)
+    cfg = RansacConfig(min_points=50)
+    fit = fit_plane_ransac_depth(
+        sparse, k, 0.001, out, cfg, min_depth=0.1, max_depth=10.0, rng=np.random.default_rng(0)
+    )
+    assert abs(fit.plane.normal @ _floor().normal) > 0.999
+    with pytest.raises(InputError, match="no valid depth"):
+        fit_plane_ransac_depth(
+            np.zeros_like(depth),
+            k,
+            0.001,
+            out,
+            cfg,
+            min_depth=0.1,
+            max_depth=10.0,
+            rng=np.random.default_rng(0),
+        )
+    two = np.zeros_like(depth)
+    two[5, 5:7] = 1000
+    with pytest.raises(GeometryError, match="2 valid points"):
+        fit_plane_ransac_depth(
+            two, k, 0.001, out, cfg, min_depth=0.1, max_depth=10.0, rng=np.random.default_rng(0)
+        )

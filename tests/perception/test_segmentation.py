@@ -12,6 +12,7 @@ from deixis.errors import GeometryError, InputError
 from deixis.geometry.planes import Plane
 from deixis.perception import kernels
 from deixis.perception.cloud import cloud_from_depth
+from deixis.perception.intrinsics import KINECT_V1, Intrinsics
 from deixis.perception.planes import RansacConfig
 from deixis.perception.segment import (
     PRESETS,
@@ -25,9 +26,11 @@ from deixis.perception.segment import (
 )
 from deixis.sim.render import (
     COKE_CAN_RADIUS,
+    Box,
     Cylinder,
     DepthNoise,
     RenderedFrame,
+    RenderScene,
     render,
     robot_camera,
     tabletop_scene,
@@ -233,3 +236,85 @@ def test_config_and_presets() -> None:
         SegmentConfig(min_points=0)
     with pytest.raises(InputError):
         SegmentConfig(min_depth=5, max_depth=1)
+
+
+def _cameras() -> dict[str, Intrinsics]:
+    return {
+        "QVGA": KINECT_V1.scaled(0.5),
+        "VGA": KINECT_V1,
+        "720p": Intrinsics(910.0, 910.0, 639.5, 359.5, 1280, 720),
+    }
+
+
+def _found(frame: RenderedFrame, config: SegmentConfig) -> list[str]:
+    """The labels of the rendered objects nearest each segmented object (within 6 cm; else "?")."""
+    scene = segment_depth(frame.depth, frame.intrinsics, config=config, rng=0)
+    truth = {o.label: frame.to_camera(o.center) for o in frame.objects}
+    names = []
+    for o in scene.objects:
+        name, dist = min(
+            ((n, float(np.linalg.norm(o.centroid - c))) for n, c in truth.items()), key=lambda t: t[1]
+        )
+        names.append(name if dist < 0.06 else "?")
+    return sorted(names)
+
+
+def test_pixel_counts_scale_with_the_camera() -> None:
+    # Two cans, a 3 cm cube (about 100 pixels at QVGA, 400 at VGA) and a 1 cm crumb, 4 cm tall (too small
+    # for an object at VGA, 390 pixels at 720p): the same objects at every resolution.
+    extra = (
+        Box(np.array([0.8, 0.3, 0.765]), np.array([0.03, 0.03, 0.03]), label="cube"),
+        Box(np.array([0.8, -0.3, 0.77]), np.array([0.01, 0.01, 0.04]), label="crumb"),
+    )
+    found = {}
+    unscaled = {}
+    for name, k in _cameras().items():
+        frame = render(tabletop_scene(0.1, extra=extra), robot_camera(), k, supersample=1, rng=0)
+        found[name] = _found(frame, SegmentConfig())
+        unscaled[name] = _found(frame, SegmentConfig(focal_px=None))
+    assert found["QVGA"] == found["VGA"] == found["720p"] == ["can A", "can B", "cube"]
+    # Counted in pixels as at VGA, QVGA loses the cube and 720p gains the crumb.
+    assert unscaled["QVGA"] == ["can A", "can B"]
+    assert unscaled["720p"] == ["can A", "can B", "crumb", "cube"]
+
+
+def test_for_camera_scales_once() -> None:
+    cfg = preset("realsense")
+    mit = cfg.for_camera(Intrinsics(617.25, 617.5486450195312, 317.4, 246.0, 640, 480))
+    assert (mit.min_points, mit.plane.min_points) == (300, 500)  # the MIT camera: the preset's own
+    half = cfg.for_camera(Intrinsics(308.7, 308.7, 159.5, 119.5, 320, 240))
+    assert half.min_points == 75 and half.plane.min_points == 125
+    assert half.for_camera(Intrinsics(308.7, 308.7, 159.5, 119.5, 320, 240)) is half
+    assert SegmentConfig(focal_px=None).for_camera(KINECT_V1.scaled(2)).min_points == 100
+    seg = SceneSegmenter(KINECT_V1.scaled(2))
+    assert seg.config.min_points == 400 and seg.tracker.config.min_points == 2000
+    with pytest.raises(InputError, match="focal_px"):
+        SegmentConfig(focal_px=0.0)
+
+
+def _crowded(n: int, radius: float, height: float) -> RenderScene:
+    """``n`` cans on the table of :func:`tabletop_scene`, on a grid over its top (nearly touching)."""
+    nx = int(np.ceil(np.sqrt(n * 0.8 / 1.2)))
+    ny = int(np.ceil(n / nx))
+    xs, ys = np.linspace(0.56, 1.24, nx), np.linspace(-0.54, 0.54, ny)
+    cans = tuple(
+        Cylinder(np.array([xs[i % nx], ys[i // nx], 0.75]), radius=radius, height=height, label=f"c{i}")
+        for i in range(n)
+    )
+    return tabletop_scene(None, extra=cans)
+
+
+@pytest.mark.parametrize(("n", "radius", "height", "least"), [(48, 0.025, 0.12, 40), (200, 0.012, 0.05, 150)])
+def test_a_crowded_table_is_still_the_supporting_plane(
+    n: int, radius: float, height: float, least: int
+) -> None:
+    frame = render(_crowded(n, radius, height), robot_camera(), supersample=1, rng=0)
+    table = _table_plane(frame)
+    scene = segment_depth(frame.depth, frame.intrinsics, rng=0)
+    assert abs(scene.plane.offset - table.offset) < 0.01 and scene.plane.normal @ table.normal > 0.999
+    assert len(scene.objects) >= least
+    # The cans hide the table: it has fewer pixels than the floor, which wins on inliers alone.
+    assert int((frame.labels == -2).sum()) < int((frame.labels == -3).sum())
+    by_inliers = SegmentConfig(plane=RansacConfig(support_height=None))
+    floor = segment_depth(frame.depth, frame.intrinsics, config=by_inliers, rng=0)
+    assert floor.plane.offset > 1.3 and not floor.objects

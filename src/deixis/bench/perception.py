@@ -1,32 +1,40 @@
 """Benchmarks of the perception front end (Secs. 6.1, 8.1): depth -> cloud -> plane -> objects.
 
-The frame is the separation experiment's: a rendered 640x480 Kinect frame of a table with two coke
-cans (:func:`deixis.sim.render.tabletop_scene`). ``perception.tracked`` runs the front end with the
-plane tracked from the previous frame, ``perception.reestimated`` runs RANSAC on every frame. The
-in-process reference is the straightforward numpy/scipy pipeline that Open3D's ``segment_plane`` +
-``cluster_dbscan`` stands for: the cloud in numpy, RANSAC scoring every hypothesis on the full cloud,
-a least-squares refit, then Euclidean clustering of the points above the plane with a k-d tree
-(``scipy.spatial.cKDTree`` fixed-radius pairs and connected components). Open3D itself (about
-0.4 s per frame here) is not a dependency and is not run.
+Frames: a rendered 640x480 Kinect frame of a table with two coke cans (:func:`deixis.sim.render.
+tabletop_scene`), and, from the data folder (``--data``, by default ``../shared/data/rgbd-pointing``; the
+benchmarks say when they skip), the MIT RealSense frame 0, whose seated person, sofa and wall leave 212k
+of the 307k pixels above the floor band (the worst case for the labelling sweep; ``object_pixels``).
+``*.tracked`` runs the front end with the plane tracked from the previous frame, ``*.reestimated`` runs
+RANSAC on every frame.
 
-With ``../shared/data/rgbd-pointing`` present, ``perception.real_*`` time the MIT RealSense frame 0,
-whose seated person, sofa and wall leave 212k of the 307k pixels above the floor band (the worst
-case for the labelling sweep; ``object_pixels``). ``perception.groundtruth`` reports the
-corner-to-3D accuracy.
+Anchors (:mod:`deixis.bench`), timed interleaved with the front end on the same frame: decoding the
+frame's 16-bit depth PNG with OpenCV (always; ``x_png_decode``), and with ``--anchor open3d`` Open3D's
+usual pipeline, ``PointCloud.create_from_depth_image`` -> ``segment_plane`` (the same band, 3 points,
+1000 iterations) -> ``cluster_dbscan`` (eps 2 cm, 10 points) of the points off the plane, at full
+resolution (the anchor) and on 1 cm voxels with 100 iterations (``open3d_voxel_ms``,
+``open3d_voxel_speedup``). Open3D is the optional ``anchors`` extra (``make anchors``). PCL's figure is
+context only (docs/PERCEPTION.md): it has no wheel.
+
+The plain numpy/scipy front end (:func:`reference_front_end`: full-cloud RANSAC, a least-squares refit,
+``cKDTree`` Euclidean clusters) is run once per frame to check the plane (``reference_plane_deg``,
+``reference_offset_mm``); its time is reported, not used as the yardstick. ``perception.groundtruth``
+reports the corner-to-3D accuracy.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import time
 from typing import Any
 
 import numpy as np
 
-from deixis.bench import BenchContext, BenchResult, time_call
+from deixis.bench import BenchContext, BenchResult, time_call, time_interleaved
+from deixis.errors import InputError
 
-__all__ = ["BENCHMARKS", "reference_front_end"]
+__all__ = ["BENCHMARKS", "open3d_front_end", "reference_front_end"]
 
-_SHARED = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "rgbd-pointing"
+PNG_DECODE = "decoding the frame's 16-bit depth PNG (OpenCV)"
+OPEN3D = "Open3D 0.20: depth image -> segment_plane (1000 it.) -> cluster_dbscan, full resolution"
 
 
 def _tabletop(seed: int) -> Any:
@@ -44,8 +52,12 @@ def reference_front_end(
     tolerance: float = 0.02,
     min_points: int = 100,
     rng: int = 0,
-) -> list[np.ndarray[Any, Any]]:
-    """The plain numpy/scipy front end: the point index groups of the clusters above the plane."""
+    plane_only: bool = False,
+) -> Any:
+    """The plain numpy/scipy front end: the point index groups of the clusters above the plane.
+
+    ``plane_only``: stop after the plane, returned as ``(normal, offset)`` (normal towards the camera).
+    """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
@@ -75,6 +87,8 @@ def reference_front_end(
     d = -n @ centroid
     if d < 0:
         n, d = -n, -d
+    if plane_only:
+        return n, d
     height = pts @ n + d
     cand = pts[(height > threshold) & (height < 3.0)]
     tree = cKDTree(cand)
@@ -83,6 +97,43 @@ def reference_front_end(
     _, labels = connected_components(graph, directed=False)
     sizes = np.bincount(labels)
     return [np.flatnonzero(labels == k) for k in np.flatnonzero(sizes >= min_points)]
+
+
+def open3d_front_end(
+    depth: np.ndarray[Any, Any],
+    intrinsics: Any,
+    *,
+    threshold: float = 0.015,
+    voxel: float | None = None,
+    iterations: int = 1000,
+) -> int:
+    """Open3D's usual pipeline on ``depth`` (uint16 mm): the number of DBSCAN clusters off the plane."""
+    import open3d as o3d
+
+    k = intrinsics
+    camera = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+    image = o3d.geometry.Image(np.ascontiguousarray(depth, dtype=np.uint16))
+    pcd = o3d.geometry.PointCloud.create_from_depth_image(image, camera, depth_scale=1000.0, depth_trunc=10.0)
+    if voxel is not None:
+        pcd = pcd.voxel_down_sample(voxel)
+    _, inliers = pcd.segment_plane(distance_threshold=threshold, ransac_n=3, num_iterations=iterations)
+    rest = pcd.select_by_index(inliers, invert=True)
+    labels = np.asarray(rest.cluster_dbscan(eps=0.02, min_points=10))
+    return int(labels.max()) + 1 if labels.size else 0
+
+
+def _open3d(ctx: BenchContext) -> Any:
+    if "open3d" not in ctx.anchors:
+        return None
+    try:
+        import open3d as o3d
+    except ImportError:
+        raise InputError(
+            "--anchor open3d needs Open3D, the optional 'anchors' extra: make anchors, then run "
+            ".venv-anchors/bin/deixis bench (docs/PERCEPTION.md)"
+        ) from None
+    o3d.utility.random.seed(ctx.seed)
+    return o3d
 
 
 def _stages(segmenter: Any, depth: Any, repeat: int) -> dict[str, float | str]:
@@ -133,46 +184,87 @@ def _stages(segmenter: Any, depth: Any, repeat: int) -> dict[str, float | str]:
 def _front_end(
     depth: Any, intrinsics: Any, config: Any, ctx: BenchContext, names: tuple[str, str], what: str
 ) -> dict[str, BenchResult]:
+    import cv2
+
     from deixis.perception.segment import SceneSegmenter
 
     tracked = SceneSegmenter(intrinsics, config, track=True, rng=ctx.seed)
     tracked.segment(depth)  # the first frame estimates the plane
     fresh = SceneSegmenter(intrinsics, config, track=False, rng=ctx.seed)
     scene = fresh.segment(depth)
-    t_tracked = time_call(lambda: tracked.segment(depth), ctx.repeat)
-    stages = _stages(tracked, depth, ctx.repeat) if np.issubdtype(depth.dtype, np.integer) else {}
-    t_fresh = time_call(lambda: fresh.segment(depth), ctx.repeat)
-    ref_repeat = 1 if ctx.quick else max(1, ctx.repeat // 10)
-    t_ref = time_call(
-        lambda: reference_front_end(depth, intrinsics, threshold=config.plane.threshold), ref_repeat, warmup=0
+    thr = config.plane.threshold
+    png = cv2.imencode(".png", np.ascontiguousarray(depth, dtype=np.uint16))[1]
+    t = time_interleaved(
+        {
+            "tracked": lambda: tracked.segment(depth),
+            "fresh": lambda: fresh.segment(depth),
+            "png": lambda: cv2.imdecode(png, cv2.IMREAD_UNCHANGED),
+        },
+        max(1, ctx.repeat // 5),
     )
-    reference = "numpy cloud + full-cloud RANSAC (200 hypotheses) + LS refit + cKDTree Euclidean clusters"
-    common = {"objects": float(len(scene)), "open3d_context_s": 0.4}
-    return {
-        "tracked": BenchResult(
-            names[0],
-            f"{what}: depth -> cloud -> tracked plane -> objects",
-            t_tracked,
+    stages = _stages(tracked, depth, ctx.repeat) if np.issubdtype(depth.dtype, np.integer) else {}
+    common: dict[str, float | str] = {"objects": float(len(scene)), "png_decode_ms": t["png"].median * 1e3}
+    # The reference, once, for correctness: does its plane agree?
+    t0 = time.perf_counter()
+    ref_plane = reference_front_end(depth, intrinsics, threshold=thr, plane_only=True)
+    t_ref = time.perf_counter() - t0
+    plane = scene.plane
+    assert plane is not None
+    cos = min(1.0, abs(float(ref_plane[0] @ plane.normal)))
+    common["reference_plane_deg"] = float(np.degrees(np.arccos(cos)))
+    common["reference_offset_mm"] = abs(float(ref_plane[1]) - plane.offset) * 1000
+    anchor, anchor_t = PNG_DECODE, t["png"].median
+    o3d = _open3d(ctx)
+    if o3d is not None:
+        full = time_interleaved(
+            {"full": lambda: open3d_front_end(depth, intrinsics, threshold=thr)}, 1, rounds=3, warmup=1
+        )["full"]
+        voxel = time_interleaved(
+            {"voxel": lambda: open3d_front_end(depth, intrinsics, threshold=thr, voxel=0.01, iterations=100)},
+            1,
+            rounds=3,
+            warmup=1,
+        )["voxel"]
+        anchor, anchor_t = OPEN3D, full.median
+        common.update(
+            {
+                "open3d_ms": full.median * 1e3,
+                "open3d_range_ms": f"{full.low * 1e3:.0f}-{full.high * 1e3:.0f}",
+                "open3d_voxel_ms": voxel.median * 1e3,
+                "open3d_clusters": float(open3d_front_end(depth, intrinsics, threshold=thr)),
+            }
+        )
+    reference = "numpy cloud + full-cloud RANSAC (200 hypotheses) + LS refit (run once, for the plane)"
+    out = {}
+    for key, name, sweep, budget in (
+        ("tracked", names[0], "tracked plane", 3.0),
+        ("fresh", names[1], "RANSAC plane", 3.0),
+    ):
+        extra = {**common, "budget_ms": budget, "x_png_decode": t[key].median / t["png"].median}
+        if o3d is not None:
+            extra["open3d_speedup"] = float(common["open3d_ms"]) / (t[key].median * 1e3)
+            extra["open3d_voxel_speedup"] = float(common["open3d_voxel_ms"]) / (t[key].median * 1e3)
+        if key == "tracked":
+            extra.update(stages)
+        out[key] = BenchResult(
+            name,
+            f"{what}: depth -> cloud -> {sweep} -> objects",
+            t[key].median,
             t_ref,
             reference,
-            {**common, "budget_ms": 3.0, **stages},
-        ),
-        "reestimated": BenchResult(
-            names[1],
-            f"{what}: depth -> cloud -> RANSAC plane -> objects",
-            t_fresh,
-            t_ref,
-            reference,
-            {**common, "budget_ms": 6.0},
-        ),
-    }
+            extra,
+            anchor=anchor,
+            anchor_seconds=anchor_t,
+            seconds_range=(t[key].low, t[key].high),
+        )
+    return {"tracked": out["tracked"], "reestimated": out["fresh"]}
 
 
 _cache: dict[str, Any] = {}
 
 
 def _tabletop_results(ctx: BenchContext) -> dict[str, BenchResult]:
-    key = f"tabletop-{ctx.repeat}-{ctx.seed}-{ctx.quick}"
+    key = f"tabletop-{ctx}"
     if key not in _cache:
         from deixis.perception.segment import SegmentConfig
 
@@ -195,50 +287,72 @@ def reestimated(ctx: BenchContext) -> BenchResult:
 
 
 def _real_results(ctx: BenchContext) -> dict[str, BenchResult] | None:
-    if not (_SHARED / "depth" / "00000.png").is_file():
+    data = ctx.frames()
+    if data is None:
         return None
-    key = f"real-{ctx.repeat}-{ctx.seed}-{ctx.quick}"
+    key = f"real-{ctx}"
     if key not in _cache:
         from deixis.perception.cloud import read_depth
         from deixis.perception.intrinsics import load_intrinsics
         from deixis.perception.segment import preset
 
-        intrinsics = load_intrinsics(_SHARED / "cam_params_realsense.json")
-        depth = read_depth(_SHARED / "depth" / "00000.png")
+        intrinsics = load_intrinsics(data / "cam_params_realsense.json")
+        depth = read_depth(data / "depth" / "00000.png")
         names = ("perception.real_tracked", "perception.real_reestimated")
         _cache[key] = _front_end(depth, intrinsics, preset("realsense"), ctx, names, "MIT RealSense frame 0")
     out: dict[str, BenchResult] = _cache[key]
     return out
 
 
+def _skipped(name: str, ctx: BenchContext) -> BenchResult:
+    where = (
+        "no folder given"
+        if ctx.data is None
+        else f"no depth/00000.png and cam_params_realsense.json in {ctx.data}"
+    )
+    return BenchResult(name, f"skipped: the real RGB-D frames were not found ({where}; --data PATH)", 0.0)
+
+
 def real_tracked(ctx: BenchContext) -> BenchResult:
-    """Tracked front end on a real frame (skipped, with a note, without ../shared)."""
+    """Tracked front end on a real frame (skipped, with a note, without the data folder)."""
     res = _real_results(ctx)
-    if res is None:
-        return BenchResult("perception.real_tracked", "skipped: ../shared/data/rgbd-pointing not found", 0.0)
-    return res["tracked"]
+    return _skipped("perception.real_tracked", ctx) if res is None else res["tracked"]
 
 
 def real_reestimated(ctx: BenchContext) -> BenchResult:
-    """Re-estimating front end on a real frame (skipped, with a note, without ../shared)."""
+    """Re-estimating front end on a real frame (skipped, with a note, without the data folder)."""
     res = _real_results(ctx)
-    if res is None:
-        return BenchResult(
-            "perception.real_reestimated", "skipped: ../shared/data/rgbd-pointing not found", 0.0
-        )
-    return res["reestimated"]
+    return _skipped("perception.real_reestimated", ctx) if res is None else res["reestimated"]
 
 
 def cloud(ctx: BenchContext) -> BenchResult:
-    """Depth -> organized cloud alone (numba) against numpy."""
+    """Depth -> organized cloud alone (numba) against decoding the depth PNG; numpy for correctness."""
+    import cv2
+
     from deixis.perception.cloud import cloud_from_depth, cloud_from_depth_numpy
 
     frame = _tabletop(ctx.seed)
     out = np.empty((480, 640, 3), dtype=np.float32)
-    t = time_call(lambda: cloud_from_depth(frame.depth, frame.intrinsics, out=out), ctx.repeat)
+    png = cv2.imencode(".png", frame.depth)[1]
+    t = time_interleaved(
+        {
+            "cloud": lambda: cloud_from_depth(frame.depth, frame.intrinsics, out=out),
+            "png": lambda: cv2.imdecode(png, cv2.IMREAD_UNCHANGED),
+        },
+        max(1, ctx.repeat // 5),
+    )
     t_ref = time_call(lambda: cloud_from_depth_numpy(frame.depth, frame.intrinsics), max(1, ctx.repeat // 4))
+    same = np.array_equal(out, cloud_from_depth_numpy(frame.depth, frame.intrinsics), equal_nan=True)
     return BenchResult(
-        "perception.cloud", "640x480 depth -> organized cloud", t, t_ref, "numpy mgrid arithmetic"
+        "perception.cloud",
+        "640x480 depth -> organized cloud",
+        t["cloud"].median,
+        t_ref,
+        "numpy mgrid arithmetic",
+        {"same_as_reference": "yes" if same else "no"},
+        anchor=PNG_DECODE,
+        anchor_seconds=t["png"].median,
+        seconds_range=(t["cloud"].low, t["cloud"].high),
     )
 
 

@@ -37,6 +37,7 @@ COMMAND_MODULES = (
     "deixis.cli.demo",
     "deixis.cli.presets",
     "deixis.cli.bench",
+    "deixis.cli.warmup",
     "deixis.cli.ros",
 )
 

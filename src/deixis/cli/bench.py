@@ -1,13 +1,14 @@
-"""``deixis bench``: speed, as ratios against a reference run in the same process."""
+"""``deixis bench``: speed, as ratios against fixed anchors run in the same process."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from deixis.bench import MAX_REPEAT, MAX_THREADS
-from deixis.cli.options import Json, integer
+from deixis.bench import ANCHORS, DEFAULT_DATA, MAX_REPEAT, MAX_THREADS
+from deixis.cli.options import Json, choice, integer
 
 __all__ = ["register"]
 
@@ -34,10 +35,29 @@ def register(app: typer.Typer) -> None:
                 help="numba/BLAS threads (1 = single-threaded, the default).",
             ),
         ] = 1,
+        anchor: Annotated[
+            list[str] | None,
+            typer.Option(
+                parser=choice(*ANCHORS),
+                help="Also time this optional anchor on the same frames: open3d (the 'anchors' extra).",
+            ),
+        ] = None,
+        data: Annotated[
+            Path,
+            typer.Option(
+                file_okay=False,
+                help="The real RGB-D frames (depth/*.png, cam_params_realsense.json); benchmarks on them "
+                "say so when they skip.",
+            ),
+        ] = DEFAULT_DATA,
         json_out: Json = False,
         list_only: Annotated[bool, typer.Option("--list", help="List the benchmarks and exit.")] = False,
     ) -> None:
-        """Run the benchmarks: median seconds, and the speed-up over each in-process reference."""
+        """Run the benchmarks: median milliseconds, and each one's ratio to its anchor on the same input.
+
+        Anchors are fixed pieces of work (a memory pass over the points, decoding the depth PNG, a
+        command's start-up, Open3D's pipeline with --anchor open3d), timed interleaved with the product.
+        """
         import os
 
         for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -54,7 +74,9 @@ def register(app: typer.Typer) -> None:
             for n in chosen:
                 typer.echo(n)
             return
-        ctx = BenchContext(repeat=repeat, quick=quick)
+        ctx = BenchContext(
+            repeat=repeat, quick=quick, data=data, anchors=tuple(dict.fromkeys(anchor or ())), threads=threads
+        )
         results = []
         from rich.progress import Progress
 
@@ -74,6 +96,10 @@ def register(app: typer.Typer) -> None:
                         "reference": r.reference,
                         "reference_seconds": r.reference_seconds,
                         "speedup": r.speedup,
+                        "seconds_range": list(r.seconds_range) if r.seconds_range else None,
+                        "anchor": r.anchor,
+                        "anchor_seconds": r.anchor_seconds,
+                        "anchor_ratio": r.anchor_ratio,
                         **r.extra,
                     }
                     for r in results
@@ -86,15 +112,24 @@ def register(app: typer.Typer) -> None:
         table = Table(
             title=f"deixis bench ({threads} thread{'s' if threads > 1 else ''}, median of {repeat})"
         )
-        for col in ("benchmark", "what", "ms", "reference ms", "speed-up", "reference"):
-            table.add_column(col, justify="right" if "ms" in col or col == "speed-up" else "left")
+        for col in ("benchmark", "what", "ms", "range ms", "anchor ms", "vs anchor", "anchor"):
+            table.add_column(col, justify="right" if "ms" in col or col == "vs anchor" else "left")
         for r in results:
+            lo_hi = r.seconds_range
             table.add_row(
                 esc(r.name),
                 esc(r.description),
                 f"{r.seconds * 1e3:.3f}",
-                "" if r.reference_seconds is None else f"{r.reference_seconds * 1e3:.2f}",
-                "" if r.speedup is None else f"{r.speedup:.1f}x",
-                esc(r.reference),
+                "" if lo_hi is None else f"{lo_hi[0] * 1e3:.2f}-{lo_hi[1] * 1e3:.2f}",
+                "" if r.anchor_seconds is None else f"{r.anchor_seconds * 1e3:.2f}",
+                _ratio(r.anchor_ratio),
+                esc(r.anchor),
             )
-        Console(width=160).print(table)
+        Console(width=170).print(table)
+
+
+def _ratio(ratio: float | None) -> str:
+    """``seconds / anchor_seconds``: ``5.20x`` (the anchor's time times 5.2), or ``1/420`` below a tenth."""
+    if ratio is None:
+        return ""
+    return f"{ratio:.2f}x" if ratio >= 0.1 else f"1/{1 / ratio:.0f}"

@@ -42,6 +42,7 @@ from deixis.geometry.rays import RaySpec, as_points, unit
 from deixis.model.base import ErrorModel
 from deixis.model.batch import JointArrays, check_fit_inputs, check_ray, left_out, ray_angles, row_labels
 from deixis.model.fields import ModelFields
+from deixis.model.kernel import NUMPY_MAX_POINTS, angular_distances, as_cloud, min_per_object, nearest_points
 from deixis.model.metric import Metric, check_metric, mahalanobis
 from deixis.model.presets import preset_row
 from deixis.skeleton.pose import Pose
@@ -281,27 +282,57 @@ class AngularErrorModel(ErrorModel):
         self, pose: Pose, points: ArrayLike, *, arm: str = "right"
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Angles ``(n, 2)`` of world ``points`` in this model's hand frame of ``pose``, and ``in_front``."""
-        ray = pose.ray(self.ray, arm)
-        rot = hand_frames(ray.direction, pose.up, frame=self.frame, sensor_z=pose.sensor_z)
-        return angles_from_points(as_points(points).reshape(-1, 3), ray.origin, rot)
+        origin, rot = self._hand(pose, arm)
+        return angles_from_points(as_points(points).reshape(-1, 3), origin, rot)
 
     def distances(
         self, pose: Pose, points: ArrayLike, *, arm: str = "right", correction: bool = True
     ) -> NDArray[np.float64]:
-        """``D`` for every point ``(n_points, 3)``; ``inf`` behind the hand (pooled statistics)."""
-        self._check_fitted()
-        pts = as_points(points).reshape(-1, 3)
-        if pts.shape[0] >= 4096:
-            from deixis.model.kernel import angular_distances
+        """``D`` for every point ``(n_points, 3)``; ``inf`` behind the hand (pooled statistics).
 
-            ray = pose.ray(self.ray, arm)
-            rot = hand_frames(ray.direction, pose.up, frame=self.frame, sensor_z=pose.sensor_z)
-            return angular_distances(
-                pts, ray.origin, rot, self.mean_ if correction else np.zeros(2), self.covariance_, self.metric
-            )
+        Clouds of :data:`~deixis.model.kernel.NUMPY_MAX_POINTS` points and more go through the fast kernel
+        (:func:`deixis.model.kernel.angular_distances`, whose error bound its docstring states).
+        """
+        self._check_fitted()
+        pts = as_cloud(points)
+        if pts.shape[0] >= NUMPY_MAX_POINTS:
+            origin, rot = self._hand(pose, arm)
+            mean = self.mean_ if correction else np.zeros(2)
+            return angular_distances(pts, origin, rot, mean, self.covariance_, self.metric)
         angles, front = self.target_angles(pose, pts, arm=arm)
         d = self.distance_from_angles(angles, correction=correction)
         return np.where(front, d, np.inf)
+
+    def object_distances(
+        self,
+        pose: Pose,
+        points: ArrayLike,
+        offsets: ArrayLike,
+        *,
+        arm: str = "right",
+        correction: bool = True,
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Each object's ``D`` (its nearest point's) and the index of that point, in one pass.
+
+        Objects as in :class:`deixis.resolve.candidates.Candidates`: ``points`` ``(n_points, 3)`` grouped by
+        object, ``offsets`` ``(n_objects + 1,)``. What :meth:`distances` followed by a per-object minimum
+        gives (first point on ties; the first point of an object wholly behind the hand, whose ``D`` is
+        inf), with the minimum folded into the kernel for large clouds
+        (:func:`deixis.model.kernel.nearest_points`).
+        """
+        self._check_fitted()
+        pts = as_cloud(points)
+        off = np.asarray(offsets, dtype=np.int64)
+        if pts.shape[0] < NUMPY_MAX_POINTS:
+            return min_per_object(self.distances(pose, pts, arm=arm, correction=correction), off)
+        origin, rot = self._hand(pose, arm)
+        mean = self.mean_ if correction else np.zeros(2)
+        return nearest_points(pts, off, origin, rot, mean, self.covariance_, self.metric)
+
+    def _hand(self, pose: Pose, arm: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The origin and rotation of this model's hand frame of ``pose``."""
+        ray = pose.ray(self.ray, arm)
+        return ray.origin, hand_frames(ray.direction, pose.up, frame=self.frame, sensor_z=pose.sensor_z)
 
     def distances_batch(
         self,

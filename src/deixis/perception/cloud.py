@@ -28,6 +28,7 @@ __all__ = [
     "MIN_DEPTH",
     "cloud_from_depth",
     "cloud_from_depth_numpy",
+    "points_at_pixels",
     "read_color",
     "read_depth",
     "write_color",
@@ -134,6 +135,32 @@ def cloud_from_depth_numpy(
     x = z * (u - intrinsics.cx) / intrinsics.fx
     y = z * (v - intrinsics.cy) / intrinsics.fy
     return np.stack([x, y, z], axis=-1).astype(np.float32)
+
+
+def points_at_pixels(
+    depth: NDArray[np.generic],
+    pixels: NDArray[np.int64],
+    intrinsics: Intrinsics,
+    scale: float,
+    min_depth: float = MIN_DEPTH,
+    max_depth: float = MAX_DEPTH,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """The cloud's points at flat ``pixels`` ``(m,)`` of ``depth``, and which of them are valid.
+
+    Bit for bit the float32 values :func:`cloud_from_depth` writes there (the same operations in the same
+    order, then rounded to float32), as float64 ``(m, 3)``: RANSAC draws its sample from the depth image
+    before the cloud exists. ``depth`` is a checked C-contiguous image, ``scale`` metres per unit.
+    """
+    w = depth.shape[1]
+    z = scale * depth.reshape(-1)[pixels].astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        ok = (z >= min_depth) & (z <= max_depth)
+    j = (pixels % w).astype(np.float64)
+    i = (pixels // w).astype(np.float64)
+    x = (z * (j - intrinsics.cx)) * (1.0 / intrinsics.fx)
+    y = ((i - intrinsics.cy) * z) * (1.0 / intrinsics.fy)
+    pts = np.stack([x, y, z], axis=1).astype(np.float32).astype(np.float64)
+    return pts, ok
 
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

@@ -100,44 +100,75 @@ def depth_to_cloud(depth, scale, fx, fy, cx, cy, min_depth, max_depth, out):  # 
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
-def _moments_row(xb, yb, zb, plane, threshold, ref, inlier, acc):  # type: ignore[no-untyped-def]
+def sample_pixels(depth, pixels, scale, fx, fy, cx, cy, min_depth, max_depth, out):  # type: ignore[no-untyped-def]
+    """The cloud's points at the valid ``pixels`` (flat indices, in order) of ``depth``, until ``out`` fills.
+
+    ``out`` ``(m, 3)`` float64 gets the float32 values :func:`depth_to_cloud` would write there (the same
+    expressions), widened; returns how many were written (fewer than ``m`` when the pixels run out).
+    """
+    w = depth.shape[1]
+    inv_fx = 1.0 / fx
+    inv_fy = 1.0 / fy
+    flat_depth = depth.reshape(-1)
+    m = out.shape[0]
+    c = 0
+    for k in range(pixels.shape[0]):
+        if c == m:
+            break
+        p = pixels[k]
+        i = p // w
+        j = p - i * w
+        z = scale * flat_depth[p]
+        if not (z >= min_depth and z <= max_depth):
+            continue
+        out[c, 0] = np.float64(np.float32((z * (j - cx)) * inv_fx))
+        out[c, 1] = np.float64(np.float32(((i - cy) * z) * inv_fy))
+        out[c, 2] = np.float64(np.float32(z))
+        c += 1
+    return c
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _moments_row(xb, yb, zb, plane, threshold, ref, acc):  # type: ignore[no-untyped-def]
     """Add the row's points within ``threshold`` of ``plane`` to the running moments ``acc`` (10,).
 
-    The moments are about ``ref`` (see :func:`plane_moments`), in pixel order. Vectorized: the inlier test and
-    the points about ``ref``, written over ``xb``, ``yb``, ``zb``; sequential: the sums. ``inlier`` is scratch
-    (width,).
+    The moments are about ``ref`` (see :func:`plane_moments`). Branch-free (points outside the band add
+    zeros) and reassociated, so that the loop vectorizes: the row's sums are the vectorizer's partial sums,
+    added to ``acc`` once per row.
     """
     n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
     r0, r1, r2 = ref[0], ref[1], ref[2]
-    w = xb.shape[0]
-    for j in range(w):
+    c = sx = sy = sz = 0.0
+    sxx = sxy = sxz = syy = syz = szz = 0.0
+    for j in range(xb.shape[0]):
         x = xb[j]
         y = yb[j]
         z = zb[j]
         dist = ((z * n2 + d) + y * n1) + x * n0
-        inlier[j] = abs(dist) <= threshold  # False for NaN
-        xb[j] = x - r0
-        yb[j] = y - r1
-        zb[j] = z - r2
-    c, sx, sy, sz = acc[0], acc[1], acc[2], acc[3]
-    sxx, sxy, sxz, syy, syz, szz = acc[4], acc[5], acc[6], acc[7], acc[8], acc[9]
-    for j in range(w):
-        if inlier[j]:
-            x = xb[j]
-            y = yb[j]
-            z = zb[j]
-            c += 1.0
-            sx += x
-            sy += y
-            sz += z
-            sxx += x * x
-            sxy += x * y
-            sxz += x * z
-            syy += y * y
-            syz += y * z
-            szz += z * z
-    acc[0], acc[1], acc[2], acc[3] = c, sx, sy, sz
-    acc[4], acc[5], acc[6], acc[7], acc[8], acc[9] = sxx, sxy, sxz, syy, syz, szz
+        inlier = abs(dist) <= threshold  # False for NaN
+        xr = x - r0 if inlier else 0.0
+        yr = y - r1 if inlier else 0.0
+        zr = z - r2 if inlier else 0.0
+        c += 1.0 if inlier else 0.0
+        sx += xr
+        sy += yr
+        sz += zr
+        sxx += xr * xr
+        sxy += xr * yr
+        sxz += xr * zr
+        syy += yr * yr
+        syz += yr * zr
+        szz += zr * zr
+    acc[0] += c
+    acc[1] += sx
+    acc[2] += sy
+    acc[3] += sz
+    acc[4] += sxx
+    acc[5] += sxy
+    acc[6] += sxz
+    acc[7] += syy
+    acc[8] += syz
+    acc[9] += szz
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
@@ -157,7 +188,6 @@ def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
     xb = np.empty(w)
     yb = np.empty(w)
     zb = np.empty(w)
-    inlier = np.empty(w, dtype=np.bool_)
     soa = np.empty((3, w), dtype=np.float32)
     acc = np.zeros(10)
     n_valid = 0
@@ -165,46 +195,49 @@ def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
         drow = flat_depth[i * w : (i + 1) * w]
         n_valid += _cloud_row(drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa)
         _interleave_row(soa, flat_out[3 * i * w : 3 * (i + 1) * w])
-        _moments_row(xb, yb, zb, plane, threshold, ref, inlier, acc)
+        _moments_row(xb, yb, zb, plane, threshold, ref, acc)
     moments[:10] = acc
     moments[10] = n_valid
     return int(acc[0])
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def plane_moments(points, plane, threshold, ref, moments):  # type: ignore[no-untyped-def]
     """Accumulate the count and moments about ``ref`` of the points within ``threshold`` of ``plane``.
 
     ``moments = [n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz, n_valid]`` (float64): the count, the first and
     second moments, and last the count of every valid (non-NaN) point. Returns the inlier count.
+    ``points`` ``(n, 3)`` C-contiguous float32 or float64. Branch-free (points outside the band add zeros),
+    so that the loop vectorizes: the sums are reassociated, i.e. their order is the vectorizer's.
     """
     n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
     r0, r1, r2 = ref[0], ref[1], ref[2]
+    flat = points.reshape(-1)
     c = 0.0
-    n_valid = 0
+    n_valid = 0.0
     sx = sy = sz = 0.0
     sxx = sxy = sxz = syy = syz = szz = 0.0
     for k in range(points.shape[0]):
-        x = points[k, 0]
-        y = points[k, 1]
-        z = points[k, 2]
-        if z == z:
-            n_valid += 1
+        u = np.uintp(3 * k)
+        x = np.float64(flat[u])
+        y = np.float64(flat[u + 1])
+        z = np.float64(flat[u + 2])
+        n_valid += 1.0 if z == z else 0.0
         dist = n0 * x + n1 * y + n2 * z + d
-        if abs(dist) <= threshold:  # False for NaN
-            x -= r0
-            y -= r1
-            z -= r2
-            c += 1.0
-            sx += x
-            sy += y
-            sz += z
-            sxx += x * x
-            sxy += x * y
-            sxz += x * z
-            syy += y * y
-            syz += y * z
-            szz += z * z
+        inlier = abs(dist) <= threshold  # False for NaN
+        xr = x - r0 if inlier else 0.0
+        yr = y - r1 if inlier else 0.0
+        zr = z - r2 if inlier else 0.0
+        c += 1.0 if inlier else 0.0
+        sx += xr
+        sy += yr
+        sz += zr
+        sxx += xr * xr
+        sxy += xr * yr
+        sxz += xr * zr
+        syy += yr * yr
+        syz += yr * zr
+        szz += zr * zr
     moments[0] = c
     moments[1] = sx
     moments[2] = sy

@@ -2,7 +2,7 @@
 
 A :class:`Scene` stores all object points in one array grouped by object (``points[offsets[i]:
 offsets[i + 1]]`` belong to object ``i``), the layout :class:`deixis.resolve.Candidates` uses, so
-:meth:`Scene.to_candidates` costs one copy. Each :class:`SceneObject` is a view on it with its centroid,
+:meth:`Scene.to_candidates` copies nothing. Each :class:`SceneObject` is a view on it with its centroid,
 3D extent and pixel bounding box.
 
 Extent frame: ``extent = (width, depth, height)`` are the sizes of the object's bounding box in a frame
@@ -283,17 +283,20 @@ class Scene:
         raise InputError(f"no object {key!r} in the scene (have: {', '.join(self.ids) or 'none'})")
 
     def to_candidates(self) -> Any:
-        """The objects as :class:`deixis.resolve.Candidates` (ids and labels kept, points as float64).
+        """The objects as :class:`deixis.resolve.Candidates`: ids, labels, centroids and the float32 points.
 
-        Raises :class:`InputError` when the scene has no objects.
+        The points are shared, not copied (a file's NaN points are dropped). Raises :class:`InputError`
+        when the scene has no objects.
         """
         from deixis.resolve.candidates import Candidates
 
         if not self.objects:
             raise InputError("the scene has no objects to point at")
-        return Candidates.from_objects(
-            [(o.id, o.points.astype(np.float64)) for o in self.objects],
-            labels=[o.label for o in self.objects],
+        ids, labels = [o.id for o in self.objects], [o.label for o in self.objects]
+        if not np.isfinite(self.points.sum()):  # a file's NaN points: dropped
+            return Candidates.from_objects([(o.id, o.points) for o in self.objects], labels=labels)
+        return Candidates(
+            tuple(ids), self.points, self.offsets, tuple(labels), known_centroids=self.centroids
         )
 
     def transformed(self, rotation: ArrayLike, translation: ArrayLike, frame: str = "world") -> Scene:

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import GeometryError, InputError
 from deixis.geometry.planes import Plane
+from deixis.perception.intrinsics import Intrinsics
 
 __all__ = [
     "CAMERA_UP",
@@ -35,6 +36,7 @@ __all__ = [
     "RansacConfig",
     "fit_plane_lstsq",
     "fit_plane_ransac",
+    "fit_plane_ransac_depth",
     "plane_from_moments",
     "refit_plane",
 ]
@@ -51,6 +53,9 @@ class RansacConfig:
     size of the subsample that scores them. ``min_inliers``: least inlier fraction of the valid points
     (and ``min_points`` absolute) for a plane to count as found. ``up_hint``/``max_tilt``: see the module
     docstring; ``None`` accepts any orientation. ``refits``: least-squares refits on the full cloud.
+    ``support_height``: a higher plane parallel to the best one takes its place when more points lie on
+    it or stand on it, up to this height (the crowded table against the floor, module docstring);
+    ``None`` keeps the plane with the most inliers.
     """
 
     threshold: float = 0.015
@@ -61,6 +66,7 @@ class RansacConfig:
     up_hint: tuple[float, float, float] | None = CAMERA_UP
     max_tilt: float = float(np.deg2rad(45.0))
     refits: int = 2
+    support_height: float | None = 0.3
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.threshold) and self.threshold > 0):
@@ -77,6 +83,12 @@ class RansacConfig:
             raise InputError(f"max_tilt must be in (0, pi/2] radians, got {self.max_tilt}")
         if self.refits < 0:
             raise InputError(f"refits must be >= 0, got {self.refits}")
+        if self.support_height is not None and not (
+            np.isfinite(self.support_height) and self.support_height > self.threshold
+        ):
+            raise InputError(
+                f"support_height must be a height in metres above the threshold, got {self.support_height}"
+            )
         if self.up_hint is not None:
             up = np.asarray(self.up_hint, dtype=np.float64)
             if up.shape != (3,) or not np.all(np.isfinite(up)) or np.linalg.norm(up) < 1e-12:
@@ -202,6 +214,110 @@ def _sample_valid(flat: NDArray[np.floating], m: int, rng: np.random.Generator) 
     return np.ascontiguousarray(sample[:m], dtype=np.float64)
 
 
+#: A higher plane competes with the best one when it is this close to parallel (radians) and lies this
+#: many plane thresholds above it.
+_COS_PARALLEL = float(np.cos(np.deg2rad(10.0)))
+_ABOVE = 2.0
+
+
+def _score(
+    sample: NDArray[np.float64],
+    triples: NDArray[np.int64],
+    up: NDArray[np.float64],
+    cos_min: float,
+    threshold: float,
+) -> Plane | None:
+    """The hypothesis through ``sample[triples[k]]`` with the most sample inliers, None if none has any.
+
+    Hypotheses whose normal is farther than ``arccos(cos_min)`` from ``up`` do not count (``up`` zero:
+    every orientation counts).
+    """
+    from deixis.perception import kernels
+
+    planes = np.zeros((triples.shape[0], 4))
+    counts = np.zeros(triples.shape[0], dtype=np.int64)
+    kernels.ransac_score(sample, triples, up, cos_min, threshold, planes, counts)
+    best = int(np.argmax(counts))
+    return Plane(planes[best, :3], planes[best, 3]) if counts[best] >= 3 else None
+
+
+_unit_triples: dict[int, NDArray[np.float64]] = {}
+
+
+def _fixed_triples(n_hypotheses: int, n_points: int) -> NDArray[np.int64]:
+    """Triples of indices below ``n_points`` from a fixed table: the second search's own, reproducible draws.
+
+    A table of uniform numbers made once (seed 0) and scaled, so the search neither consumes the caller's
+    generator nor pays for a new one.
+    """
+    if n_hypotheses not in _unit_triples:
+        _unit_triples[n_hypotheses] = np.random.default_rng(0).random((n_hypotheses, 3))
+    out: NDArray[np.int64] = (_unit_triples[n_hypotheses] * n_points).astype(np.int64)
+    return out
+
+
+def _support(sample: NDArray[np.float64], plane: Plane, height: float, threshold: float) -> int:
+    """Sample points on ``plane`` or standing on it: from ``threshold`` below to ``height`` above."""
+    h = sample @ plane.normal + plane.offset
+    return int(np.count_nonzero((h >= -threshold) & (h <= height)))
+
+
+def _best_hypothesis(sample: NDArray[np.float64], config: RansacConfig, gen: np.random.Generator) -> Plane:
+    """The supporting plane's hypothesis: the most sample inliers, unless a higher plane supports more.
+
+    Objects hide the surface they stand on: 48 cans on a table leave it fewer pixels than the floor
+    around it. So after the plane with the most inliers, the sample points above it are searched for a
+    plane nearly parallel to it (within 10 degrees) and higher (more than two thresholds); the higher one
+    is taken when more sample points lie on it or stand on it, up to ``support_height`` (its objects), than
+    on the first. The second search draws its triples from a fixed table (:func:`_fixed_triples`), so the
+    main generator's stream, and every result without a competing plane, are as before.
+    """
+    if sample.shape[0] < 3:
+        raise GeometryError(f"no plane: the cloud has {sample.shape[0]} valid points")
+    up = np.zeros(3) if config.up_hint is None else np.asarray(config.up_hint)
+    triples = gen.integers(0, sample.shape[0], size=(config.n_hypotheses, 3))
+    plane = _score(sample, triples, up, float(np.cos(config.max_tilt)), config.threshold)
+    if plane is None:
+        raise GeometryError(f"no plane found{_tilt_text(config)}: no hypothesis had any support")
+    height = config.support_height
+    if height is None:
+        return plane
+    h = sample @ plane.normal + plane.offset
+    above = np.ascontiguousarray(sample[h > _ABOVE * config.threshold])
+    if above.shape[0] < 3:
+        return plane
+    triples_above = _fixed_triples(config.n_hypotheses, above.shape[0])
+    upper = _score(above, triples_above, plane.normal, _COS_PARALLEL, config.threshold)
+    if upper is None or upper.offset >= plane.offset:
+        return plane
+    below = int(np.count_nonzero((h >= -config.threshold) & (h <= height)))
+    if _support(sample, upper, height, config.threshold) > below:
+        return upper
+    return plane
+
+
+def _tilt_text(config: RansacConfig) -> str:
+    if config.up_hint is None:
+        return ""
+    return f" within {np.rad2deg(config.max_tilt):.0f} deg of up {config.up_hint}"
+
+
+def _checked(plane: Plane, n_in: int, rms: float, n_valid: int, config: RansacConfig) -> PlaneFit:
+    """The refitted plane as a :class:`PlaneFit`, once it passes the tilt and support limits."""
+    what = _tilt_text(config)
+    if config.up_hint is not None and float(plane.normal @ np.asarray(config.up_hint)) < np.cos(
+        config.max_tilt
+    ):
+        raise GeometryError(f"no plane found{what}: the best plane's refit tilted out of range")
+    need = max(config.min_points, int(np.ceil(config.min_inliers * n_valid)))
+    if n_in < need:
+        raise GeometryError(
+            f"no plane found{what}: the best has {n_in} inliers within {config.threshold * 1000:.0f} mm, "
+            f"need {need} ({config.min_inliers:.0%} of {n_valid} valid points)"
+        )
+    return PlaneFit(plane, n_in, n_valid, rms, tracked=False)
+
+
 def fit_plane_ransac(
     points: ArrayLike,
     config: RansacConfig = RansacConfig(),
@@ -213,39 +329,75 @@ def fit_plane_ransac(
     Raises :class:`GeometryError` when the cloud is empty or no plane has enough support (see
     :class:`RansacConfig`).
     """
-    from deixis.perception import kernels
-
     gen = np.random.default_rng(rng)
     flat = _flat(points)
-    sample = _sample_valid(flat, config.n_sample, gen)
-    if sample.shape[0] < 3:
-        raise GeometryError(f"no plane: the cloud has {sample.shape[0]} valid points")
-    triples = gen.integers(0, sample.shape[0], size=(config.n_hypotheses, 3))
-    planes = np.zeros((config.n_hypotheses, 4))
-    counts = np.zeros(config.n_hypotheses, dtype=np.int64)
-    up = np.zeros(3) if config.up_hint is None else np.asarray(config.up_hint)
-    kernels.ransac_score(
-        sample, triples, up, float(np.cos(config.max_tilt)), config.threshold, planes, counts
-    )
-    best = int(np.argmax(counts))
-    what = (
-        ""
-        if config.up_hint is None
-        else f" within {np.rad2deg(config.max_tilt):.0f} deg of up {config.up_hint}"
-    )
-    if counts[best] < 3:
-        raise GeometryError(f"no plane found{what}: no hypothesis had any support")
-    plane = Plane(planes[best, :3], planes[best, 3])
+    plane = _best_hypothesis(_sample_valid(flat, config.n_sample, gen), config, gen)
     plane, n_in, rms, n_valid = refit_plane(flat, plane, config.threshold, iterations=max(1, config.refits))
-    if config.up_hint is not None and float(plane.normal @ up) < np.cos(config.max_tilt):
-        raise GeometryError(f"no plane found{what}: the best plane's refit tilted out of range")
-    need = max(config.min_points, int(np.ceil(config.min_inliers * n_valid)))
-    if n_in < need:
-        raise GeometryError(
-            f"no plane found{what}: the best has {n_in} inliers within {config.threshold * 1000:.0f} mm, "
-            f"need {need} ({config.min_inliers:.0%} of {n_valid} valid points)"
-        )
-    return PlaneFit(plane, n_in, n_valid, rms, tracked=False)
+    return _checked(plane, n_in, rms, n_valid, config)
+
+
+def fit_plane_ransac_depth(
+    depth: NDArray[np.generic],
+    intrinsics: Intrinsics,
+    scale: float,
+    out: NDArray[np.float32],
+    config: RansacConfig = RansacConfig(),
+    *,
+    min_depth: float,
+    max_depth: float,
+    rng: np.random.Generator,
+) -> PlaneFit:
+    """:func:`fit_plane_ransac` of the cloud of ``depth``, written into ``out`` ``(h * w, 3)`` on the way.
+
+    The front end's fresh-plane path: the sample is drawn from the depth pixels (the same draws, and the
+    same points, as :func:`fit_plane_ransac` would take from the finished cloud), so the hypotheses are
+    scored before the cloud exists, and the first least-squares refit is accumulated by the sweep that
+    computes the cloud (:func:`deixis.perception.kernels.depth_to_cloud_moments`, float64 points);
+    further refits are sweeps over the cloud. ``depth`` is a checked C-contiguous image, ``scale``
+    metres per unit. Raises :class:`InputError` when no pixel has a valid reading, and
+    :class:`GeometryError` when no plane is found.
+    """
+    from deixis.perception import kernels
+    from deixis.perception.cloud import points_at_pixels
+
+    k = intrinsics
+    n = depth.size
+    m = config.n_sample
+    idx = rng.integers(0, n, size=min(4 * m, max(n, 1)))
+    sample = np.empty((m, 3))
+    got = kernels.sample_pixels(depth, idx, scale, k.fx, k.fy, k.cx, k.cy, min_depth, max_depth, sample)
+    sample = sample[:got]
+    if got < m:  # sparse depth: draw from the valid pixels directly
+        with np.errstate(invalid="ignore"):
+            z = scale * depth.reshape(-1).astype(np.float64)
+            valid = np.flatnonzero((z >= min_depth) & (z <= max_depth))
+        sample = np.zeros((0, 3))
+        if valid.size:
+            pick = rng.choice(valid, size=min(m, valid.size), replace=False)
+            sample = points_at_pixels(depth, pick, k, scale, min_depth, max_depth)[0]
+    sample = np.ascontiguousarray(sample[:m])
+    if sample.shape[0] < 3:
+        n_valid = kernels.depth_to_cloud(depth, scale, k.fx, k.fy, k.cx, k.cy, min_depth, max_depth, out)
+        if n_valid == 0:
+            raise InputError(
+                f"the depth image has no valid depth readings (all zero, NaN or outside "
+                f"{min_depth}-{max_depth} m)"
+            )
+    plane = _best_hypothesis(sample, config, rng)
+    ref = -plane.offset * plane.normal
+    moments = np.zeros(11)
+    p4 = np.array([*plane.normal, plane.offset])
+    kernels.depth_to_cloud_moments(
+        depth, scale, k.fx, k.fy, k.cx, k.cy, min_depth, max_depth, p4, config.threshold, ref, out, moments
+    )
+    n_in = int(moments[0])
+    if n_in < 3:
+        raise GeometryError(f"only {n_in} points lie within {config.threshold * 1000:.0f} mm of the plane")
+    plane, rms = plane_from_moments(moments, ref)
+    n_valid = int(moments[10])
+    if config.refits > 1:
+        plane, n_in, rms, n_valid = refit_plane(out, plane, config.threshold, iterations=config.refits - 1)
+    return _checked(plane, n_in, rms, n_valid, config)
 
 
 class PlaneTracker:
@@ -319,6 +471,21 @@ class PlaneTracker:
                     return fit
         return self._reestimate(_flat(points))
 
+    def adopt(self, fit: PlaneFit) -> PlaneFit:
+        """Track from ``fit``, a plane RANSAC found elsewhere (:func:`fit_plane_ransac_depth`); returns it.
+
+        What :meth:`update` does after its own RANSAC: the plane's support becomes the reference.
+        """
+        self.n_reestimates += 1
+        self._last = fit
+        self._reference_support = fit.inlier_fraction
+        return fit
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The generator RANSAC draws from (for a caller running RANSAC on the tracker's behalf)."""
+        return self._rng
+
     def _judge(self, plane: Plane, n_in: int, rms: float, n_valid: int) -> PlaneFit | None:
         last = self._last
         assert last is not None
@@ -335,8 +502,4 @@ class PlaneTracker:
         return None
 
     def _reestimate(self, flat: NDArray[np.floating]) -> PlaneFit:
-        fit = fit_plane_ransac(flat, self.config, rng=self._rng)
-        self.n_reestimates += 1
-        self._last = fit
-        self._reference_support = fit.inlier_fraction
-        return fit
+        return self.adopt(fit_plane_ransac(flat, self.config, rng=self._rng))

@@ -34,6 +34,7 @@ graph's connected components, scipy).
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -47,10 +48,18 @@ from deixis.geometry.planes import Plane
 from deixis.perception.cloud import MAX_DEPTH, MIN_DEPTH, _check_depth, _scale_for
 from deixis.perception.intrinsics import Intrinsics
 from deixis.perception.objects import RejectedSegment, Scene, plane_frame
-from deixis.perception.planes import PlaneFit, PlaneTracker, RansacConfig, fit_plane_ransac
+from deixis.perception.planes import (
+    PlaneFit,
+    PlaneTracker,
+    RansacConfig,
+    fit_plane_ransac,
+    fit_plane_ransac_depth,
+)
 
 __all__ = [
+    "KINECT_FOCAL",
     "PRESETS",
+    "REALSENSE_FOCAL",
     "SceneSegmenter",
     "SegmentConfig",
     "SegmentResult",
@@ -61,6 +70,12 @@ __all__ = [
     "segment_files",
     "segment_points",
 ]
+
+
+#: The focal lengths (pixels) the presets' pixel counts were tuned at: the Kinect v1's (VGA) and the MIT
+#: frames' RealSense (VGA, ``sqrt(617.25 * 617.55)``).
+KINECT_FOCAL = 525.0
+REALSENSE_FOCAL = 617.4
 
 
 @dataclass(frozen=True)
@@ -75,6 +90,10 @@ class SegmentConfig:
     ``max(plane.threshold, min_height)`` (bumps of a noisy floor barely clear the band).
     ``merge_fragments``: merge object-sized segments whose footprints overlap (see the module docstring).
     ``cluster_tolerance``: joining distance for unorganized clouds.
+    ``focal_px``: the focal length (pixels) at which the pixel counts hold: ``min_points`` (and the
+    fragments' ``min_points // 2``) and the plane's ``min_points``. An object covers ``(f / focal_px)^2``
+    times as many pixels through a camera of focal length ``f = sqrt(fx fy)`` (twice the resolution,
+    four times the pixels), so :meth:`for_camera` scales them by that; ``None`` takes them as they are.
     """
 
     plane: RansacConfig = field(default_factory=RansacConfig)
@@ -91,6 +110,7 @@ class SegmentConfig:
     cluster_tolerance: float = 0.02
     min_depth: float = MIN_DEPTH
     max_depth: float = MAX_DEPTH
+    focal_px: float | None = KINECT_FOCAL
 
     def __post_init__(self) -> None:
         for name in (
@@ -112,16 +132,38 @@ class SegmentConfig:
             raise InputError(f"min_points must be at least 1, got {self.min_points}")
         if not 0 <= self.min_depth < self.max_depth:
             raise InputError(f"need 0 <= min_depth < max_depth, got {self.min_depth}, {self.max_depth}")
+        if self.focal_px is not None and not (np.isfinite(self.focal_px) and self.focal_px > 0):
+            raise InputError(f"focal_px must be a positive number of pixels, got {self.focal_px}")
+
+    def for_camera(self, intrinsics: Intrinsics | None) -> SegmentConfig:
+        """These settings for a camera with ``intrinsics``: the pixel counts scaled (see ``focal_px``).
+
+        The result holds at the camera's own focal length, so scaling it again changes nothing. Without
+        intrinsics, or with ``focal_px=None``, the settings are returned as they are.
+        """
+        if intrinsics is None or self.focal_px is None:
+            return self
+        focal = math.sqrt(intrinsics.fx * intrinsics.fy)
+        s = (focal / self.focal_px) ** 2
+        if s == 1.0:
+            return self
+        plane = replace(self.plane, min_points=max(3, round(self.plane.min_points * s)))
+        return replace(self, plane=plane, min_points=max(1, round(self.min_points * s)), focal_px=focal)
 
 
 #: Tuned settings per sensor. ``kinect`` (the default): the paper's Kinect v1 (depth noise about
-#: 1.4e-3 z^2 m). ``realsense``: the MIT RGB-D pointing frames (an Intel RealSense whose floor shows
-#: smooth +-4 cm bumps at 1.5-2.5 m): a wider plane band, a stricter depth-jump cut and a 2 cm
-#: prominence. ``docs/PERCEPTION.md`` shows the sweep behind them.
+#: 1.4e-3 z^2 m; pixel counts at its 525 px focal length, VGA). ``realsense``: the MIT RGB-D pointing
+#: frames (an Intel RealSense whose floor shows smooth +-4 cm bumps at 1.5-2.5 m): a wider plane band, a
+#: stricter depth-jump cut and a 2 cm prominence, pixel counts at its 617.4 px (VGA).
+#: ``docs/PERCEPTION.md`` shows the sweep behind them.
 PRESETS: dict[str, SegmentConfig] = {
     "kinect": SegmentConfig(),
     "realsense": SegmentConfig(
-        plane=RansacConfig(threshold=0.025), jump_abs=0.0075, min_points=300, min_prominence=0.02
+        plane=RansacConfig(threshold=0.025),
+        jump_abs=0.0075,
+        min_points=300,
+        min_prominence=0.02,
+        focal_px=REALSENSE_FOCAL,
     ),
 }
 
@@ -337,6 +379,8 @@ class SceneSegmenter:
     intrinsics : Intrinsics
         The depth camera's.
     config : SegmentConfig
+        The settings; :attr:`config` holds them for this camera (pixel counts scaled with its focal
+        length, :meth:`SegmentConfig.for_camera`).
     track : bool
         Track the plane from frame to frame (:class:`deixis.perception.planes.PlaneTracker`), running
         RANSAC only on the first frame and when the plane is lost.
@@ -353,9 +397,9 @@ class SceneSegmenter:
         rng: np.random.Generator | int | None = None,
     ) -> None:
         self.intrinsics = intrinsics
-        self.config = config
+        self.config = config.for_camera(intrinsics)
         self.track = track
-        self.tracker = PlaneTracker(config.plane, rng=rng)
+        self.tracker = PlaneTracker(self.config.plane, rng=rng)
         self._buffers = _Buffers(intrinsics.width * intrinsics.height)
         self._cloud = np.empty((intrinsics.height, intrinsics.width, 3), dtype=np.float32)
         self.last_fit: PlaneFit | None = None
@@ -403,18 +447,20 @@ class SceneSegmenter:
             if moments[10] == 0:
                 raise _no_valid("the depth image", cfg)
             fit = self.tracker.update_from_moments(flat, moments, ref)
-        else:
+        elif plane is not None:
             n_valid = kernels.depth_to_cloud(
                 d, scale, k.fx, k.fy, k.cx, k.cy, cfg.min_depth, cfg.max_depth, flat
             )
             if n_valid == 0:
                 raise _no_valid("the depth image", cfg)
-            if plane is not None:
-                fit = PlaneFit(plane, 0, int(n_valid), float("nan"), tracked=False)
-            elif self.track:
-                fit = self.tracker.update(flat)
-            else:
-                fit = fit_plane_ransac(flat, cfg.plane, rng=self.tracker._rng)
+            fit = PlaneFit(plane, 0, int(n_valid), float("nan"), tracked=False)
+        else:  # RANSAC, its first refit fused with the cloud sweep
+            fit = fit_plane_ransac_depth(
+                d, k, scale, flat, cfg.plane, min_depth=cfg.min_depth, max_depth=cfg.max_depth,
+                rng=self.tracker.rng,
+            )  # fmt: skip
+            if self.track:
+                self.tracker.adopt(fit)
         self.last_fit = fit
         meta: dict[str, float | int | str] = {
             "plane_inliers": fit.n_inliers,
@@ -449,8 +495,12 @@ def segment_cloud(
     intrinsics: Intrinsics | None = None,
     rng: np.random.Generator | int | None = None,
 ) -> Scene:
-    """Segment an organized cloud ``(height, width, 3)`` (camera frame, NaN = invalid)."""
+    """Segment an organized cloud ``(height, width, 3)`` (camera frame, NaN = invalid).
+
+    With ``intrinsics`` the pixel counts are scaled for the camera (:meth:`SegmentConfig.for_camera`).
+    """
     c = _check_cloud(cloud)
+    config = config.for_camera(intrinsics)
     shape = (c.shape[0], c.shape[1])
     col = _check_color(color, shape)
     flat = c.reshape(-1, 3)

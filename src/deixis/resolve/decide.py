@@ -273,8 +273,7 @@ def resolve(
             d_thresh=chi_threshold(dof, config.d_thresh),
             none_distance=None if config.none_distance is None else chi_threshold(dof, config.none_distance),
         )
-    per_point = model.distances(pose, candidates.points, arm=arm, correction=config.correction)
-    dist, where = candidates.min_per_object(per_point)
+    dist, where = candidates.nearest(model, pose, arm=arm, correction=config.correction)
     if not np.any(np.isfinite(dist)):
         raise GeometryError(
             f"every candidate ({len(candidates)}) is behind the pointing hand: the {model.rays[0]} ray "

@@ -268,9 +268,13 @@ def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)) 
 # -- the kernel -------------------------------------------------------------------------------------
 
 _kernel: Any = None
+#: The ray tracer, a module global (not a closure variable of ``_compile``) so that numba's cache key of
+#: ``render_kernel`` stays the same from process to process and the cached kernel is found.
+trace: Any = None
 
 
 def _compile() -> Any:
+    global trace
     import numba
 
     @numba.njit(cache=True, nogil=True)  # type: ignore[untyped-decorator,unused-ignore]
