@@ -1,22 +1,51 @@
-"""Fixtures for the ROS 2 tests: a random DDS domain per test, skipped when Cyclone DDS cannot run here."""
+"""Fixtures for the ROS 2 tests: a DDS domain of its own per test, skipped when Cyclone DDS cannot run."""
 
 from __future__ import annotations
 
+import fcntl
+import os
 import random
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
+#: The domains the tests use; each is held by one test at a time across every process on the machine.
+DOMAINS = range(100, 201)
+
+
+def _claim() -> tuple[int, int]:
+    """A domain no other test process holds, and the open lock file that holds it (``fcntl.flock``).
+
+    Two test runs at once (two checkouts, a helper's worktree) would otherwise meet on one domain now and
+    then and see each other's messages; a lock file per domain in the temporary folder rules that out.
+    """
+    folder = Path(tempfile.gettempdir())
+    for d in random.SystemRandom().sample(list(DOMAINS), len(DOMAINS)):
+        fd = os.open(folder / f"deixis-test-dds-domain-{d}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        return d, fd
+    pytest.skip(f"every test DDS domain {DOMAINS.start}..{DOMAINS.stop - 1} is held by another test process")
+
 
 @pytest.fixture
-def domain() -> int:
-    """A DDS domain id in 100..200 (random per test, so parallel runs rarely meet), or skip."""
+def domain() -> Iterator[int]:
+    """A DDS domain id in 100..200 held by this test alone (see :func:`_claim`), or skip."""
     try:
         from cyclonedds.domain import DomainParticipant
     except ImportError as err:
         pytest.skip(f"cyclonedds is not installed (the 'ros' extra): {err}")
-    d = random.SystemRandom().randint(100, 200)
+    d, fd = _claim()
     try:
-        DomainParticipant(d)
-    except Exception as err:  # DDSException: no usable network interface, bad config...
-        pytest.skip(f"cyclonedds cannot create a DomainParticipant on domain {d}: {err}")
-    return d
+        try:
+            DomainParticipant(d)
+        except Exception as err:  # DDSException: no usable network interface, bad config...
+            pytest.skip(f"cyclonedds cannot create a DomainParticipant on domain {d}: {err}")
+        yield d
+    finally:
+        os.close(fd)
