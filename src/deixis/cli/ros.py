@@ -15,6 +15,8 @@ from typing import Annotated, Any
 
 import typer
 
+from deixis.cli.options import choice
+
 __all__ = ["register"]
 
 _DOMAIN_HELP = "DDS domain id (ROS_DOMAIN_ID)."
@@ -68,6 +70,7 @@ def _run_parameters() -> dict[str, Any]:
     """The parameters of ``deixis ros run`` (a params file's names): option name -> (python name, Param)."""
     from deixis.gesture.recognizer import GestureConfig
     from deixis.resolve.decide import ResolverConfig
+    from deixis.ros.camera import CameraConfig
     from deixis.ros.dds import check_domain
     from deixis.ros.messages import dds_topic
     from deixis.ros.params import Param
@@ -125,6 +128,14 @@ def _run_parameters() -> dict[str, Any]:
         "count": ("count", Param("int", at_least_one)),
         "json": ("json_out", Param("bool")),
         "stats": ("stats", Param("path")),
+        "camera": ("camera", Param("bool")),
+        "color_topic": ("color_topic", Param("str", dds_topic)),
+        "depth_topic": ("depth_topic", Param("str", dds_topic)),
+        "camera_info_topic": ("camera_info_topic", Param("str", dds_topic)),
+        "slop": ("slop", Param("float", lambda v: CameraConfig(slop=v, skeleton="tf"))),
+        "skeleton": ("skeleton", Param("str", one_of("camera", "tf"))),
+        "pose_model": ("pose_model", Param("path")),
+        "sensor": ("sensor", Param("str", one_of("kinect", "realsense"))),
     }
 
 
@@ -136,6 +147,35 @@ def _node_stats(node: Any) -> dict[str, Any]:
         "backlog_peak": int(node.backlog_peak),
         "errors": list(node.errors),
     }
+
+
+def _camera_config(opts: dict[str, Any], config: Any) -> Any:
+    """The node's :class:`~deixis.ros.camera.CameraConfig` from ``deixis ros run``'s options, or None."""
+    from deixis.errors import InputError
+    from deixis.pose.mediapipe import default_model_path, missing_model_message
+
+    topics = {k: opts[k] for k in ("color_topic", "depth_topic", "camera_info_topic") if opts[k] is not None}
+    if not (opts["camera"] or topics):
+        for name in ("skeleton", "pose_model", "sensor"):
+            if opts[name] is not None:
+                raise InputError(f"--{name.replace('_', '-')} is for the camera: add --camera")
+        return None
+    skeleton = opts["skeleton"] or "camera"
+    path = None
+    if skeleton == "camera":
+        path = opts["pose_model"] or default_model_path()
+        if path is None:
+            raise InputError(missing_model_message("--pose-model"))
+        if not Path(path).is_file():
+            raise InputError(f"--pose-model: {path}: no such file")
+    renamed = {"camera_info_topic": "info_topic"}
+    return config(
+        **{renamed.get(k, k): v for k, v in topics.items()},
+        slop=opts["slop"],
+        skeleton=skeleton,
+        pose_model=None if path is None else str(path),
+        sensor=opts["sensor"],
+    )
 
 
 def _params_from_file(ctx: typer.Context, path: Path, node_name: str, namespace: str) -> dict[str, Any]:
@@ -289,8 +329,59 @@ def register(app: typer.Typer) -> None:
                 dir_okay=False,
             ),
         ] = None,
+        camera: Annotated[
+            bool,
+            typer.Option(
+                "--camera",
+                help="Read a ROS 2 camera too (colour, aligned depth, camera info; RealSense's topic names "
+                "unless given) and run deixis run's RGB-D pipeline on it.",
+            ),
+        ] = False,
+        color_topic: Annotated[
+            str | None, typer.Option("--color-topic", help="Colour Image topic (implies --camera).")
+        ] = None,
+        depth_topic: Annotated[
+            str | None,
+            typer.Option(
+                "--depth-topic", help="Aligned depth Image topic, 16UC1 mm or 32FC1 m (implies --camera)."
+            ),
+        ] = None,
+        camera_info_topic: Annotated[
+            str | None,
+            typer.Option(
+                "--camera-info-topic", help="The colour camera's CameraInfo topic (implies --camera)."
+            ),
+        ] = None,
+        slop: Annotated[
+            float, typer.Option(help="Seconds a colour and a depth stamp may differ to be paired.")
+        ] = 0.02,
+        skeleton: Annotated[
+            str | None,
+            typer.Option(
+                parser=choice("camera", "tf"),
+                metavar="camera|tf",
+                help="Where the person comes from: camera (MediaPipe on the colour image; the default with "
+                "a camera) or tf (skeleton TF; the camera gives the objects only).",
+            ),
+        ] = None,
+        pose_model: Annotated[
+            Path | None,
+            typer.Option(
+                "--pose-model",
+                help="MediaPipe pose_landmarker .task file, for --skeleton camera (or $DEIXIS_POSE_MODEL).",
+                dir_okay=False,
+            ),
+        ] = None,
+        sensor: Annotated[
+            str | None,
+            typer.Option(
+                parser=choice("kinect", "realsense"),
+                metavar="kinect|realsense",
+                help="Segmentation preset of the camera (default: inferred from its intrinsics).",
+            ),
+        ] = None,
     ) -> None:
-        """Resolve live pointing gestures from skeleton TF.
+        """Resolve live pointing gestures from skeleton TF, or from a camera.
 
         Publish them on /deixis/resolution (JSON), /deixis/result (deixis_msgs/PointingResult), /deixis/target
         and /deixis/markers (RViz).
@@ -305,6 +396,7 @@ def register(app: typer.Typer) -> None:
         from deixis.perception.io import read_object_cloud
         from deixis.resolve.decide import ResolverConfig
         from deixis.resolve.io import read_targets_csv
+        from deixis.ros.camera import CameraConfig
         from deixis.ros.node import NodeConfig, PointingNode, check_node_name
 
         opts = dict(ctx.params)
@@ -344,6 +436,7 @@ def register(app: typer.Typer) -> None:
         )
         window = opts["window"]
         gesture = GestureConfig(window=window, hold_time=opts["hold_time"])
+        camera_cfg = _camera_config(opts, CameraConfig)
         out = Console(highlight=False)
         err = Console(stderr=True, highlight=False)
         json_out, count = opts["json_out"], opts["count"]
@@ -369,14 +462,31 @@ def register(app: typer.Typer) -> None:
                     node.stop()
             elif role == "error":  # one clipped line from the node; escaped: it quotes network text
                 err.print(f"[yellow]warning:[/yellow] {escape(str(payload))}", soft_wrap=True)
+            elif role == "camera":
+                err.print(f"deixis: {escape(str(payload))}", soft_wrap=True)
 
         with PointingNode(
-            pm, cands, config=config, gesture=gesture, resolver=resolver, on_publish=on_publish
+            pm,
+            cands,
+            config=config,
+            gesture=gesture,
+            resolver=resolver,
+            on_publish=on_publish,
+            camera=camera_cfg,
         ) as node:
             if not json_out:
                 what = f"{len(cands)} candidates" if cands is not None else "candidates from /deixis/objects"
                 mode = f"on request (T = {window:g} s)" if opts["on_request"] else "always listening"
                 frame = opts["target_frame"] or "the skeleton's frame"
+                if camera_cfg is not None:
+                    err.print(
+                        escape(
+                            f"camera: {camera_cfg.color_topic} + {camera_cfg.depth_topic} + "
+                            f"{camera_cfg.info_topic} (slop {camera_cfg.slop:g} s); the person from "
+                            f"{'MediaPipe on the colour image' if camera_cfg.skeleton == 'camera' else 'TF'}"
+                        ),
+                        soft_wrap=True,
+                    )
                 err.print(
                     escape(
                         f"deixis node {config.namespace.rstrip('/')}/{config.node_name} on domain "
@@ -530,6 +640,96 @@ def register(app: typer.Typer) -> None:
                 on_frame=on_frame if json_out else None,
             )
         err.print(f"{recording}: {len(stream)} frames, {sent} TF messages on {tf_topic}")
+
+    @ros_app.command("play-rgbd")
+    def play_rgbd_cmd(
+        source: Annotated[
+            Path,
+            typer.Argument(help="Folder with color/ and depth/ PNGs (as deixis run reads), or a ROS bag."),
+        ],
+        domain: Annotated[int, typer.Option(help=_DOMAIN_HELP, envvar="ROS_DOMAIN_ID")] = 0,
+        fps: Annotated[
+            float | None,
+            typer.Option(help="Frame rate of a folder without times.csv (default 30, as deixis run)."),
+        ] = None,
+        speed: Annotated[
+            float, typer.Option(help="Playback speed (pacing only; stamps keep their spacing).")
+        ] = 1.0,
+        max_frames: Annotated[
+            int | None, typer.Option("--max-frames", help="Stop after this many frames.")
+        ] = None,
+        color_topic: Annotated[
+            str, typer.Option("--color-topic", help="Colour Image topic.")
+        ] = "/camera/color/image_raw",
+        depth_topic: Annotated[
+            str, typer.Option("--depth-topic", help="Aligned depth Image topic.")
+        ] = "/camera/aligned_depth_to_color/image_raw",
+        camera_info_topic: Annotated[
+            str, typer.Option("--camera-info-topic", help="CameraInfo topic.")
+        ] = "/camera/color/camera_info",
+        frame_id: Annotated[
+            str, typer.Option("--frame-id", help="The images' frame (an optical frame, REP 103).")
+        ] = "camera_color_optical_frame",
+        wait: Annotated[
+            float, typer.Option(help="Seconds to wait for a subscriber before playing (0: do not wait).")
+        ] = 2.0,
+        lead: Annotated[
+            float,
+            typer.Option(
+                help="Publish the camera info this many seconds before the first frame (0: with it)."
+            ),
+        ] = 1.0,
+        json_out: Annotated[
+            bool,
+            typer.Option(
+                "--json",
+                help="Print a JSON line per frame sent: frame (its name), index, time (the source's), stamp "
+                "(ns, as sent), sent (the wall clock once it went out).",
+            ),
+        ] = False,
+    ) -> None:
+        """Publish RGB-D frames as a ROS 2 camera driver does (Image, aligned depth, CameraInfo)."""
+        import itertools
+        import time
+
+        from rich.console import Console
+
+        from deixis.cli.common import echo_json
+        from deixis.errors import InputError
+        from deixis.rgbd.sources import RGBDSource, open_rgbd
+        from deixis.ros.tools import CameraPublisher, play_rgbd
+
+        if not (math.isfinite(speed) and speed > 0):
+            raise InputError(f"--speed must be positive, got {speed}")
+        if max_frames is not None and max_frames < 1:
+            raise InputError(f"--max-frames must be at least 1, got {max_frames}")
+        src = open_rgbd(source, fps=fps)
+        err = Console(stderr=True, highlight=False)
+        for note in src.notes:
+            err.print(f"deixis: note: {note}", soft_wrap=True, markup=False)
+        if max_frames is not None:
+            src = RGBDSource(
+                src.intrinsics, itertools.islice(src.frames, max_frames), src.n_frames, src.description
+            )
+        index = 0
+
+        def on_frame(stamp: int, frame: Any) -> None:
+            nonlocal index
+            sent = time.time()
+            echo_json({"frame": frame.name, "index": index, "time": frame.time, "stamp": stamp, "sent": sent})
+            index += 1
+
+        with CameraPublisher(
+            domain,
+            color_topic=color_topic,
+            depth_topic=depth_topic,
+            info_topic=camera_info_topic,
+            frame_id=frame_id,
+        ) as pub:
+            if wait > 0 and not pub.wait_for_subscribers(wait):
+                err.print(f"[yellow]warning:[/yellow] nobody subscribes to {color_topic} on domain {domain}")
+            n = play_rgbd(src, pub, speed=speed, on_frame=on_frame if json_out else None, lead=lead)
+        err.print(f"{source}: {n} frames on {color_topic}, {depth_topic}, {camera_info_topic}", markup=False)
 
     @ros_app.command("record")
     def record_cmd(

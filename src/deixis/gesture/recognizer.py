@@ -79,7 +79,7 @@ from __future__ import annotations
 
 import warnings
 from collections import deque
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Collection, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
@@ -604,10 +604,19 @@ class OnlineRecognizer:
         out: list[PointingGesture] = []
         for person, pose in people.items():
             out += self.update_events(time, person, pose)
-        for (person, arm), machine in self._machines.items():
-            if person not in people:
-                out += [self._finish(person, arm, h, kind) for kind, h in machine.gap(float(time))]
+        out += self.absent_events(time, people)
         out.sort(key=lambda g: not g.final)
+        return out
+
+    def absent_events(self, time: float, present: Collection[str]) -> list[PointingGesture]:
+        """A frame at ``time`` in which everyone tracked before but not in ``present`` is missing (gaps).
+
+        Returns the gestures that became final (a missing person's hold ends as time passes).
+        """
+        out: list[PointingGesture] = []
+        for (person, arm), machine in self._machines.items():
+            if person not in present:
+                out += [self._finish(person, arm, h, kind) for kind, h in machine.gap(float(time))]
         return out
 
     def update_frame(self, time: float, people: dict[str, Pose]) -> list[PointingGesture]:

@@ -27,7 +27,13 @@ Per frame:
 
 Everything is in the camera's optical frame (x right, y down, z forward).
 
-:func:`deixis.rgbd.run.run_pipeline` is the whole of ``deixis run`` around this pipeline.
+:meth:`RGBDPipeline.process` is :meth:`~RGBDPipeline.perceive` (steps 1-3: the person, the objects
+and up, a :class:`Perception`) followed by :meth:`~RGBDPipeline.decide` (step 4).
+:func:`deixis.rgbd.run.run_pipeline` is the whole of ``deixis run`` around this pipeline; the ROS 2
+node (:mod:`deixis.ros.camera`) runs :meth:`~RGBDPipeline.perceive` on the camera's frames and hands
+the person and the objects to its session, whose recogniser and resolution are the same functions
+as step 4's. Without a pose model (``pose_model=None``) only the objects are found (no person is
+masked out): what the node does when the skeletons come from TF.
 """
 
 from __future__ import annotations
@@ -58,7 +64,7 @@ from deixis.skeleton.joints import Joint
 from deixis.skeleton.pose import Pose
 from deixis.skeleton.trackers import get_tracker
 
-__all__ = ["STAGES", "FrameResult", "RGBDPipeline"]
+__all__ = ["STAGES", "FrameResult", "Perception", "RGBDPipeline"]
 
 PERSON = "0"
 
@@ -146,6 +152,41 @@ class FrameResult:
         }
 
 
+@dataclass(frozen=True)
+class Perception:
+    """What :meth:`RGBDPipeline.perceive` found in one frame (steps 1-3 of the module docstring).
+
+    Attributes
+    ----------
+    time, name : float, str
+        The frame's time (seconds) and name.
+    scene : Scene, optional
+        The objects found, the person masked out (None when the depth gave no scene).
+    pose : Pose, optional
+        The person's 3D pose, with :attr:`up` (None without a person, or before any plane).
+    pixels : ndarray of shape (n_landmarks, 2), optional
+        Their landmarks in pixels.
+    up : ndarray of shape (3,), optional
+        "Up": the normal of the latest supporting plane seen (None before the first).
+    candidates : Candidates, optional
+        The objects of the latest frame that had any (this one's when it has some).
+    notes : tuple of str
+        What went wrong or was skipped.
+    timings : dict of str to float
+        Seconds of ``pose`` and ``scene``.
+    """
+
+    time: float
+    name: str
+    scene: Scene | None
+    pose: Pose | None
+    pixels: NDArray[np.float64] | None
+    up: NDArray[np.float64] | None
+    candidates: Candidates | None
+    notes: tuple[str, ...] = ()
+    timings: dict[str, float] = field(default_factory=dict)
+
+
 def not_pointing(candidates: Candidates, config: ResolverConfig) -> Resolution:
     """Decision ``none`` over ``candidates`` for a pose in no pointing posture (no ray, no arm)."""
     scores = tuple(
@@ -227,8 +268,8 @@ class RGBDPipeline:
         The (colour-aligned) depth camera's.
     model : PointingModel
         The error model that scores candidates.
-    pose_model : path
-        The MediaPipe ``.task`` bundle.
+    pose_model : path or None
+        The MediaPipe ``.task`` bundle; None finds no person (objects only, nobody masked out).
     gesture : GestureConfig
         The recogniser's settings (paper defaults).
     resolver : ResolverConfig
@@ -255,7 +296,7 @@ class RGBDPipeline:
         self,
         intrinsics: Intrinsics,
         model: PointingModel,
-        pose_model: str,
+        pose_model: str | None,
         *,
         gesture: GestureConfig | None = None,
         resolver: ResolverConfig | None = None,
@@ -287,14 +328,15 @@ class RGBDPipeline:
         self._last_ms = -1
         self._answers: dict[tuple[str, str, float], GestureResolution] = {}
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="deixis-scene") if threads else None
-        self._pose = MediaPipePose(pose_model, masks=True, video=True)
+        self._pose = None if pose_model is None else MediaPipePose(pose_model, masks=True, video=True)
 
     def close(self) -> None:
         """Release the pose model and the segmentation thread."""
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
-        self._pose.close()
+        if self._pose is not None:
+            self._pose.close()
 
     def __enter__(self) -> RGBDPipeline:
         return self
@@ -304,6 +346,8 @@ class RGBDPipeline:
 
     # -- one frame ---------------------------------------------------------------------------------
     def _person(self, frame: RGBDFrame) -> tuple[dict[Joint, NDArray[np.float64]], NDArray[np.float64], Any]:
+        if self._pose is None:
+            return {}, np.empty((0, 2)), None
         ms = max(round(frame.time * 1000), self._last_ms + 1)
         self._last_ms = ms
         people = self._pose.detect(frame.color, timestamp_ms=ms)
@@ -348,7 +392,12 @@ class RGBDPipeline:
         return self._ids.relabel(scene)
 
     def process(self, frame: RGBDFrame) -> FrameResult:
-        """Run every step on one frame (see the module docstring)."""
+        """Run every step on one frame (see the module docstring): :meth:`perceive`, then :meth:`decide`."""
+        t0 = time.perf_counter()
+        return self.decide(self.perceive(frame), started=t0)
+
+    def perceive(self, frame: RGBDFrame) -> Perception:
+        """Steps 1-3 on one frame: the person, the objects without the person, and up."""
         notes: list[str] = []
         t0 = time.perf_counter()
         job: Future[tuple[Scene | None, str | None, float]] | None = None
@@ -373,22 +422,38 @@ class RGBDPipeline:
         if scene is not None and scene.objects:
             state.scene = scene
             state.candidates = scene.to_candidates()
+        pose = None
         if state.up is None:
             notes.append("no supporting plane yet: cannot tell up; skipping the person")
-            timings["resolve"] = 0.0
-            timings["total"] = time.perf_counter() - t0
-            return FrameResult(
-                frame.time, frame.name, scene, None, pixels, notes=tuple(notes), timings=timings
-            )
-        if self._recognizer is None:
-            self._recognizer = OnlineRecognizer(self.gesture, up=state.up)
-        pose = None
-        if joints:
+        elif joints:
             try:
                 pose = Pose(joints, up=state.up)
             except DeixisError as err:
                 notes.append(f"pose rejected: {err}")
-        events = self._recognizer.update_frame_events(frame.time, {PERSON: pose} if pose is not None else {})
+        up = None if state.up is None else state.up.copy()
+        return Perception(
+            frame.time, frame.name, scene, pose, pixels, up, state.candidates, tuple(notes), timings
+        )
+
+    def decide(self, seen: Perception, *, started: float | None = None) -> FrameResult:
+        """Step 4 on what :meth:`perceive` found: the recogniser and the resolutions of the frame.
+
+        ``started`` (a :func:`time.perf_counter` reading) is when the frame's processing began, for
+        ``timings["total"]``; default: when :meth:`perceive` began, as far as its timings tell.
+        """
+        t3 = time.perf_counter()
+        t0 = started if started is not None else t3 - sum(seen.timings.values())
+        notes = list(seen.notes)
+        timings = dict(seen.timings)
+        scene, pose, pixels = seen.scene, seen.pose, seen.pixels
+        state = self._state
+        if seen.up is None:
+            timings["resolve"] = 0.0
+            timings["total"] = time.perf_counter() - t0
+            return FrameResult(seen.time, seen.name, scene, None, pixels, notes=tuple(notes), timings=timings)
+        if self._recognizer is None:
+            self._recognizer = OnlineRecognizer(self.gesture, up=seen.up)
+        events = self._recognizer.update_frame_events(seen.time, {PERSON: pose} if pose is not None else {})
         resolved = self._report(events, notes)
         held = self._held()
         instant = evidence = None
@@ -406,7 +471,7 @@ class RGBDPipeline:
         timings["resolve"] = time.perf_counter() - t3
         timings["total"] = time.perf_counter() - t0
         return FrameResult(
-            frame.time, frame.name, scene, pose, pixels, resolved, instant, tuple(notes), state.up, timings,
+            seen.time, seen.name, scene, pose, pixels, resolved, instant, tuple(notes), seen.up, timings,
             held, evidence,
         )  # fmt: skip
 

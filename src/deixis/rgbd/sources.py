@@ -41,7 +41,7 @@ from deixis.errors import DataFormatError, InputError
 from deixis.parsing import csv_rows, read_text, strict_float
 from deixis.perception.intrinsics import MAX_IMAGE_SIZE, Intrinsics
 
-__all__ = ["RGBDFrame", "RGBDSource", "infer_sensor", "open_rgbd"]
+__all__ = ["IMAGE_ENCODINGS", "RGBDFrame", "RGBDSource", "image_pixels", "infer_sensor", "open_rgbd"]
 
 
 @dataclass(frozen=True)
@@ -225,28 +225,45 @@ def _folder(folder: Path, intrinsics: Intrinsics | None, fps: float | None, skip
     return RGBDSource(k, frames(), len(names), f"{folder} ({len(names)} frames)", tuple(notes), skipped)
 
 
-def _image_array(msg: Any, path: Path, topic: str) -> NDArray[Any]:
-    try:
-        enc = str(msg.encoding).lower()
-        h, w, step = int(msg.height), int(msg.width), int(msg.step)
-        data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-    except (AttributeError, TypeError, ValueError) as err:  # a bag whose Image is not sensor_msgs/Image
-        raise DataFormatError(f"{path}: topic {topic}: not a usable Image message ({err})") from None
-    layouts = {
-        "rgb8": (np.uint8, 3), "bgr8": (np.uint8, 3), "rgba8": (np.uint8, 4), "bgra8": (np.uint8, 4),
-        "mono8": (np.uint8, 1), "16uc1": (np.uint16, 1), "mono16": (np.uint16, 1), "32fc1": (np.float32, 1),
-    }  # fmt: skip
+#: ``sensor_msgs/Image`` encodings :func:`image_pixels` reads: dtype and channels.
+IMAGE_ENCODINGS: dict[str, tuple[type[np.generic], int]] = {
+    "rgb8": (np.uint8, 3), "bgr8": (np.uint8, 3), "rgba8": (np.uint8, 4), "bgra8": (np.uint8, 4),
+    "mono8": (np.uint8, 1), "16uc1": (np.uint16, 1), "mono16": (np.uint16, 1), "32fc1": (np.float32, 1),
+}  # fmt: skip
+
+
+def image_pixels(
+    encoding: str, height: int, width: int, step: int, data: Any, *, bigendian: bool = False
+) -> NDArray[Any]:
+    """The pixels of a ``sensor_msgs/Image``: colour as RGB ``(h, w, 3)`` uint8, depth as ``(h, w)``.
+
+    ``encoding`` is one of :data:`IMAGE_ENCODINGS` (any case): colour ``rgb8``, ``bgr8``, ``rgba8``,
+    ``bgra8``, ``mono8`` (made RGB), depth ``16UC1``/``mono16`` (uint16, millimetres) or ``32FC1``
+    (float32, metres). ``data`` holds ``height`` rows of ``step`` bytes (bytes-like; only the first
+    ``height * step`` are read). Raises :class:`~deixis.errors.InputError` naming what does not fit:
+    an unknown encoding, a size beyond ``MAX_IMAGE_SIZE`` pixels a side, a ``step`` shorter than a row,
+    data shorter than ``height * step``.
+    """
+    enc = str(encoding).lower()
+    h, w, step = int(height), int(width), int(step)
     if not (0 < h <= MAX_IMAGE_SIZE and 0 < w <= MAX_IMAGE_SIZE and 0 < step <= 16 * MAX_IMAGE_SIZE):
-        raise DataFormatError(f"{path}: topic {topic}: image of {w}x{h} pixels, step {step}, is not an image")
-    if enc not in layouts:
-        raise DataFormatError(f"{path}: topic {topic}: unsupported image encoding {msg.encoding!r}")
-    dtype, ch = layouts[enc]
+        raise InputError(f"image of {w}x{h} pixels, step {step}, is not an image")
+    if enc not in IMAGE_ENCODINGS:
+        raise InputError(
+            f"unsupported image encoding {str(encoding)[:40]!r} "
+            f"(expected one of {', '.join(IMAGE_ENCODINGS)})"
+        )
+    dtype, ch = IMAGE_ENCODINGS[enc]
     itemsize = np.dtype(dtype).itemsize
-    if data.size < h * step or step < w * ch * itemsize:
-        raise DataFormatError(f"{path}: topic {topic}: image data shorter than height x step")
-    rows = data[: h * step].reshape(h, step)[:, : w * ch * itemsize]
-    big = bool(getattr(msg, "is_bigendian", 0))
-    arr = rows.copy().view(np.dtype(dtype).newbyteorder(">" if big else "<")).reshape(h, w, ch)
+    if step < w * ch * itemsize:
+        raise InputError(
+            f"image step {step} is shorter than a row of {w} {enc} pixels ({w * ch * itemsize} bytes)"
+        )
+    buf = np.frombuffer(data, dtype=np.uint8)
+    if buf.size < h * step:
+        raise InputError(f"image data of {buf.size} bytes is shorter than height x step = {h * step}")
+    rows = buf[: h * step].reshape(h, step)[:, : w * ch * itemsize]
+    arr = rows.copy().view(np.dtype(dtype).newbyteorder(">" if bigendian else "<")).reshape(h, w, ch)
     arr = arr.astype(dtype)
     if enc in ("bgr8", "bgra8"):
         arr = arr[:, :, 2::-1] if enc == "bgr8" else arr[:, :, [2, 1, 0]]
@@ -255,6 +272,20 @@ def _image_array(msg: Any, path: Path, topic: str) -> NDArray[Any]:
     elif enc == "mono8":
         arr = np.repeat(arr, 3, axis=2)
     return np.ascontiguousarray(arr[:, :, 0] if ch == 1 and dtype != np.uint8 else arr)
+
+
+def _image_array(msg: Any, path: Path, topic: str) -> NDArray[Any]:
+    try:
+        enc = str(msg.encoding)
+        h, w, step = int(msg.height), int(msg.width), int(msg.step)
+        data = bytes(msg.data)
+        big = bool(getattr(msg, "is_bigendian", 0))
+    except (AttributeError, TypeError, ValueError) as err:  # a bag whose Image is not sensor_msgs/Image
+        raise DataFormatError(f"{path}: topic {topic}: not a usable Image message ({err})") from None
+    try:
+        return image_pixels(enc, h, w, step, data, bigendian=big)
+    except InputError as err:
+        raise DataFormatError(f"{path}: topic {topic}: {err}") from None
 
 
 def _camera_info(msg: Any, path: Path, topic: str) -> Intrinsics:

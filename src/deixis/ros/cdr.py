@@ -34,7 +34,7 @@ _MIN_TRANSFORM = 4 + 4 + 4 + 1 + 3 + 4 + 1 + 3 + 56
 
 
 class CdrError(ValueError):
-    """Bytes that are not a CDR ``tf2_msgs/msg/TFMessage`` (truncated, inconsistent, not UTF-8)."""
+    """Bytes that are not the CDR of the message expected (truncated, inconsistent, not UTF-8)."""
 
 
 def decode_tf_message(cdr: bytes) -> tuple[TFSample, ...]:

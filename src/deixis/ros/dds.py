@@ -79,18 +79,26 @@ def dds() -> Any:
 
 
 def ros_qos(
-    depth: int = TOPIC_DEPTH, *, transient_local: bool = False, user_data: bytes | None = None
+    depth: int = TOPIC_DEPTH,
+    *,
+    transient_local: bool = False,
+    user_data: bytes | None = None,
+    best_effort: bool = False,
 ) -> Any:
     """ROS 2's default QoS with history ``depth``: reliable, volatile, keep-last, plain CDR.
 
     ``transient_local``: late readers get the last ``depth`` samples (``/tf_static``,
-    ``ros_discovery_info``). ``user_data``: the endpoint's USER_DATA (``typehash=RIHS01_...;``, see
+    ``ros_discovery_info``). ``best_effort``: ROS 2's sensor data QoS (a best-effort reader matches
+    reliable and best-effort writers alike; camera drivers publish either).
+    ``user_data``: the endpoint's USER_DATA (``typehash=RIHS01_...;``, see
     :func:`deixis.ros.typehash.user_data`).
     """
     m = dds()
     policy = m.core.Policy
     policies = [
-        policy.Reliability.Reliable(m.util.duration(milliseconds=100)),
+        policy.Reliability.BestEffort
+        if best_effort
+        else policy.Reliability.Reliable(m.util.duration(milliseconds=100)),
         policy.Durability.TransientLocal if transient_local else policy.Durability.Volatile,
         policy.History.KeepLast(depth),
         policy.DataRepresentation(use_cdrv0_representation=True),

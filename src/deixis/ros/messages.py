@@ -24,7 +24,10 @@ and what the node publishes besides (their fields in ``.msg`` order, as the clas
 ``builtin_interfaces/msg/Duration``, ``geometry_msgs/msg/Point``, ``PointStamped``, ``Pose``,
 ``std_msgs/msg/ColorRGBA``, ``sensor_msgs/msg/CompressedImage``, ``visualization_msgs/msg/Marker``
 (its layout from Humble on: ``texture``, ``uv_coordinates`` and ``mesh_file`` included),
-``MarkerArray``, ``UVCoordinate``, ``MeshFile``; deixis' own ``deixis_msgs/msg/PointingResult`` and
+``MarkerArray``, ``UVCoordinate``, ``MeshFile``; the camera inputs ``sensor_msgs/msg/Image``,
+``CameraInfo`` (with ``RegionOfInterest``), ``PointCloud2`` and ``PointField`` (decoded by
+:mod:`deixis.ros.camera` from their bytes, not by these classes: an image is a megabyte);
+deixis' own ``deixis_msgs/msg/PointingResult`` and
 ``Candidate`` (the ``.msg`` files in ``ros/deixis_msgs/`` at the repository root); and the graph
 announcement ``rmw_dds_common/msg/ParticipantEntitiesInfo`` with ``NodeEntitiesInfo`` and ``Gid``
 (``char[16]``: the layout of Iron and later; Humble's was ``char[24]``).
@@ -54,22 +57,27 @@ except ImportError as _err:  # pragma: no cover - exercised only without the ext
 
 __all__ = [
     "MESSAGE_TYPES",
+    "CameraInfo",
     "Candidate",
     "ColorRGBA",
     "CompressedImage",
     "Duration",
     "Gid",
     "Header",
+    "Image",
     "Marker",
     "MarkerArray",
     "MeshFile",
     "NodeEntitiesInfo",
     "ParticipantEntitiesInfo",
     "Point",
+    "PointCloud2",
+    "PointField",
     "PointStamped",
     "PointingResult",
     "Pose",
     "Quaternion",
+    "RegionOfInterest",
     "String",
     "TFMessage",
     "Time",
@@ -342,6 +350,97 @@ class PointingResult(IdlStruct, typename="deixis_msgs::msg::dds_::PointingResult
 
 
 @dataclass
+class Image(IdlStruct, typename="sensor_msgs::msg::dds_::Image_"):
+    """``sensor_msgs/msg/Image``: ``height`` rows of ``step`` bytes, pixels in ``encoding`` (``rgb8``...)."""
+
+    header: Header = field(default_factory=Header)
+    height: uint32 = 0
+    width: uint32 = 0
+    encoding: str = ""
+    is_bigendian: uint8 = 0
+    step: uint32 = 0
+    data: _Bytes = field(default_factory=list)
+
+
+if TYPE_CHECKING:
+    _Floats = list[float]
+    _Floats9 = list[float]
+    _Floats12 = list[float]
+else:
+    _Floats = sequence[float64]
+    _Floats9 = array[float64, 9]
+    _Floats12 = array[float64, 12]
+
+
+@dataclass
+class RegionOfInterest(IdlStruct, typename="sensor_msgs::msg::dds_::RegionOfInterest_"):
+    """``sensor_msgs/msg/RegionOfInterest``."""
+
+    x_offset: uint32 = 0
+    y_offset: uint32 = 0
+    height: uint32 = 0
+    width: uint32 = 0
+    do_rectify: bool = False
+
+
+@dataclass
+class CameraInfo(IdlStruct, typename="sensor_msgs::msg::dds_::CameraInfo_"):
+    """``sensor_msgs/msg/CameraInfo``: ``k`` is the 3x3 intrinsic matrix, row by row."""
+
+    header: Header = field(default_factory=Header)
+    height: uint32 = 0
+    width: uint32 = 0
+    distortion_model: str = ""
+    d: _Floats = field(default_factory=list)
+    k: _Floats9 = field(default_factory=lambda: [0.0] * 9)
+    r: _Floats9 = field(default_factory=lambda: [0.0] * 9)
+    p: _Floats12 = field(default_factory=lambda: [0.0] * 12)
+    binning_x: uint32 = 0
+    binning_y: uint32 = 0
+    roi: RegionOfInterest = field(default_factory=RegionOfInterest)
+
+
+@dataclass
+class PointField(IdlStruct, typename="sensor_msgs::msg::dds_::PointField_"):
+    """``sensor_msgs/msg/PointField``; the datatype constants are the class attributes in capitals."""
+
+    INT8 = 1
+    UINT8 = 2
+    INT16 = 3
+    UINT16 = 4
+    INT32 = 5
+    UINT32 = 6
+    FLOAT32 = 7
+    FLOAT64 = 8
+
+    name: str = ""
+    offset: uint32 = 0
+    datatype: uint8 = 0
+    count: uint32 = 0
+
+
+if TYPE_CHECKING:
+    _PointFields = list[PointField]
+else:
+    _PointFields = sequence[PointField]
+
+
+@dataclass
+class PointCloud2(IdlStruct, typename="sensor_msgs::msg::dds_::PointCloud2_"):
+    """``sensor_msgs/msg/PointCloud2``: ``height`` rows of ``width`` points of ``point_step`` bytes."""
+
+    header: Header = field(default_factory=Header)
+    height: uint32 = 0
+    width: uint32 = 0
+    fields: _PointFields = field(default_factory=list)
+    is_bigendian: bool = False
+    point_step: uint32 = 0
+    row_step: uint32 = 0
+    data: _Bytes = field(default_factory=list)
+    is_dense: bool = False
+
+
+@dataclass
 class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
     """``rmw_dds_common/msg/Gid`` (Iron and later): a DDS entity's GUID, 16 bytes."""
 
@@ -399,6 +498,11 @@ _ALL: tuple[type[IdlStruct], ...] = (
     MarkerArray,
     Candidate,
     PointingResult,
+    Image,
+    RegionOfInterest,
+    CameraInfo,
+    PointField,
+    PointCloud2,
     Gid,
     NodeEntitiesInfo,
     ParticipantEntitiesInfo,

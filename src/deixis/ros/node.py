@@ -20,6 +20,11 @@ events and writes the session's outputs:
     of the tree, replacing the current ones.
 ``/deixis/answer`` (``std_msgs/msg/String``, optional)
     The person's answer to the last question: a candidate id or ``{"target": id}``.
+Camera topics (optional: a :class:`~deixis.ros.camera.CameraConfig`)
+    ``sensor_msgs/msg/Image`` colour and aligned depth, ``sensor_msgs/msg/CameraInfo``, read with
+    best-effort QoS (which matches reliable and best-effort drivers alike), paired by stamp and run
+    through the RGB-D pipeline of ``deixis run`` in a worker thread (:mod:`deixis.ros.camera`): the
+    person (MediaPipe) and the objects, or the objects only when the skeletons come from TF.
 ``/deixis/resolution`` (``std_msgs/msg/String``)
     One JSON object per gesture: :meth:`deixis.gesture.GestureResolution.to_dict`, the same dict
     as ``deixis resolve --skeleton REC --json`` prints.
@@ -89,7 +94,9 @@ from deixis.ros.results import marker_array, result_message, target_message
 from deixis.ros.session import (
     AnswerReceived,
     Asked,
+    CandidatesReceived,
     Input,
+    InvalidReceived,
     ObjectsReceived,
     Output,
     Overloaded,
@@ -97,6 +104,7 @@ from deixis.ros.session import (
     RequestReceived,
     Resolved,
     SessionConfig,
+    SkeletonReceived,
     TFReceived,
     Topic,
     UndecodableReceived,
@@ -105,6 +113,8 @@ from deixis.ros.session import (
 
 if TYPE_CHECKING:
     from deixis.model.base import PointingModel
+    from deixis.perception.intrinsics import Intrinsics
+    from deixis.ros.camera import ApproximateSync, CameraConfig, CameraResult, CameraWorker, ImageMessage
 
 __all__ = ["DISCOVERY_TOPIC", "MAX_BACKLOG_BYTES", "NodeConfig", "PointingNode", "check_node_name"]
 
@@ -113,6 +123,19 @@ DISCOVERY_TOPIC = "ros_discovery_info"
 #: Bytes of ``/tf`` messages taken but not processed yet that the node keeps at most (64 MiB: some
 #: 2000 frames of 16 people); beyond, the oldest are dropped and counted.
 MAX_BACKLOG_BYTES = 1 << 26
+#: History depth of the camera readers (ROS 2's sensor data QoS keeps 5).
+CAMERA_DEPTH = 5
+_CAMERA_STATS = (
+    "camera_images",
+    "camera_infos",
+    "camera_pairs",
+    "camera_frames",
+    "camera_dropped",
+    "camera_unpaired",
+    "camera_no_info",
+    "camera_errors",
+    "camera_ms",
+)
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
@@ -214,9 +237,13 @@ class PointingNode:
     on_publish : callable, optional
         Called as ``on_publish(role, payload)`` after each publication (``role`` is
         ``"resolution"``, or ``"question"`` with the question text); rejected input is reported as
-        ``on_publish("error", message)``, rate-limited (:mod:`deixis.ros.session`).
+        ``on_publish("error", message)``, rate-limited (:mod:`deixis.ros.session`); a camera's
+        readiness as ``on_publish("camera", message)``.
     clock : callable, optional
         Wall clock in seconds (default :func:`time.time`, the clock of live ROS stamps).
+    camera : CameraConfig, optional
+        Read a camera too (:mod:`deixis.ros.camera`): its topics, the pairing, where the skeletons
+        come from, the pose model.
 
     Use as a context manager, or call :meth:`close`. Not thread-safe except :meth:`stop`.
     """
@@ -231,6 +258,7 @@ class PointingNode:
         resolver: ResolverConfig | None = None,
         on_publish: Callable[[str, Any], None] | None = None,
         clock: Callable[[], float] = time.time,
+        camera: CameraConfig | None = None,
     ) -> None:
         from deixis.ros import messages as msgs
         from deixis.ros.typehash import user_data
@@ -275,6 +303,34 @@ class PointingNode:
         self._text_readers: list[tuple[Topic, Any]] = [
             (role, endpoint(reader, role, msgs.String)) for role in _TEXT_EVENTS if role in names
         ]
+        #: (kind, reader) of the camera topics, and what pairs and processes their frames.
+        self.camera = camera
+        self._camera_readers: list[tuple[str, Any]] = []
+        self._sync: ApproximateSync | None = None
+        self._worker: CameraWorker | None = None
+        self._intrinsics: Intrinsics | None = None
+        self._t0_ns: int | None = None
+        self._announced = False
+        #: Camera counters (also in :attr:`stats`): ``camera_images``, ``camera_infos``, ``camera_pairs``
+        #: (paired and handed to the pipeline), ``camera_frames`` (processed), ``camera_dropped``
+        #: (replaced while the pipeline was busy), ``camera_unpaired``, ``camera_no_info`` (pairs before
+        #: any camera info), ``camera_errors`` (frames the pipeline failed on), ``camera_ms`` (the
+        #: pipeline's milliseconds on the last frame).
+        self.camera_stats: dict[str, int] = {}
+        if camera is not None:
+            from deixis.ros.camera import ApproximateSync, CameraWorker
+
+            for kind, topic, idl in (
+                ("info", camera.info_topic, msgs.CameraInfo),
+                ("color", camera.color_topic, msgs.Image),
+                ("depth", camera.depth_topic, msgs.Image),
+            ):
+                name = msgs.dds_topic(topic)
+                qos = ros_qos(CAMERA_DEPTH, best_effort=True, user_data=user_data(idl))
+                t = m.topic.Topic(p, name, idl, qos=ros_qos(CAMERA_DEPTH, best_effort=True))
+                self._camera_readers.append((kind, m.sub.DataReader(p, t, qos=qos)))
+            self._sync = ApproximateSync(camera.slop)
+            self.camera_stats = dict.fromkeys(_CAMERA_STATS, 0)
         self._resolution_writer = endpoint(writer, "resolution", msgs.String)
         self._result_writer = endpoint(writer, "result", msgs.PointingResult)
         self._target_writer = endpoint(writer, "target", msgs.PointStamped)
@@ -284,6 +340,7 @@ class PointingNode:
 
         readers = [r for r in (self._tf_reader, self._tf_static_reader) if r is not None]
         readers += [r for _, r in self._text_readers]
+        readers += [r for _, r in self._camera_readers]
         writers = [
             w
             for w in (
@@ -323,6 +380,14 @@ class PointingNode:
             cond = core.ReadCondition(r, any_state)
             self._waitset.attach(cond)
             self._conditions.append(cond)
+        if camera is not None:  # last: its thread wakes the WaitSet's guard
+            self._worker = CameraWorker(
+                camera,
+                model,
+                wake=self._wake,
+                gesture=self.session.gesture_config,
+                resolver=self.session.resolver,
+            )
 
     # -- the session's state ------------------------------------------------------------------------
     @property
@@ -342,8 +407,13 @@ class PointingNode:
 
     @property
     def stats(self) -> dict[str, int]:
-        """The session's counters (:class:`~deixis.ros.session.PointingSession`)."""
-        return self.session.stats
+        """The session's counters (:class:`~deixis.ros.session.PointingSession`), and the camera's."""
+        if self._worker is None:
+            return self.session.stats
+        self.camera_stats["camera_dropped"] = self._worker.dropped
+        if self._sync is not None:
+            self.camera_stats["camera_unpaired"] = self._sync.unpaired
+        return {**self.session.stats, **self.camera_stats}
 
     @property
     def rejected(self) -> dict[str, dict[str, int]]:
@@ -434,6 +504,8 @@ class PointingNode:
                     else:
                         event = _TEXT_EVENTS[role](str(sample.data))
                     published += self._emit(self.session.handle(event))
+            n += self._take_camera()
+            published += self._camera_results()
             published += self._fill_backlog()
             while self._static_backlog:
                 published += self._handle_tf(self._static_backlog.popleft(), static=True)
@@ -446,8 +518,126 @@ class PointingNode:
                 n += 1
             if n == 0 or self._stop.is_set():
                 break
-        published += self._emit(self.session.tick())
+        published += self._camera_results()
+        published += self._emit(self.session.tick(skeleton_due=self._skeleton_due()))
         return published
+
+    # -- the camera ---------------------------------------------------------------------------------
+    def _wake(self) -> None:
+        """Wake :meth:`spin_once` (the camera worker has a result); from any thread."""
+        guard = self._guard
+        if guard is not None and not self._closed:
+            guard.set(True)
+
+    def _skeleton_due(self) -> bool:
+        """Whether a camera frame with the person is being processed (time passes by its stamp)."""
+        w = self._worker
+        return w is not None and self.camera is not None and self.camera.skeleton == "camera" and w.busy
+
+    def _camera_reject(self, reason: Any, detail: str) -> list[dict[str, Any]]:
+        return self._emit(self.session.handle(InvalidReceived("camera", reason, detail)))
+
+    def _take_camera(self) -> int:
+        """Take every camera sample waiting: intrinsics kept, images paired, pairs to the worker."""
+        from deixis.ros.camera import (
+            CameraError,
+            decode_camera_info,
+            decode_image,
+            frame_from_pair,
+            intrinsics_from_info,
+        )
+
+        n = 0
+        for kind, reader in self._camera_readers:
+            for cdr, _ in take_raw(reader, CAMERA_DEPTH):
+                n += 1
+                try:
+                    if kind == "info":
+                        self.camera_stats["camera_infos"] += 1
+                        k = intrinsics_from_info(decode_camera_info(cdr))
+                        if k != self._intrinsics and self._worker is not None:
+                            self._worker.prepare(k)
+                        self._intrinsics = k
+                        continue
+                    self.camera_stats["camera_images"] += 1
+                    image = decode_image(cdr)
+                except CdrError as err:
+                    self._emit(self.session.handle(UndecodableReceived("camera", f"{kind}: {err}")))
+                    continue
+                except CameraError as err:
+                    self._camera_reject("invalid", str(err))
+                    continue
+                assert self._sync is not None
+                pair = self._sync.add(kind, image.stamp_ns, image)  # type: ignore[arg-type]
+                if pair is None:
+                    continue
+                _, color, depth = pair
+                self._submit(color, depth, frame_from_pair)
+        return n
+
+    def _submit(self, color: ImageMessage, depth: ImageMessage, make: Any) -> None:
+        from deixis.ros.camera import CameraError
+
+        if self._intrinsics is None:
+            self.camera_stats["camera_no_info"] += 1
+            return
+        if self._t0_ns is None:
+            self._t0_ns = color.stamp_ns
+        try:
+            frame = make(color, depth, self._intrinsics, t0_ns=self._t0_ns)
+        except CameraError as err:
+            self._camera_reject("invalid", str(err))
+            return
+        assert self._worker is not None
+        self.camera_stats["camera_pairs"] += 1
+        self._worker.submit(frame, self._intrinsics, color.frame_id.strip("/"))
+
+    @property
+    def camera_ready(self) -> bool:
+        """Whether the camera pipeline has warmed up (True without a camera)."""
+        return self._worker is None or self._worker.ready.is_set()
+
+    def _camera_results(self) -> list[dict[str, Any]]:
+        """Hand what the worker perceived to the session: the objects first, then the person."""
+        if self._worker is None:
+            return []
+        if not self._announced and self._worker.ready.is_set():
+            self._announced = True
+            if self._on_publish is not None:
+                self._on_publish("camera", f"camera ready (warm-up {self._worker.warmup_seconds:.1f} s)")
+        published: list[dict[str, Any]] = []
+        for result in self._worker.results():
+            published += self._camera_result(result)
+        return published
+
+    def _camera_result(self, result: CameraResult) -> list[dict[str, Any]]:
+        self.camera_stats["camera_frames"] += 1
+        self.camera_stats["camera_ms"] = round(1000 * result.seconds)
+        published: list[dict[str, Any]] = []
+        for note in result.notes:
+            if self._on_publish is not None:
+                self._on_publish("error", note)
+        seen = result.perception
+        if seen is None:
+            self.camera_stats["camera_errors"] += 1
+            return self._camera_reject("invalid", f"frame at {result.stamp_ns} ns: {result.error}")
+        frame = result.frame_id
+        if seen.scene is not None and seen.scene.objects:
+            published += self._emit(self.session.handle(CandidatesReceived(seen.candidates, frame)))
+        assert self.camera is not None
+        if self.camera.skeleton == "camera" and seen.up is not None:
+            up = (float(seen.up[0]), float(seen.up[1]), float(seen.up[2]))
+            people = {"0": seen.pose} if seen.pose is not None else {}
+            event = SkeletonReceived(result.stamp_ns, frame, people, complete=True, up=up)
+            published += self._emit(self.session.handle(event))
+        return published
+
+    def wait_for_camera(self, timeout: float | None = None) -> list[dict[str, Any]]:
+        """Block until the camera worker is idle (or ``timeout`` s), then hand on its results."""
+        if self._worker is None:
+            return []
+        self._worker.wait_idle(timeout)
+        return self._camera_results()
 
     def _fill_backlog(self) -> list[dict[str, Any]]:
         """Take every TF sample waiting in the DDS readers into the node's backlogs, undecoded.
@@ -525,7 +715,9 @@ class PointingNode:
         TF still waiting in the backlog is handled first.
         """
         self._check_open()
-        published = self._fill_backlog()
+        self._take_camera()
+        published = self.wait_for_camera(30.0)
+        published += self._fill_backlog()
         while self._static_backlog:
             published += self._handle_tf(self._static_backlog.popleft(), static=True)
         while self._backlog:
@@ -540,6 +732,9 @@ class PointingNode:
             return
         self._closed = True
         self._stop.set()
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
         for cond in self._conditions:
             self._waitset.detach(cond)
         self._waitset.detach(self._guard)
@@ -548,6 +743,7 @@ class PointingNode:
         self._participant = None
         self._tf_reader = self._tf_static_reader = None
         self._text_readers = []
+        self._camera_readers = []
         self._resolution_writer = self._question_writer = None
         self._result_writer = self._target_writer = self._markers_writer = None
         self._discovery_writer = None

@@ -11,9 +11,14 @@ Inputs (:meth:`PointingSession.handle`)
     :class:`UndecodableReceived` (a sample the transport could not decode), :class:`Overloaded`
     (messages the transport received but dropped unread, its backlog full). For sources other than
     TF (a camera pipeline that tracks people and segments objects itself): :class:`SkeletonReceived`
-    (one tracked frame of people, in a named frame) and :class:`CandidatesReceived` (candidates in a
-    named frame); they take the same path as the skeletons grouped from TF and the candidates parsed
-    from objects messages. :meth:`PointingSession.tick` lets time pass (housekeeping);
+    (one tracked frame of people, in a named frame; with ``complete``, everyone in view, so that the
+    people missing from it are gaps, as :meth:`~deixis.gesture.OnlineRecognizer.update_frame_events`
+    has them; with ``up``, the direction up measured in that frame, a supporting plane's normal) and
+    :class:`CandidatesReceived` (candidates in a named frame); they take the same path as the
+    skeletons grouped from TF and the candidates parsed from objects messages.
+    :class:`InvalidReceived`: a message the transport found malformed itself (a camera image whose
+    sizes do not fit), rejected and counted as the others are.
+    :meth:`PointingSession.tick` lets time pass (housekeeping);
     :meth:`PointingSession.flush` ends the input.
 Outputs
     :class:`Resolved` (a JSON-able resolution for ``/deixis/resolution``, with its frame, stamp and
@@ -41,7 +46,9 @@ Frames
     time when that needs a transform still to come); when there is no transform at all the gesture is
     answered ``none`` with a note and a warning (``objects``, ``no transform``).
 
-    Up: ``up`` when given; else ``(0, -1, 0)`` when the node frame is a camera optical frame (its name
+    Up: ``up`` when given; else the ``up`` of the first :class:`SkeletonReceived` that carries one
+    (a camera's supporting plane, rotated into the node frame); else ``(0, -1, 0)`` when the node frame
+    is a camera optical frame (its name
     ends in ``_optical_frame`` or ``_optical``: REP 103, x right, y down, z forward); else
     ``(0, 0, 1)`` with a ``target_frame`` (REP 103 body and world frames are z up); else the
     tracker's.
@@ -100,6 +107,8 @@ short line whatever arrived. The checks, per topic:
     asked about).
 any topic
     ``undecodable``: the transport could not deserialise the sample (e.g. a string that is not UTF-8).
+    ``invalid`` and other reasons given by the transport (:class:`InvalidReceived`; topic ``camera``
+    for the camera's images, depth and intrinsics).
     ``overload`` (not malformed, not in ``bad_messages``; ``stats["overload_dropped"]``): messages
     the transport received but dropped unread because more came than the node could process
     (:class:`Overloaded`, one per drop with its count).
@@ -140,6 +149,7 @@ __all__ = [
     "Asked",
     "CandidatesReceived",
     "Input",
+    "InvalidReceived",
     "ObjectsMessage",
     "ObjectsReceived",
     "Output",
@@ -163,7 +173,7 @@ __all__ = [
 Listen = Literal["always", "request"]
 Trigger = Literal["fired", "final"]
 #: The input topics, by role (their ROS 2 names are the node's business).
-Topic = Literal["tf", "request", "objects", "answer"]
+Topic = Literal["tf", "request", "objects", "answer", "camera"]
 #: Why an input was rejected (the module docstring lists them per topic).
 Reason = Literal[
     "non-finite",
@@ -232,11 +242,16 @@ class SkeletonReceived:
     """One tracked frame of people from a source other than TF (a camera pipeline).
 
     Each person's joints in ``frame`` (m), at ``stamp_ns`` (integer nanoseconds of the sensor clock, ``> 0``).
+    ``complete``: ``people`` is everyone in view (a camera frame), so those tracked before and missing now
+    are gaps; else only the people listed are updated. ``up``: the direction up in ``frame`` as the
+    source measured it (a supporting plane's normal), or None.
     """
 
     stamp_ns: int
     frame: str
     people: Mapping[str, Pose | Mapping[Joint, tuple[float, float, float]]]
+    complete: bool = False
+    up: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -280,6 +295,15 @@ class UndecodableReceived:
 
 
 @dataclass(frozen=True, slots=True)
+class InvalidReceived:
+    """A sample on ``topic`` the transport decoded but found malformed (``reason``; ``detail``: why)."""
+
+    topic: Topic
+    reason: Reason
+    detail: str
+
+
+@dataclass(frozen=True, slots=True)
 class Overloaded:
     """The transport dropped ``count`` messages of ``topic`` unread: more arrived than it could process.
 
@@ -297,6 +321,7 @@ Input: TypeAlias = (
     | ObjectsReceived
     | AnswerReceived
     | UndecodableReceived
+    | InvalidReceived
     | Overloaded
     | SkeletonReceived
     | CandidatesReceived
@@ -654,10 +679,12 @@ class _Pending:
     """A skeleton frame waiting for its transform into the node frame."""
 
     t: float  # s, the sensor clock
-    user: str
+    user: str | None  # None: the gaps of a complete frame (everyone but ``present`` is missing)
     joints: dict[Joint, tuple[float, float, float]]
     frame: str
     arrived: float  # the session clock
+    up: tuple[float, float, float] | None = None  # measured up, in ``frame``
+    present: tuple[str, ...] = ()
 
 
 _STATS = (
@@ -816,10 +843,18 @@ class PointingSession:
         out: np.ndarray = vec / np.linalg.norm(vec)
         return out
 
-    def _recognizer_for_frames(self) -> OnlineRecognizer:
-        """The recogniser, made when the first frame reaches it (the node frame, and so up, is known)."""
+    def _recognizer_for_frames(self, measured: tuple[float, float, float] | None = None) -> OnlineRecognizer:
+        """The recogniser, made when the first frame reaches it (the node frame, and so up, is known).
+
+        ``measured``: that frame's up as its source measured it, in the node frame (used unless ``up``
+        is configured).
+        """
         if self._recognizer is None:
-            self._up = self._choose_up()
+            if measured is not None and self.config.up is None:
+                vec = np.asarray(measured, dtype=np.float64)
+                self._up = vec / np.linalg.norm(vec)
+            else:
+                self._up = self._choose_up()
             self._recognizer = OnlineRecognizer(self.gesture_config, up=self._up)
         return self._recognizer
 
@@ -883,6 +918,9 @@ class PointingSession:
                     "undecodable",
                     f"{topic}: a sample that does not decode ({_excerpt(event.detail, 200)})",
                 )
+            if isinstance(event, InvalidReceived):
+                topic = event.topic
+                return self._reject(topic, event.reason, f"{topic}: {_clip(event.detail)}")
             if isinstance(event, Overloaded):
                 topic = event.topic
                 return self._overloaded(event)
@@ -898,15 +936,17 @@ class PointingSession:
             return self._reject(topic, "invalid", f"{topic}: {err}")
         raise InputError(f"not a session input event: {type(event).__name__}")
 
-    def tick(self) -> list[Output]:
+    def tick(self, *, skeleton_due: bool = False) -> list[Output]:
         """Let time pass, and act on every wait that is over.
 
         Hand on frames idle for ``flush_after``, drop frames that waited too long for their transform, end
-        holds nobody continues, close request windows that expired.
+        holds nobody continues, close request windows that expired. ``skeleton_due``: a skeleton frame
+        is on its way (a camera frame being processed), so holds are not ended for want of skeleton
+        input: its stamp, not this clock, says how much time passed.
         """
         out: list[Output] = []
         wall = self._clock()
-        idle = wall - self._last_skeleton_wall
+        idle = -math.inf if skeleton_due else wall - self._last_skeleton_wall
         if self._grouper.open_users() and idle >= self.config.flush_after:
             for frame in self._grouper.flush():
                 out += self._skeleton_in(*frame, frame=self._frame or "")
@@ -1147,10 +1187,20 @@ class PointingSession:
             return self._reject("tf", "bad frame", "skeleton: no frame; dropped")
         if stamp <= 0:
             return self._reject("tf", "bad stamp", f"skeleton: stamp {stamp} ns is not a ROS time; dropped")
+        up = None
+        if event.up is not None:
+            u = np.asarray(event.up, dtype=np.float64)
+            if u.shape != (3,) or not np.all(np.isfinite(u)) or not np.linalg.norm(u) > 0:
+                return self._reject(
+                    "tf", "invalid", f"skeleton: up {event.up!r:.80} is not a direction; dropped"
+                )
+            u = u / np.linalg.norm(u)
+            up = (float(u[0]), float(u[1]), float(u[2]))
         if self._frame is None:
             self._frame = frame
         self._last_skeleton_wall = self._clock()
         out: list[Output] = []
+        present: list[str] = []
         for user, pose in event.people.items():
             joints = pose.joints if isinstance(pose, Pose) else pose
             clean: dict[Joint, tuple[float, float, float]] = {}
@@ -1165,11 +1215,23 @@ class PointingSession:
                     continue
                 clean[Joint(joint)] = (float(p[0]), float(p[1]), float(p[2]))
             if clean:
-                out += self._skeleton_in(stamp * 1e-9, str(user), clean, frame=frame)
+                present.append(str(user))
+                out += self._skeleton_in(stamp * 1e-9, str(user), clean, frame=frame, up=up)
+        if event.complete:
+            out += self._skeleton_in(stamp * 1e-9, None, {}, frame=frame, up=up, present=tuple(present))
         return out
 
-    def _skeleton_in(self, t: float, user: str, joints: Mapping[Joint, Any], *, frame: str) -> list[Output]:
-        """A frame of one user in ``frame``.
+    def _skeleton_in(
+        self,
+        t: float,
+        user: str | None,
+        joints: Mapping[Joint, Any],
+        *,
+        frame: str,
+        up: tuple[float, float, float] | None = None,
+        present: tuple[str, ...] = (),
+    ) -> list[Output]:
+        """A frame of one user in ``frame`` (``user`` None: the gaps of everyone not ``present``).
 
         To the recogniser now when it is in the node frame, otherwise once its transform is there (in arrival
         order).
@@ -1180,6 +1242,8 @@ class PointingSession:
             {j: (float(v[0]), float(v[1]), float(v[2])) for j, v in joints.items()},
             frame,
             self._clock(),
+            up,
+            present,
         )
         if not self._pending and (self.config.target_frame is None or frame == self.config.target_frame):
             return self._frame_in(item)
@@ -1200,7 +1264,7 @@ class PointingSession:
         target = self.config.target_frame
         while self._pending:
             head = self._pending[0]
-            if target is None or head.frame == target:
+            if target is None or head.frame == target or head.user is None:
                 self._pending.popleft()
                 out += self._frame_in(head)
                 continue
@@ -1217,11 +1281,16 @@ class PointingSession:
             rot, shift = m[:3, :3], m[:3, 3]
             moved = {j: rot @ np.asarray(xyz) + shift for j, xyz in head.joints.items()}
             head.joints = {j: (float(p[0]), float(p[1]), float(p[2])) for j, p in moved.items()}
+            if head.up is not None:
+                u = rot @ np.asarray(head.up)
+                head.up = (float(u[0]), float(u[1]), float(u[2]))
             head.frame = target
             out += self._frame_in(head)
         return out
 
     def _no_transform(self, item: _Pending, why: str) -> list[Output]:
+        if item.user is None:  # the gaps of a frame: nothing to drop
+            return []
         self.stats["dropped_frames"] += 1
         return self._reject(
             "tf",
@@ -1232,6 +1301,8 @@ class PointingSession:
 
     def _frame_in(self, item: _Pending) -> list[Output]:
         t, user = item.t, item.user
+        if user is None:
+            return self._gaps_in(item)
         last = self._last_frame.get(user)
         if last is not None and t <= last:
             self.stats["late_frames"] += 1
@@ -1243,7 +1314,7 @@ class PointingSession:
         self.stats["frames"] += 1
         if self._window is not None and self._window.start is None:
             self._window.start = t
-        rec = self._recognizer_for_frames()
+        rec = self._recognizer_for_frames(item.up)
         pose = Pose({j: np.asarray(xyz, dtype=np.float64) for j, xyz in item.joints.items()}, up=self.up)
         out: list[Output] = []
         # The recogniser reports each gesture twice: when it fires (final False) and when it is final.
@@ -1251,6 +1322,19 @@ class PointingSession:
             out += self._final_gesture(g) if g.final else self._fired_gesture(g)
         if any(person == user for person, _, _ in rec.active()):
             self._last_active = t
+        return out
+
+    def _gaps_in(self, item: _Pending) -> list[Output]:
+        """A complete frame's end: everyone tracked but not in it is missing at its time."""
+        t = item.t
+        if self._last_stamp is None or t >= self._last_stamp:
+            self._last_stamp = t
+            self._last_stamp_wall = self._clock()
+        if self._recognizer is None:
+            return []
+        out: list[Output] = []
+        for g in self._recognizer.absent_events(t, item.present):
+            out += self._final_gesture(g) if g.final else self._fired_gesture(g)
         return out
 
     # -- requests, objects, answers -----------------------------------------------------------------

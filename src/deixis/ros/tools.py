@@ -3,7 +3,9 @@
 :class:`TFPublisher` and :func:`play_stream` publish skeleton frames as ``openni_tracker`` does (one
 TF child frame ``<joint>_<person>`` per joint), so a node can be tested without a robot;
 :class:`StringWriter` sends requests, objects and answers; :class:`JsonListener` receives the
-resolutions. ``deixis ros play / request / echo`` are these, and the tests and the benchmark use them.
+resolutions; :class:`CameraPublisher` and :func:`play_rgbd` publish RGB-D frames as a ROS 2 camera
+driver does (colour, aligned depth and the colour camera's info). ``deixis ros play / play-rgbd /
+request / echo`` are these, and the tests and the benchmark use them.
 Everything needs ``cyclonedds`` (the ``ros`` extra), imported when used.
 """
 
@@ -39,7 +41,15 @@ from deixis.skeleton.pose import Pose
 from deixis.skeleton.readers.rosbag import tf_joint_name
 from deixis.skeleton.stream import SkeletonStream
 
-__all__ = ["JsonListener", "StaticTFPublisher", "StringWriter", "TFPublisher", "play_stream"]
+__all__ = [
+    "CameraPublisher",
+    "JsonListener",
+    "StaticTFPublisher",
+    "StringWriter",
+    "TFPublisher",
+    "play_rgbd",
+    "play_stream",
+]
 
 #: Nesting limit of what :class:`JsonListener` parses (deeper text is handed on as text).
 _LISTEN_DEPTH = 64
@@ -330,6 +340,129 @@ def play_stream(
         if on_frame is not None:
             on_frame(stamp, n)
     return sent
+
+
+class CameraPublisher:
+    """Publishes RGB-D frames as a ROS 2 camera driver does (RealSense's topic names by default).
+
+    ``sensor_msgs/msg/Image`` colour (``rgb8``) and aligned depth (``16UC1`` millimetres for uint16
+    depth, ``32FC1`` metres for float), and ``sensor_msgs/msg/CameraInfo``, every one stamped alike
+    and in ``frame_id`` (an optical frame), reliable keep-last 5 (readers of either reliability
+    match). The bytes are written by :mod:`deixis.ros.camera`'s encoders.
+    """
+
+    def __init__(
+        self,
+        domain: int = 0,
+        *,
+        color_topic: str = "/camera/color/image_raw",
+        depth_topic: str = "/camera/aligned_depth_to_color/image_raw",
+        info_topic: str = "/camera/color/camera_info",
+        frame_id: str = "camera_color_optical_frame",
+    ) -> None:
+        from deixis.ros.messages import CameraInfo, Image, dds_topic
+        from deixis.ros.typehash import user_data
+
+        if not frame_id.strip("/"):
+            raise InputError("a camera frame_id is needed (e.g. camera_color_optical_frame)")
+        m = dds()
+        self.frame_id = frame_id
+        self._participant = participant(domain, enclave="/")
+        self._writers: dict[str, Any] = {}
+        for role, topic, idl in (
+            ("color", color_topic, Image),
+            ("depth", depth_topic, Image),
+            ("info", info_topic, CameraInfo),
+        ):
+            qos = ros_qos(5, user_data=user_data(idl))
+            t = m.topic.Topic(self._participant, dds_topic(topic), idl, qos=ros_qos(5))
+            self._writers[role] = m.pub.DataWriter(self._participant, t, qos=qos)
+
+    def wait_for_subscribers(self, timeout: float = 1.0) -> bool:
+        """Block until a reader of the colour topic matched (or ``timeout`` s); True if so."""
+        w = self._writers["color"]
+        return wait_matched(
+            w, lambda: int(w.get_publication_matched_status().current_count), self._participant, timeout
+        )
+
+    def publish(self, stamp_ns: int, color: Any, depth: Any, intrinsics: Any) -> None:
+        """Publish one frame: camera info, colour, then depth, all stamped ``stamp_ns``."""
+        from deixis.ros.camera import encode_camera_info, encode_image
+
+        depth_arr = np.asarray(depth)
+        encoding = "16UC1" if depth_arr.dtype == np.uint16 else "32FC1"
+        if encoding == "32FC1":
+            depth_arr = depth_arr.astype(np.float32)
+        write_raw(self._writers["info"], encode_camera_info(stamp_ns, self.frame_id, intrinsics))
+        write_raw(self._writers["color"], encode_image(stamp_ns, self.frame_id, "rgb8", np.asarray(color)))
+        write_raw(self._writers["depth"], encode_image(stamp_ns, self.frame_id, encoding, depth_arr))
+
+    def publish_info(self, stamp_ns: int, intrinsics: Any) -> None:
+        """Publish the camera info alone."""
+        from deixis.ros.camera import encode_camera_info
+
+        write_raw(self._writers["info"], encode_camera_info(stamp_ns, self.frame_id, intrinsics))
+
+    def close(self) -> None:
+        """Leave the domain."""
+        self._writers = {}
+        self._participant = None
+
+    def __enter__(self) -> CameraPublisher:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def play_rgbd(
+    source: Any,
+    publisher: CameraPublisher,
+    *,
+    speed: float = 1.0,
+    start_ns: int | None = None,
+    on_frame: Callable[[int, Any], None] | None = None,
+    stop: threading.Event | None = None,
+    lead: float = 0.0,
+) -> int:
+    """Publish an :class:`~deixis.rgbd.sources.RGBDSource`'s frames at their times; returns how many.
+
+    Frame ``i`` is stamped ``start_ns`` (default: now) plus its time since the first frame, and sent
+    when the wall clock is that far (divided by ``speed``) past the start: ``speed`` changes only the
+    pacing, the stamps keep their spacing. ``on_frame(stamp_ns, frame)`` is called after each frame
+    went out; ``stop`` ends the replay early. ``lead`` (s): publish the camera info that long before
+    the first frame (stamped a ``lead`` earlier), so that a node can prepare for the camera's size.
+    """
+    if not (np.isfinite(speed) and speed > 0):
+        raise InputError(f"speed must be positive, got {speed}")
+    if not (np.isfinite(lead) and lead >= 0):
+        raise InputError(f"lead must be a number of seconds >= 0, got {lead}")
+    if lead > 0:
+        publisher.publish_info(time.time_ns(), source.intrinsics)
+        time.sleep(lead)
+    start = time.time_ns() if start_ns is None else int(start_ns)
+    wall0 = time.monotonic()
+    t_first: float | None = None
+    n = 0
+    for frame in source.frames:
+        if stop is not None and stop.is_set():
+            break
+        if t_first is None:
+            t_first = frame.time
+        offset = frame.time - t_first
+        delay = wall0 + offset / speed - time.monotonic()
+        if delay > 0:
+            if stop is not None:
+                if stop.wait(delay):
+                    break
+            else:
+                time.sleep(delay)
+        stamp = start + round(offset * 1e9)
+        publisher.publish(stamp, frame.color, frame.depth, source.intrinsics)
+        n += 1
+        if on_frame is not None:
+            on_frame(stamp, frame)
+    return n
 
 
 class StringWriter:
