@@ -20,6 +20,15 @@ process is the checking subscriber (:class:`~deixis.ros.bag.RawListener` on the 
   from a full backlog, frames without a transform); TF lost between the processes is what the
   player sent minus what the node took.
 
+The camera path (:func:`run_camera_graph`): ``deixis ros play-rgbd FOLDER --json`` replays real RGB-D
+frames as ``sensor_msgs`` Image, aligned depth and CameraInfo at their rate, ``deixis ros run
+--camera`` finds the person and the objects on them with ``deixis run``'s pipeline, and every
+result must be what ``deixis run FOLDER --json`` (a process too) says at the same frame: person,
+arm, onset, frames, decision, target, ``final`` and the candidates' ids; the latency is from the
+moment the player had written the colour image of the frame a gesture fired at to the moment the
+subscriber took the ``PointingResult``; the node counts the frames it dropped because its
+pipeline was busy.
+
 Scenarios (:func:`scenarios`): 1, 4 and 16 simulated people (:func:`people_recording`, deterministic)
 at 30 Hz; a player killed with SIGKILL mid-recording and restarted from the next frame
 (``--start-offset``); the recording replayed at 10x. ``python -m deixis.bench.ros_graph`` runs them
@@ -48,10 +57,12 @@ import numpy as np
 
 __all__ = [
     "TARGETS",
+    "CameraRun",
     "GraphRun",
     "Scenario",
     "frame_cost",
     "people_recording",
+    "run_camera_graph",
     "run_graph",
     "scenarios",
 ]
@@ -532,6 +543,193 @@ def run_graph(
     return run
 
 
+@dataclass
+class CameraRun:
+    """What :func:`run_camera_graph` measured (the module docstring defines each number)."""
+
+    frames: int = 0
+    fps: float = 0.0
+    expected: int = 0
+    delivered: int = 0
+    lost: int = 0
+    different: list[str] = field(default_factory=list)
+    extra: list[str] = field(default_factory=list)
+    latencies_ms: list[float] = field(default_factory=list)
+    max_distance_difference: float = 0.0
+    frames_played: int = 0
+    node_stats: dict[str, Any] = field(default_factory=dict)
+    messages_checked: int = 0
+    cdr_mismatches: list[str] = field(default_factory=list)
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+    warmup: str = ""
+    wall_seconds: float = 0.0
+
+    @property
+    def dropped(self) -> int:
+        """Frames the node dropped because its pipeline was busy."""
+        return int(self.node_stats.get("stats", {}).get("camera_dropped", 0))
+
+    @property
+    def p50_ms(self) -> float:
+        """Median latency (ms), NaN without results."""
+        return float(np.median(self.latencies_ms)) if self.latencies_ms else float("nan")
+
+    @property
+    def p99_ms(self) -> float:
+        """99th percentile of the latency (ms, linear interpolation), NaN without results."""
+        return float(np.percentile(self.latencies_ms, 99)) if self.latencies_ms else float("nan")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values (JSON-able), the percentiles and the drops included."""
+        out = asdict(self)
+        out["p50_ms"], out["p99_ms"], out["dropped"] = self.p50_ms, self.p99_ms, self.dropped
+        return out
+
+
+def run_camera_graph(
+    folder: Path,
+    pose_model: Path,
+    work: Path | None = None,
+    *,
+    fps: float = 5.0,
+    hold_time: float = 0.3,
+    max_frames: int | None = None,
+    trigger: Literal["fired", "final"] = "fired",
+    limit: float = 120.0,
+    domain: int | None = None,
+) -> CameraRun:
+    """The camera path across processes (module docstring) on the RGB-D frames of ``folder``.
+
+    ``fps`` and ``hold_time`` are ``deixis run``'s options (the real sequence has no timestamps: its
+    page assumes 5 frames a second and a 0.3 s hold); ``max_frames`` plays only the first frames.
+    ``domain`` as for :func:`run_graph`.
+    """
+    from deixis.ros.bag import OUTPUT_TOPICS, RawListener
+    from deixis.ros.messages import PointingResult, String, ns_from_time
+
+    if work is None:
+        with tempfile.TemporaryDirectory(prefix="deixis-ros-camera-") as tmp:
+            return run_camera_graph(
+                folder, pose_model, Path(tmp), fps=fps, hold_time=hold_time, max_frames=max_frames,
+                trigger=trigger, limit=limit, domain=domain,
+            )  # fmt: skip
+    t_start = time.monotonic()
+    run = CameraRun(fps=fps)
+    folder, pose_model = Path(folder).resolve(), Path(pose_model).resolve()
+    common = ["--fps", str(fps)] + ([] if max_frames is None else ["--max-frames", str(max_frames)])
+    ref = ["run", str(folder), "--pose-model", str(pose_model), "--hold-time", str(hold_time), "--json"]
+    if _deixis([*ref, *common], work, "reference").wait(limit * 4) != 0:
+        raise RuntimeError(f"deixis run failed: {(work / 'reference.err').read_text()}")
+    expected = [
+        json.loads(line) for line in (work / "reference.out").read_text().splitlines() if line.strip()
+    ]
+    if domain is None:
+        domain = random.SystemRandom().randint(201, 232)
+    d = ["--domain", str(domain)]
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    receiver: _Receiver | None = None
+    listener: RawListener | None = None
+    try:
+        listener = RawListener(domain, OUTPUT_TOPICS)
+        node = ["ros", "run", "--camera", "--pose-model", str(pose_model), "--hold-time", str(hold_time), *d]
+        node += ["--trigger", trigger, "--json", "--stats", "stats.json"]
+        procs["node"] = _deixis(node, work, "node")
+        _wait_for(
+            lambda: b"camera ready" in (work / "node.err").read_bytes(), limit * 2, "node", [procs["node"]]
+        )
+        run.warmup = (work / "node.err").read_text().strip().splitlines()[-1]
+        receiver = _Receiver(listener)
+        receiver.start()
+        play = ["ros", "play-rgbd", str(folder), *d, *common, "--json", "--wait", "30"]
+        procs["play"] = _deixis(play, work, "play")
+        n_frames = max_frames if max_frames is not None else len(list((folder / "color").glob("*.png")))
+        procs["play"].wait(limit + n_frames / fps)
+        n_expected = sum(bool(r["final"]) == (trigger == "final") for r in expected)
+        while time.monotonic() - receiver.last < 10.0 and time.monotonic() - t_start < limit * 4:
+            if n_expected and receiver.count("/deixis/result") >= n_expected:
+                time.sleep(1.0)  # the markers go out last
+                break
+            time.sleep(0.1)
+        run.exit_codes["node"] = _stop(procs["node"])
+        receiver.stop()
+        received = receiver.got
+        run.exit_codes["play"] = procs["play"].returncode
+    finally:
+        if receiver is not None:
+            receiver.stop()
+        if listener is not None:
+            listener.close()
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(10)
+    stats_path = work / "stats.json"
+    run.node_stats = json.loads(stats_path.read_text()) if stats_path.exists() else {}
+    log = _log(work / "play.out")
+    run.frames_played = run.frames = len(log)
+    stamps = np.array([int(r["stamp"]) for r in log], dtype=np.int64)
+    t0 = int(stamps[0]) if len(stamps) else 0
+
+    def row_of(stamp_s: float) -> dict[str, Any] | None:
+        if not len(stamps):
+            return None
+        i = int(np.argmin(np.abs((stamps - t0) * 1e-9 - (stamp_s - t0 * 1e-9))))
+        return log[i] if abs((int(stamps[i]) - t0) * 1e-9 - (stamp_s - t0 * 1e-9)) < 1e-4 else None
+
+    want = {(r["frame"], r["arm"]): r for r in expected if bool(r["final"]) == (trigger == "final")}
+    run.expected = len(want)
+    seen: set[tuple[str, str]] = set()
+    for topic, recv_ns, raw in received:
+        if topic == "/deixis/result":
+            stamp = ns_from_time(PointingResult.deserialize(raw).header.stamp) * 1e-9
+            hit = row_of(stamp)
+            if hit is not None:
+                run.latencies_ms.append((recv_ns * 1e-9 - float(hit["sent"])) * 1e3)
+        if topic != "/deixis/resolution":
+            continue
+        payload = json.loads(String.deserialize(raw).data)
+        hit = row_of(float(payload["fired"]))
+        # deixis run names a gesture by the frame it is reported at: the fired frame, or (final) later.
+        key = (hit["frame"] if hit is not None else "?", str(payload["arm"]))
+        if trigger == "final":
+            key = next((k for k, r in want.items() if _same_hold(r, payload, log, t0)), key)
+        reference = want.get(key)
+        if reference is None or key in seen:
+            run.extra.append(f"{key}: {payload['decision']} {payload['target']} (not in deixis run's output)")
+            continue
+        seen.add(key)
+        mine = _camera_summary(payload, t0)
+        theirs = _camera_summary(reference, 0)
+        if mine != theirs:
+            run.different.append(f"{key}: node {mine}, deixis run {theirs}")
+        dist = [
+            abs(float(a["distance"]) - float(b["distance"]))
+            for a, b in zip(payload["candidates"], reference["candidates"], strict=False)
+            if a["distance"] is not None and b["distance"] is not None
+        ]
+        run.max_distance_difference = max([run.max_distance_difference, *dist])
+    run.delivered = len(seen)
+    run.lost = len(want) - len(seen)
+    _check_cdr(received, run)  # type: ignore[arg-type]
+    run.wall_seconds = time.monotonic() - t_start
+    return run
+
+
+def _camera_summary(row: dict[str, Any], t0_ns: int) -> tuple[Any, ...]:
+    """What must agree between the node and ``deixis run``: who, which arm, when, what was decided."""
+    onset = round(float(row["onset"]) - t0_ns * 1e-9, 3)
+    ids = tuple(str(c["id"]) for c in row["candidates"])
+    return (str(row["person"]), row["arm"], onset, int(row["frames"]), bool(row["final"]),
+            row["decision"], row["target"], ids)  # fmt: skip
+
+
+def _same_hold(
+    reference: dict[str, Any], payload: dict[str, Any], log: list[dict[str, Any]], t0: int
+) -> bool:
+    onset = float(payload["onset"]) - t0 * 1e-9
+    return reference["arm"] == payload["arm"] and abs(float(reference["onset"]) - onset) < 1e-3
+
+
 def frame_cost(n_people: int, duration: float = 20.0, *, seed: int = 0) -> dict[str, float]:
     """The node's own work per frame of :func:`people_recording` (ms), in one thread, without DDS.
 
@@ -602,12 +800,43 @@ HEADER = (
 )
 
 
+CAMERA_HEADER = (
+    "| frames | expected | delivered | lost | different | p50 ms | p99 ms | dropped (busy) | processed | "
+    "max |D node - D run| | CDR as rosbags |\n|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
 def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a command-line entry
     """``python -m deixis.bench.ros_graph [--quick] [--json FILE] [--frame-costs]``: run, print the table.
 
-    ``--frame-costs`` prints :func:`frame_cost` for 1, 4 and 16 people instead.
+    ``--frame-costs`` prints :func:`frame_cost` for 1, 4 and 16 people instead; ``--camera FOLDER MODEL``
+    runs :func:`run_camera_graph` on a folder of RGB-D frames with a pose model, ``--repeat N`` times.
     """
     args = sys.argv[1:] if argv is None else argv
+    if "--camera" in args:
+        i = args.index("--camera")
+        folder, model = Path(args[i + 1]), Path(args[i + 2])
+        repeat = int(args[args.index("--repeat") + 1]) if "--repeat" in args else 1
+        camera_runs = []
+        sys.stdout.write(CAMERA_HEADER + "\n")
+        for _ in range(repeat):
+            cr = run_camera_graph(folder, model)
+            camera_runs.append(cr)
+            st = cr.node_stats.get("stats", {})
+            sys.stdout.write(
+                f"| {cr.frames} at {cr.fps:g} Hz | {cr.expected} | {cr.delivered} | {cr.lost} | "
+                f"{len(cr.different)} | {cr.p50_ms:.1f} | {cr.p99_ms:.1f} | {cr.dropped} | "
+                f"{st.get('camera_frames', 0)} | {cr.max_distance_difference:.2g} | "
+                f"{cr.messages_checked - len(cr.cdr_mismatches)}/{cr.messages_checked} |\n"
+            )
+            for problem in (cr.different + cr.extra + cr.cdr_mismatches)[:5]:
+                sys.stdout.write(f"    {problem}\n")
+            sys.stdout.flush()
+        if "--json" in args:
+            from deixis.outputs import write_json
+
+            write_json(Path(args[args.index("--json") + 1]), [c.to_dict() for c in camera_runs])
+        return
     if "--frame-costs" in args:
         for n in (1, 4, 16):
             c = frame_cost(n)

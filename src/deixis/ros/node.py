@@ -408,9 +408,10 @@ class PointingNode:
     @property
     def stats(self) -> dict[str, int]:
         """The session's counters (:class:`~deixis.ros.session.PointingSession`), and the camera's."""
-        if self._worker is None:
+        if self.camera is None:
             return self.session.stats
-        self.camera_stats["camera_dropped"] = self._worker.dropped
+        if self._worker is not None:
+            self.camera_stats["camera_dropped"] = self._worker.dropped
         if self._sync is not None:
             self.camera_stats["camera_unpaired"] = self._sync.unpaired
         return {**self.session.stats, **self.camera_stats}
@@ -734,6 +735,7 @@ class PointingNode:
         self._stop.set()
         if self._worker is not None:
             self._worker.close()
+            self.camera_stats["camera_dropped"] = self._worker.dropped
             self._worker = None
         for cond in self._conditions:
             self._waitset.detach(cond)

@@ -397,6 +397,12 @@ class CameraPublisher:
         write_raw(self._writers["color"], encode_image(stamp_ns, self.frame_id, "rgb8", np.asarray(color)))
         write_raw(self._writers["depth"], encode_image(stamp_ns, self.frame_id, encoding, depth_arr))
 
+    def write(self, role: Literal["color", "depth", "info"], cdr: bytes) -> None:
+        """Write one serialised sample on ``role``'s topic as it is (recorded bytes, a foreign driver's)."""
+        if role not in self._writers:
+            raise InputError(f"role must be color, depth or info, got {role!r}")
+        write_raw(self._writers[role], cdr)
+
     def publish_info(self, stamp_ns: int, intrinsics: Any) -> None:
         """Publish the camera info alone."""
         from deixis.ros.camera import encode_camera_info
