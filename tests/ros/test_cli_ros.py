@@ -393,3 +393,55 @@ def test_record_refuses_unknown_topics(tmp_path: Path, capsys: pytest.CaptureFix
     assert exc.value.code == 1
     assert "unknown topic '/chatter'; deixis records /deixis/result" in capsys.readouterr().err
     assert not (tmp_path / "bag").exists()
+
+
+def test_run_camera_options_are_checked_before_starting(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.delenv("DEIXIS_POSE_MODEL", raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path))  # no ~/.cache/deixis/pose_landmarker_full.task there
+    for args, message in (
+        (["--skeleton", "camera"], "--skeleton is for the camera: add --camera"),
+        (["--pose-model", str(tmp_path / "x.task")], "--pose-model is for the camera"),
+        (["--camera"], "no pose model: download Google's"),
+        (["--camera", "--pose-model", str(tmp_path / "x.task")], "x.task: no such file"),
+        (["--camera", "--skeleton", "both"], "expected camera or tf"),
+        (["--color-topic", "/cam/rgb", "--slop", "5", "--skeleton", "tf"], "slop must be between 0 and 1 s"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            main(["ros", "run", *args, "--duration", "0"])
+        assert exc.value.code in (1, 2)
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err, err
+
+
+def test_play_rgbd_publishes_a_folder_at_its_rate(
+    domain: int, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from deixis.perception.intrinsics import KINECT_V1
+    from deixis.rgbd.record import record_folder
+    from deixis.rgbd.sources import RGBDFrame
+    from deixis.sim.render import render, robot_camera, tabletop_scene
+
+    shot = render(tabletop_scene(0.3), robot_camera(), KINECT_V1, supersample=1, rng=0)
+    folder = tmp_path / "frames"
+    with record_folder(folder, KINECT_V1) as rec:
+        for i in range(3):
+            rec.add(RGBDFrame(i / 10, shot.color, shot.depth, f"{i:05d}"))
+    args = ["ros", "play-rgbd", str(folder), "--domain", str(domain), "--wait", "0", "--lead", "0"]
+    result = runner.invoke(app, [*args, "--speed", "4", "--json"])
+    assert result.exit_code == 0, result.output
+    rows = [json.loads(line) for line in result.stdout.splitlines()]
+    assert [r["index"] for r in rows] == [0, 1, 2]
+    stamps = np.array([r["stamp"] for r in rows], dtype=np.int64)
+    times = np.array([r["time"] for r in rows])
+    assert np.diff(stamps) * 1e-9 == pytest.approx(np.diff(times), abs=1e-6)  # spacing kept, paced 4x
+    assert stamps[0] * 1e-9 == pytest.approx(time.time(), abs=30.0)
+    for bad, message in (
+        (["--speed", "0"], "--speed must be positive"),
+        (["--max-frames", "0"], "--max-frames must be at least 1"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            main([*args, *bad])
+        assert exc.value.code == 1
+        assert message in capsys.readouterr().err

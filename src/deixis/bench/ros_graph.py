@@ -582,7 +582,10 @@ class CameraRun:
     def to_dict(self) -> dict[str, Any]:
         """Plain values (JSON-able), the percentiles and the drops included."""
         out = asdict(self)
-        out["p50_ms"], out["p99_ms"], out["dropped"] = self.p50_ms, self.p99_ms, self.dropped
+        p50, p99 = self.p50_ms, self.p99_ms
+        out["p50_ms"] = None if np.isnan(p50) else p50
+        out["p99_ms"] = None if np.isnan(p99) else p99
+        out["dropped"] = self.dropped
         return out
 
 
@@ -810,17 +813,19 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a comman
     """``python -m deixis.bench.ros_graph [--quick] [--json FILE] [--frame-costs]``: run, print the table.
 
     ``--frame-costs`` prints :func:`frame_cost` for 1, 4 and 16 people instead; ``--camera FOLDER MODEL``
-    runs :func:`run_camera_graph` on a folder of RGB-D frames with a pose model, ``--repeat N`` times.
+    runs :func:`run_camera_graph` on a folder of RGB-D frames with a pose model, ``--repeat N`` times,
+    at ``--fps F`` (default 5).
     """
     args = sys.argv[1:] if argv is None else argv
     if "--camera" in args:
         i = args.index("--camera")
         folder, model = Path(args[i + 1]), Path(args[i + 2])
         repeat = int(args[args.index("--repeat") + 1]) if "--repeat" in args else 1
+        fps = float(args[args.index("--fps") + 1]) if "--fps" in args else 5.0
         camera_runs = []
         sys.stdout.write(CAMERA_HEADER + "\n")
         for _ in range(repeat):
-            cr = run_camera_graph(folder, model)
+            cr = run_camera_graph(folder, model, fps=fps)
             camera_runs.append(cr)
             st = cr.node_stats.get("stats", {})
             sys.stdout.write(
