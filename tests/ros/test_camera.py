@@ -19,10 +19,14 @@ from deixis.ros.camera import (
     CameraError,
     decode_camera_info,
     decode_image,
+    decode_point_cloud,
     encode_camera_info,
     encode_image,
+    encode_point_cloud,
+    frame_from_cloud,
     frame_from_pair,
     intrinsics_from_info,
+    same_camera,
 )
 from deixis.ros.cdr import CdrError
 
@@ -223,3 +227,89 @@ def test_camera_config_checks() -> None:
     with pytest.raises(ValueError, match="slop"):
         CameraConfig(skeleton="tf", slop=2.0)
     assert CameraConfig(skeleton="tf").pose_model is None
+
+
+# -- organised point clouds ------------------------------------------------------------------------------
+
+
+def _cloud_points(depth_mm: np.ndarray, k: Intrinsics) -> np.ndarray:
+    z = np.where(depth_mm > 0, depth_mm / 1000.0, np.nan)
+    v, u = np.indices(z.shape, dtype=np.float64)
+    return np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=2)
+
+
+def _rosbags_cloud(cdr: bytes) -> bytes:
+    """The same cloud serialised by rosbags from its deserialised fields."""
+    msg = STORE.deserialize_cdr(cdr, "sensor_msgs/msg/PointCloud2")
+    return bytes(STORE.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2"))
+
+
+def test_an_organised_cloud_gives_the_depth_colour_and_intrinsics_it_implies() -> None:
+    depth = DEPTH_MM.copy()
+    depth[1, 2] = 0  # no depth there: NaN in the cloud
+    ours = encode_point_cloud(STAMP, FRAME, _cloud_points(depth, K), RGB)
+    assert ours == _rosbags_cloud(ours)
+    msg = STORE.deserialize_cdr(ours, "sensor_msgs/msg/PointCloud2")
+    assert [(f.name, f.offset, f.datatype, f.count) for f in msg.fields] == [
+        ("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 8, 7, 1), ("rgb", 12, 7, 1),
+    ]  # fmt: skip
+    cloud = decode_point_cloud(ours)
+    assert (cloud.height, cloud.width, cloud.point_step, cloud.row_step) == (6, 8, 16, 128)
+    frame, k, colored = frame_from_cloud(cloud, t0_ns=STAMP)
+    assert colored and frame.time == 0.0 and frame.name == str(STAMP)
+    np.testing.assert_array_equal(frame.color, RGB)
+    np.testing.assert_allclose(frame.depth, depth / 1000.0, atol=1e-6)
+    assert frame.depth[1, 2] == 0.0
+    for a, b in ((k.fx, K.fx), (k.fy, K.fy), (k.cx, K.cx), (k.cy, K.cy)):
+        assert a == pytest.approx(b, rel=1e-4)
+    assert same_camera(K, k) and not same_camera(K, Intrinsics(K.fx * 1.01, K.fy, K.cx, K.cy, 8, 6))
+
+
+def test_a_cloud_without_colour_is_grey() -> None:
+    frame, _, colored = frame_from_cloud(
+        decode_point_cloud(encode_point_cloud(STAMP, FRAME, _cloud_points(DEPTH_MM, K)))
+    )
+    assert not colored and np.all(frame.color == 128)
+
+
+def _with(cdr: bytes, **changes: Any) -> Any:
+    cloud = decode_point_cloud(cdr)
+    fields = {name: getattr(cloud, name) for name in cloud.__slots__}  # type: ignore[attr-defined]
+    fields.update(changes)
+    return type(cloud)(**fields)
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"height": 1, "width": 48}, "unorganised"),
+        ({"frame_id": ""}, "no frame_id"),
+        ({"fields": (("x", 0, 7, 1), ("y", 4, 7, 1))}, "fields x, y and z"),
+        ({"fields": (("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 8, 8, 1))}, "'z' has datatype 8"),
+        ({"fields": (("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 14, 7, 1))}, "does not fit a point of 16"),
+        ({"row_step": 100}, "do not fit 8 points a row"),
+        ({"point_step": 0}, "do not fit"),
+        ({"height": 60}, "shorter than height x row_step"),
+        ({"width": 200_000}, "not an image's size"),
+    ],
+)
+def test_bad_clouds_are_one_clear_error(changes: dict[str, Any], match: str) -> None:
+    cdr = encode_point_cloud(STAMP, FRAME, _cloud_points(DEPTH_MM, K), RGB)
+    with pytest.raises(CameraError, match=match):
+        frame_from_cloud(_with(cdr, **changes))
+
+
+def test_a_cloud_that_is_not_a_projection_is_refused() -> None:
+    pts = _cloud_points(DEPTH_MM, K)
+    # The same points in a body frame (x forward, y left, z up), as a driver's non-optical cloud.
+    body = np.stack([pts[:, :, 2], -pts[:, :, 0], -pts[:, :, 1]], axis=2)
+    with pytest.raises(CameraError, match="not a pinhole projection"):
+        frame_from_cloud(decode_point_cloud(encode_point_cloud(STAMP, FRAME, body)))
+    shuffled = RNG.permutation(pts.reshape(-1, 3)).reshape(pts.shape)  # unorganised points in a grid
+    with pytest.raises(CameraError, match="not a pinhole projection"):
+        frame_from_cloud(decode_point_cloud(encode_point_cloud(STAMP, FRAME, shuffled)))
+    empty = np.full(pts.shape, np.nan)
+    with pytest.raises(CameraError, match="too few"):
+        frame_from_cloud(decode_point_cloud(encode_point_cloud(STAMP, FRAME, empty)))
+    with pytest.raises(CdrError):
+        decode_point_cloud(encode_point_cloud(STAMP, FRAME, pts)[:200])

@@ -175,3 +175,51 @@ def test_no_camera_message_stops_the_node(domain: int, frame: Any) -> None:
                    "shorter than height x step", "shorter than a row", "more than 67108864"):  # fmt: skip
         assert needle in text, needle
     assert warnings and all(len(w) <= 400 and "\n" not in w for w in warnings)
+
+
+def test_an_organised_cloud_gives_the_objects_the_images_give(domain: int, frame: Any) -> None:
+    found = {}
+    for kind in ("images", "cloud"):
+        cloud = "/camera/depth/color/points" if kind == "cloud" else None
+        node = PointingNode(
+            load_model("NI-Head-Hand"),
+            config=NodeConfig(domain=domain, tracker="deixis"),
+            camera=CameraConfig(skeleton="tf", sensor="kinect", cloud_topic=cloud),
+        )
+        with node, CameraPublisher(domain, frame_id=OPTICAL, cloud_topic=cloud) as camera:
+            assert camera.wait_for_subscribers(15.0)
+            _until(node, lambda node=node: node.camera_ready)
+            camera.publish(time.time_ns(), frame.color, frame.depth, KINECT_V1)
+            _until(node, lambda node=node: node.stats["objects_updates"] == 1)
+            cands = node.candidates
+            assert cands is not None and node.session.candidates_frame == OPTICAL
+            found[kind] = {i: cands.object_points(n).mean(axis=0) for n, i in enumerate(cands.ids)}
+            assert node.stats["bad_messages"] == 0
+    assert found["images"].keys() == found["cloud"].keys() and len(found["cloud"]) == 2
+    for i, centroid in found["images"].items():
+        np.testing.assert_allclose(found["cloud"][i], centroid, atol=2e-3)
+
+
+def test_a_bad_cloud_is_rejected_and_counted(domain: int, frame: Any) -> None:
+    from deixis.ros.camera import encode_point_cloud
+
+    topic = "/camera/depth/color/points"
+    node = PointingNode(
+        load_model("NI-Head-Hand"),
+        config=NodeConfig(domain=domain, tracker="deixis"),
+        camera=CameraConfig(skeleton="tf", sensor="kinect", cloud_topic=topic),
+    )
+    flat = np.zeros((4, 5, 3))  # z = 0 everywhere: no point has a depth
+    with node, CameraPublisher(domain, frame_id=OPTICAL, cloud_topic=topic) as camera:
+        assert camera.wait_for_subscribers(15.0)
+        _until(node, lambda: node.camera_ready)
+        camera.write("cloud", encode_point_cloud(time.time_ns(), OPTICAL, flat))
+        _until(node, lambda: sum(node.rejected.get("camera", {}).values()) == 1)  # one at a time: keep-latest
+        camera.write(
+            "cloud", encode_point_cloud(time.time_ns(), OPTICAL, flat).replace(b"z\x00", b"w\x00", 1)
+        )
+        _until(node, lambda: sum(node.rejected.get("camera", {}).values()) == 2)
+        camera.publish(time.time_ns(), frame.color, frame.depth, KINECT_V1)
+        _until(node, lambda: node.stats["objects_updates"] == 1)
+    assert node.rejected["camera"] == {"invalid": 2} and node.stats["camera_frames"] == 1
+    assert any("too few" in e for e in node.errors) and any("fields x, y and z" in e for e in node.errors)

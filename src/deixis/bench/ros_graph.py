@@ -600,12 +600,14 @@ def run_camera_graph(
     trigger: Literal["fired", "final"] = "fired",
     limit: float = 120.0,
     domain: int | None = None,
+    cloud: bool = False,
 ) -> CameraRun:
     """The camera path across processes (module docstring) on the RGB-D frames of ``folder``.
 
     ``fps`` and ``hold_time`` are ``deixis run``'s options (the real sequence has no timestamps: its
     page assumes 5 frames a second and a 0.3 s hold); ``max_frames`` plays only the first frames.
-    ``domain`` as for :func:`run_graph`.
+    ``domain`` as for :func:`run_graph`. ``cloud``: the player publishes each frame as one organised
+    ``PointCloud2`` and the node reads that (``--cloud-topic``) instead of the images.
     """
     from deixis.ros.bag import OUTPUT_TOPICS, RawListener
     from deixis.ros.messages import PointingResult, String, ns_from_time
@@ -614,12 +616,14 @@ def run_camera_graph(
         with tempfile.TemporaryDirectory(prefix="deixis-ros-camera-") as tmp:
             return run_camera_graph(
                 folder, pose_model, Path(tmp), fps=fps, hold_time=hold_time, max_frames=max_frames,
-                trigger=trigger, limit=limit, domain=domain,
+                trigger=trigger, limit=limit, domain=domain, cloud=cloud,
             )  # fmt: skip
     t_start = time.monotonic()
     run = CameraRun(fps=fps)
     folder, pose_model = Path(folder).resolve(), Path(pose_model).resolve()
     common = ["--fps", str(fps)] + ([] if max_frames is None else ["--max-frames", str(max_frames)])
+    clouds = ["--cloud-topic", "/camera/depth/color/points"] if cloud else []
+    reliable = ["--camera-reliable"] if cloud else []
     ref = ["run", str(folder), "--pose-model", str(pose_model), "--hold-time", str(hold_time), "--json"]
     if _deixis([*ref, *common], work, "reference").wait(limit * 4) != 0:
         raise RuntimeError(f"deixis run failed: {(work / 'reference.err').read_text()}")
@@ -635,7 +639,7 @@ def run_camera_graph(
     try:
         listener = RawListener(domain, OUTPUT_TOPICS)
         node = ["ros", "run", "--camera", "--pose-model", str(pose_model), "--hold-time", str(hold_time), *d]
-        node += ["--trigger", trigger, "--json", "--stats", "stats.json"]
+        node += ["--trigger", trigger, "--json", "--stats", "stats.json", *clouds, *reliable]
         procs["node"] = _deixis(node, work, "node")
         _wait_for(
             lambda: b"camera ready" in (work / "node.err").read_bytes(), limit * 2, "node", [procs["node"]]
@@ -643,7 +647,7 @@ def run_camera_graph(
         run.warmup = (work / "node.err").read_text().strip().splitlines()[-1]
         receiver = _Receiver(listener)
         receiver.start()
-        play = ["ros", "play-rgbd", str(folder), *d, *common, "--json", "--wait", "30"]
+        play = ["ros", "play-rgbd", str(folder), *d, *common, "--json", "--wait", "30", *clouds]
         procs["play"] = _deixis(play, work, "play")
         n_frames = max_frames if max_frames is not None else len(list((folder / "color").glob("*.png")))
         procs["play"].wait(limit + n_frames / fps)
@@ -814,7 +818,7 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a comman
 
     ``--frame-costs`` prints :func:`frame_cost` for 1, 4 and 16 people instead; ``--camera FOLDER MODEL``
     runs :func:`run_camera_graph` on a folder of RGB-D frames with a pose model, ``--repeat N`` times,
-    at ``--fps F`` (default 5).
+    at ``--fps F`` (default 5), as organised point clouds with ``--cloud``.
     """
     args = sys.argv[1:] if argv is None else argv
     if "--camera" in args:
@@ -822,14 +826,16 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - a comman
         folder, model = Path(args[i + 1]), Path(args[i + 2])
         repeat = int(args[args.index("--repeat") + 1]) if "--repeat" in args else 1
         fps = float(args[args.index("--fps") + 1]) if "--fps" in args else 5.0
+        cloud = "--cloud" in args
         camera_runs = []
         sys.stdout.write(CAMERA_HEADER + "\n")
         for _ in range(repeat):
-            cr = run_camera_graph(folder, model, fps=fps)
+            cr = run_camera_graph(folder, model, fps=fps, cloud=cloud)
             camera_runs.append(cr)
             st = cr.node_stats.get("stats", {})
             sys.stdout.write(
-                f"| {cr.frames} at {cr.fps:g} Hz | {cr.expected} | {cr.delivered} | {cr.lost} | "
+                f"| {cr.frames} at {cr.fps:g} Hz{' (clouds)' if cloud else ''} | {cr.expected} | "
+                f"{cr.delivered} | {cr.lost} | "
                 f"{len(cr.different)} | {cr.p50_ms:.1f} | {cr.p99_ms:.1f} | {cr.dropped} | "
                 f"{st.get('camera_frames', 0)} | {cr.max_distance_difference:.2g} | "
                 f"{cr.messages_checked - len(cr.cdr_mismatches)}/{cr.messages_checked} |\n"

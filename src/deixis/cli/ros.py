@@ -132,6 +132,8 @@ def _run_parameters() -> dict[str, Any]:
         "color_topic": ("color_topic", Param("str", dds_topic)),
         "depth_topic": ("depth_topic", Param("str", dds_topic)),
         "camera_info_topic": ("camera_info_topic", Param("str", dds_topic)),
+        "cloud_topic": ("cloud_topic", Param("str", dds_topic)),
+        "camera_reliable": ("camera_reliable", Param("bool")),
         "slop": ("slop", Param("float", lambda v: CameraConfig(slop=v, skeleton="tf"))),
         "skeleton": ("skeleton", Param("str", one_of("camera", "tf"))),
         "pose_model": ("pose_model", Param("path")),
@@ -154,8 +156,13 @@ def _camera_config(opts: dict[str, Any], config: Any) -> Any:
     from deixis.errors import InputError
     from deixis.pose.mediapipe import default_model_path, missing_model_message
 
-    topics = {k: opts[k] for k in ("color_topic", "depth_topic", "camera_info_topic") if opts[k] is not None}
+    names = ("color_topic", "depth_topic", "camera_info_topic", "cloud_topic")
+    topics = {k: opts[k] for k in names if opts[k] is not None}
+    if opts["cloud_topic"] is not None and len(topics) > 1:
+        raise InputError("--cloud-topic replaces the image topics: give one or the other")
     if not (opts["camera"] or topics):
+        if opts["camera_reliable"]:
+            raise InputError("--camera-reliable is for the camera: add --camera")
         for name in ("skeleton", "pose_model", "sensor"):
             if opts[name] is not None:
                 raise InputError(f"--{name.replace('_', '-')} is for the camera: add --camera")
@@ -172,6 +179,7 @@ def _camera_config(opts: dict[str, Any], config: Any) -> Any:
     return config(
         **{renamed.get(k, k): v for k, v in topics.items()},
         slop=opts["slop"],
+        reliable=opts["camera_reliable"],
         skeleton=skeleton,
         pose_model=None if path is None else str(path),
         sensor=opts["sensor"],
@@ -352,6 +360,22 @@ def register(app: typer.Typer) -> None:
                 "--camera-info-topic", help="The colour camera's CameraInfo topic (implies --camera)."
             ),
         ] = None,
+        cloud_topic: Annotated[
+            str | None,
+            typer.Option(
+                "--cloud-topic",
+                help="Read an organised PointCloud2 (x, y, z, optional rgb; optical frame) there instead of "
+                "the image topics (implies --camera).",
+            ),
+        ] = None,
+        camera_reliable: Annotated[
+            bool,
+            typer.Option(
+                "--camera-reliable",
+                help="Read the camera reliably (its driver's QoS must be reliable), not best effort: for "
+                "point clouds between processes.",
+            ),
+        ] = False,
         slop: Annotated[
             float, typer.Option(help="Seconds a colour and a depth stamp may differ to be paired.")
         ] = 0.02,
@@ -479,10 +503,13 @@ def register(app: typer.Typer) -> None:
                 mode = f"on request (T = {window:g} s)" if opts["on_request"] else "always listening"
                 frame = opts["target_frame"] or "the skeleton's frame"
                 if camera_cfg is not None:
+                    inputs = (
+                        camera_cfg.cloud_topic
+                        or f"{camera_cfg.color_topic} + {camera_cfg.depth_topic} + {camera_cfg.info_topic}"
+                    )
                     err.print(
                         escape(
-                            f"camera: {camera_cfg.color_topic} + {camera_cfg.depth_topic} + "
-                            f"{camera_cfg.info_topic} (slop {camera_cfg.slop:g} s); the person from "
+                            f"camera: {inputs} (slop {camera_cfg.slop:g} s); the person from "
                             f"{'MediaPipe on the colour image' if camera_cfg.skeleton == 'camera' else 'TF'}"
                         ),
                         soft_wrap=True,
@@ -670,6 +697,13 @@ def register(app: typer.Typer) -> None:
         frame_id: Annotated[
             str, typer.Option("--frame-id", help="The images' frame (an optical frame, REP 103).")
         ] = "camera_color_optical_frame",
+        cloud_topic: Annotated[
+            str | None,
+            typer.Option(
+                "--cloud-topic",
+                help="Publish each frame as an organised PointCloud2 (x, y, z, rgb) there instead of images.",
+            ),
+        ] = None,
         wait: Annotated[
             float, typer.Option(help="Seconds to wait for a subscriber before playing (0: do not wait).")
         ] = 2.0,
@@ -725,11 +759,14 @@ def register(app: typer.Typer) -> None:
             depth_topic=depth_topic,
             info_topic=camera_info_topic,
             frame_id=frame_id,
+            cloud_topic=cloud_topic,
         ) as pub:
             if wait > 0 and not pub.wait_for_subscribers(wait):
-                err.print(f"[yellow]warning:[/yellow] nobody subscribes to {color_topic} on domain {domain}")
+                first = cloud_topic or color_topic
+                err.print(f"[yellow]warning:[/yellow] nobody subscribes to {first} on domain {domain}")
             n = play_rgbd(src, pub, speed=speed, on_frame=on_frame if json_out else None, lead=lead)
-        err.print(f"{source}: {n} frames on {color_topic}, {depth_topic}, {camera_info_topic}", markup=False)
+        on = cloud_topic or f"{color_topic}, {depth_topic}, {camera_info_topic}"
+        err.print(f"{source}: {n} frames on {on}", markup=False)
 
     @ros_app.command("record")
     def record_cmd(

@@ -76,13 +76,18 @@ __all__ = [
     "CameraInfoMessage",
     "CameraResult",
     "CameraWorker",
+    "CloudMessage",
     "ImageMessage",
     "decode_camera_info",
     "decode_image",
+    "decode_point_cloud",
     "encode_camera_info",
     "encode_image",
+    "encode_point_cloud",
+    "frame_from_cloud",
     "frame_from_pair",
     "intrinsics_from_info",
+    "same_camera",
 ]
 
 #: Colour image encodings the node takes.
@@ -338,6 +343,197 @@ def frame_from_pair(
     return RGBDFrame((color.stamp_ns - t0_ns) * 1e-9, rgb, d, str(color.stamp_ns))
 
 
+# -- organised point clouds ----------------------------------------------------------------------------
+
+#: ``sensor_msgs/PointField`` datatypes the cloud's fields may have: ``FLOAT32`` (7) for x, y, z and a
+#: packed ``rgb``/``rgba``, ``UINT32`` (6) for a packed ``rgb``/``rgba``.
+_FLOAT32, _UINT32 = 7, 6
+
+
+@dataclass(frozen=True, slots=True)
+class CloudMessage:
+    """A decoded ``sensor_msgs/msg/PointCloud2``: ``fields`` are ``(name, offset, datatype, count)``."""
+
+    stamp_ns: int
+    frame_id: str
+    height: int
+    width: int
+    fields: tuple[tuple[str, int, int, int], ...]
+    is_bigendian: bool
+    point_step: int
+    row_step: int
+    data: memoryview = field(repr=False)
+    is_dense: bool = False
+
+
+def decode_point_cloud(cdr: bytes | memoryview) -> CloudMessage:
+    """A ``sensor_msgs/msg/PointCloud2`` from its CDR; :class:`~deixis.ros.cdr.CdrError` if it is not one."""
+    r = _Reader(cdr)
+    stamp = r.stamp()
+    frame = r.string()
+    height, width = r.u32(), r.u32()
+    n = r.u32()
+    if n > (len(r.data) - r.pos) // 13:  # a field is at least 4 + 1 (name) + 4 + 1 + 4 - alignment
+        raise CdrError(f"{n} point fields announced in {len(r.data)} bytes")
+    fields = []
+    for _ in range(n):
+        name = r.string()
+        offset = r.u32()
+        datatype = r.u8()
+        count = r.u32()
+        fields.append((name, offset, datatype, count))
+    big = r.u8()
+    point_step, row_step = r.u32(), r.u32()
+    data = r.octets()
+    dense = r.u8()
+    return CloudMessage(
+        stamp, frame, height, width, tuple(fields), bool(big), point_step, row_step, data, bool(dense)
+    )
+
+
+def encode_point_cloud(
+    stamp_ns: int, frame_id: str, xyz: NDArray[Any], rgb: NDArray[np.uint8] | None = None
+) -> bytes:
+    """An organised ``PointCloud2`` (``xyz`` ``(h, w, 3)`` metres; ``rgb`` ``(h, w, 3)`` packed as PCL does).
+
+    Fields ``x``, ``y``, ``z`` (``FLOAT32``) and, with ``rgb``, ``rgb`` (``FLOAT32`` holding the bytes
+    ``b, g, r, 0``), 16 bytes a point, little endian, rows packed.
+    """
+    pts = np.asarray(xyz, dtype="<f4")
+    if pts.ndim != 3 or pts.shape[2] != 3 or pts.size == 0:
+        raise InputError(f"expected points of shape (h, w, 3), got {pts.shape}")
+    h, w = pts.shape[:2]
+    packed = np.zeros((h, w, 4), dtype="<f4")
+    packed[:, :, :3] = pts
+    if rgb is not None:
+        col = np.asarray(rgb, dtype=np.uint8)
+        if col.shape != (h, w, 3):
+            raise InputError(f"expected colours of shape {(h, w, 3)}, got {col.shape}")
+        word = (col[:, :, 0].astype("<u4") << 16) | (col[:, :, 1].astype("<u4") << 8) | col[:, :, 2]
+        packed[:, :, 3] = word.view("<f4")
+    names = ["x", "y", "z"] + (["rgb"] if rgb is not None else [])
+    wr = _Writer()
+    wr.header(stamp_ns, frame_id)
+    wr.pack("II", h, w)
+    wr.pack("I", len(names))
+    for i, name in enumerate(names):
+        wr.string(name)
+        wr.pack("I", 4 * i)
+        wr.pack("B", _FLOAT32)
+        wr.pack("I", 1)
+    wr.pack("B", 0)
+    wr.pack("II", 16, 16 * w)
+    wr.pack("I", packed.nbytes)
+    wr.out.extend(packed.tobytes())
+    wr.pack("B", 0)
+    return bytes(wr.out)
+
+
+def _cloud_field(cloud: CloudMessage, names: tuple[str, ...], types: tuple[int, ...]) -> int | None:
+    """The byte offset of the first field named one of ``names``; checked to fit a point."""
+    for name, offset, datatype, count in cloud.fields:
+        if name in names:
+            if datatype not in types or count != 1:
+                raise CameraError(
+                    f"point cloud: field {name!r} has datatype {datatype} x {count}, expected "
+                    f"{' or '.join(('FLOAT32', 'UINT32')[: len(types)])} x 1"
+                )
+            if offset + 4 > cloud.point_step:
+                raise CameraError(
+                    f"point cloud: field {name!r} at byte {offset} does not fit a point of {cloud.point_step}"
+                )
+            return int(offset)
+    return None
+
+
+def frame_from_cloud(cloud: CloudMessage, *, t0_ns: int = 0) -> tuple[RGBDFrame, Intrinsics, bool]:
+    """The depth image, the colour (grey without ``rgb``) and the intrinsics an organised cloud implies.
+
+    The cloud must be organised (``height > 1``: one point per pixel, as ``depth_image_proc`` and
+    RGB-D drivers publish it) and in an optical frame (z forward): the depth is ``z`` (NaN and
+    non-positive: no depth), and the pinhole intrinsics are fitted to the points, ``u = fx x / z + cx``
+    and ``v = fy y / z + cy`` over every valid pixel by least squares. A cloud they do not fit within a
+    pixel (not a projection: an unorganised cloud, another frame than the optical one) is refused, as
+    are fields, sizes and data that do not fit. Returns the frame (named by the stamp, timed from
+    ``t0_ns``), the intrinsics and whether the cloud had colour.
+    """
+    h, w, step, row = cloud.height, cloud.width, cloud.point_step, cloud.row_step
+    if not cloud.frame_id.strip("/"):
+        raise CameraError("point cloud: no frame_id (the camera's optical frame)")
+    if h == 1 and w > 0:
+        raise CameraError(
+            f"point cloud: unorganised (height 1, {w} points); an organised one (a point a pixel) is needed"
+        )
+    if not (0 < h <= MAX_IMAGE_SIZE and 0 < w <= MAX_IMAGE_SIZE) or w * h > MAX_PIXELS:
+        raise CameraError(f"point cloud: {w}x{h} points is not an image's size")
+    if not (0 < step <= 1024 and row >= w * step):
+        raise CameraError(f"point cloud: point_step {step} and row_step {row} do not fit {w} points a row")
+    if len(cloud.data) < h * row:
+        raise CameraError(
+            f"point cloud: data of {len(cloud.data)} bytes is shorter than height x row_step = {h * row}"
+        )
+    offsets = [_cloud_field(cloud, (axis,), (_FLOAT32,)) for axis in ("x", "y", "z")]
+    if any(o is None for o in offsets):
+        have = ", ".join(f[0] for f in cloud.fields) or "none"
+        raise CameraError(f"point cloud: fields x, y and z (FLOAT32) are needed, it has {have}")
+    color_at = _cloud_field(cloud, ("rgb", "rgba"), (_FLOAT32, _UINT32))
+    order = ">" if cloud.is_bigendian else "<"
+    buf = (
+        np.frombuffer(cloud.data, dtype=np.uint8)[: h * row]
+        .reshape(h, row)[:, : w * step]
+        .reshape(h, w, step)
+    )
+
+    def column(offset: int, kind: str) -> NDArray[Any]:
+        return np.ascontiguousarray(buf[:, :, offset : offset + 4]).view(order + kind)[:, :, 0]
+
+    x, y, z = (column(int(o), "f4").astype(np.float64) for o in offsets)  # type: ignore[arg-type]
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(x) & np.isfinite(y) & np.isfinite(z) & (z > 0)
+    vs, us = np.nonzero(valid)
+    if len(us) < 10 or np.ptp(us) < 1 or np.ptp(vs) < 1:
+        raise CameraError(
+            f"point cloud: {len(us)} points with a depth: too few to tell the camera's intrinsics"
+        )
+    fits = []
+    every = max(1, len(us) // 20_000)  # fitted on at most some 20 000 points, checked on all
+    for pixel, ratio, what in ((us, x[valid] / z[valid], "u"), (vs, y[valid] / z[valid], "v")):
+        design = np.stack([ratio[::every], np.ones_like(ratio[::every])], axis=1)
+        (f, c), *_ = np.linalg.lstsq(design, pixel[::every].astype(np.float64), rcond=None)
+        worst = float(np.max(np.abs(f * ratio + c - pixel)))
+        if not (np.isfinite(worst) and worst <= 1.0 and f > 0):
+            raise CameraError(
+                f"point cloud: its points are not a pinhole projection of its pixels ({what} off by up to "
+                f"{worst:.3g} px; f = {f:.4g}): an organised cloud in the camera's optical frame is needed"
+            )
+        fits.append((float(f), float(c)))
+    try:
+        k = Intrinsics(fits[0][0], fits[1][0], fits[0][1], fits[1][1], w, h)
+    except InputError as err:
+        raise CameraError(f"point cloud: implied intrinsics: {err}") from None
+    depth = np.where(valid, z, 0.0).astype(np.float32)
+    if color_at is None:
+        color = np.full((h, w, 3), 128, dtype=np.uint8)
+    else:
+        word = column(color_at, "u4")
+        color = np.stack([(word >> 16) & 255, (word >> 8) & 255, word & 255], axis=2).astype(np.uint8)
+    return (
+        RGBDFrame((cloud.stamp_ns - t0_ns) * 1e-9, color, depth, str(cloud.stamp_ns)),
+        k,
+        color_at is not None,
+    )
+
+
+def same_camera(a: Intrinsics | None, b: Intrinsics) -> bool:
+    """Whether ``b`` is ``a`` up to what fitting them to two clouds changes (0.1% and 0.5 px)."""
+    if a is None or a.shape != b.shape:
+        return False
+    return bool(
+        abs(a.fx - b.fx) <= 1e-3 * a.fx and abs(a.fy - b.fy) <= 1e-3 * a.fy
+        and abs(a.cx - b.cx) <= 0.5 and abs(a.cy - b.cy) <= 0.5
+    )  # fmt: skip
+
+
 # -- synchronisation ------------------------------------------------------------------------------------
 
 Kind = Literal["color", "depth"]
@@ -414,12 +610,18 @@ class CameraConfig:
     the ``.task`` file), ``"tf"`` takes the skeletons from TF and the camera gives the objects only.
     ``sensor``: the segmentation preset (:data:`deixis.perception.segment.PRESETS`), None to infer it
     from the intrinsics as ``deixis run`` does. ``slop``: seconds a colour and a depth stamp may
-    differ in a pair.
+    differ in a pair. ``cloud_topic``: read an organised ``PointCloud2`` there instead of the three
+    image topics (:func:`frame_from_cloud`). ``reliable``: read reliably (the driver's writer must be
+    reliable too, as ROS 2's default QoS is) rather than best effort (ROS 2's sensor data QoS, which
+    matches either writer but loses a sample when one of its fragments is lost: megabytes of a point
+    cloud between processes).
     """
 
     color_topic: str = "/camera/color/image_raw"
     depth_topic: str = "/camera/aligned_depth_to_color/image_raw"
     info_topic: str = "/camera/color/camera_info"
+    cloud_topic: str | None = None
+    reliable: bool = False
     slop: float = 0.02
     skeleton: Literal["camera", "tf"] = "camera"
     pose_model: str | None = None
@@ -450,6 +652,7 @@ class CameraResult:
     error: str | None = None
     seconds: float = 0.0
     notes: tuple[str, ...] = ()
+    rejected: bool = False  # the error is the input's (a cloud that does not fit), not the pipeline's
 
 
 class CameraWorker:
@@ -485,7 +688,9 @@ class CameraWorker:
         self._make = make_pipeline if make_pipeline is not None else self._default_pipeline
         self._wake = wake
         self._lock = threading.Condition()
-        self._waiting: tuple[RGBDFrame, Intrinsics, str] | None = None
+        self._waiting: tuple[RGBDFrame | CloudMessage, Intrinsics | None, str] | None = None
+        #: Where cloud frames' times count from (the first cloud's stamp).
+        self._t0_ns: int | None = None
         self._prepare: Intrinsics | None = None
         self._notes: tuple[str, ...] = ()
         self._busy = False
@@ -529,8 +734,13 @@ class CameraWorker:
         with self._lock:
             return self._busy or self._waiting is not None
 
-    def submit(self, frame: RGBDFrame, intrinsics: Intrinsics, frame_id: str) -> None:
-        """Hand over one frame; a frame still waiting is replaced (and counted in :attr:`dropped`)."""
+    def submit(self, frame: RGBDFrame | CloudMessage, intrinsics: Intrinsics | None, frame_id: str) -> None:
+        """Hand over one frame; a frame still waiting is replaced (and counted in :attr:`dropped`).
+
+        A :class:`CloudMessage` is turned into its frame and intrinsics in the thread
+        (:func:`frame_from_cloud`: some 0.1 s for 640 x 480 points), the intrinsics kept while
+        :func:`same_camera` says they are the camera's; ``intrinsics`` is then ignored.
+        """
         with self._lock:
             if self._waiting is not None:
                 self.dropped += 1
@@ -602,17 +812,17 @@ class CameraWorker:
                         self._lock.wait()
                     if self._stop:
                         return
+                    prepare: Intrinsics | None = None
                     if self._waiting is None:
-                        assert self._prepare is not None
-                        intrinsics, self._prepare = self._prepare, None
-                        self._busy = True
+                        prepare, self._prepare = self._prepare, None
                         frame = None
                     else:
                         frame, intrinsics, frame_id = self._waiting
                         self._waiting = None
-                        self._busy = True
+                    self._busy = True
                 if frame is None:
-                    notes = self._pipeline_for(intrinsics)
+                    assert prepare is not None
+                    notes = self._pipeline_for(prepare)
                     with self._lock:
                         self._busy = False
                         self._notes += notes
@@ -645,8 +855,25 @@ class CameraWorker:
         self._intrinsics = intrinsics
         return notes
 
-    def _process(self, frame: RGBDFrame, intrinsics: Intrinsics, frame_id: str) -> CameraResult:
+    def _process(
+        self, frame: RGBDFrame | CloudMessage, intrinsics: Intrinsics | None, frame_id: str
+    ) -> CameraResult:
         t0 = time.perf_counter()
+        if isinstance(frame, CloudMessage):
+            cloud = frame
+            if self._t0_ns is None:
+                self._t0_ns = cloud.stamp_ns
+            try:
+                frame, fitted, colored = frame_from_cloud(cloud, t0_ns=self._t0_ns)
+                if not colored and self.config.skeleton == "camera":
+                    raise CameraError(
+                        "point cloud without rgb: no colour image to find the person in "
+                        "(publish one with rgb, or take the skeletons from TF: --skeleton tf)"
+                    )
+            except CameraError as err:
+                return CameraResult(cloud.stamp_ns, frame_id, None, str(err), rejected=True)
+            intrinsics = self._intrinsics if same_camera(self._intrinsics, fitted) else fitted
+        assert intrinsics is not None
         stamp = int(frame.name)
         with self._lock:
             earlier, self._notes = self._notes, ()

@@ -320,14 +320,18 @@ class PointingNode:
         if camera is not None:
             from deixis.ros.camera import ApproximateSync, CameraWorker
 
-            for kind, topic, idl in (
+            inputs: tuple[tuple[str, str, Any], ...] = (
                 ("info", camera.info_topic, msgs.CameraInfo),
                 ("color", camera.color_topic, msgs.Image),
                 ("depth", camera.depth_topic, msgs.Image),
-            ):
+            )
+            if camera.cloud_topic is not None:
+                inputs = (("cloud", camera.cloud_topic, msgs.PointCloud2),)
+            for kind, topic, idl in inputs:
                 name = msgs.dds_topic(topic)
-                qos = ros_qos(CAMERA_DEPTH, best_effort=True, user_data=user_data(idl))
-                t = m.topic.Topic(p, name, idl, qos=ros_qos(CAMERA_DEPTH, best_effort=True))
+                effort = not camera.reliable
+                qos = ros_qos(CAMERA_DEPTH, best_effort=effort, user_data=user_data(idl))
+                t = m.topic.Topic(p, name, idl, qos=ros_qos(CAMERA_DEPTH, best_effort=effort))
                 self._camera_readers.append((kind, m.sub.DataReader(p, t, qos=qos)))
             self._sync = ApproximateSync(camera.slop)
             self.camera_stats = dict.fromkeys(_CAMERA_STATS, 0)
@@ -548,6 +552,9 @@ class PointingNode:
             intrinsics_from_info,
         )
 
+        if self.camera is not None and self.camera.cloud_topic is not None:
+            return self._take_clouds()
+
         n = 0
         for kind, reader in self._camera_readers:
             for cdr, _ in take_raw(reader, CAMERA_DEPTH):
@@ -574,6 +581,25 @@ class PointingNode:
                     continue
                 _, color, depth = pair
                 self._submit(color, depth, frame_from_pair)
+        return n
+
+    def _take_clouds(self) -> int:
+        """Take every point cloud waiting, decoded (not checked yet: the worker turns it into a frame)."""
+        from deixis.ros.camera import decode_point_cloud
+
+        n = 0
+        for _, reader in self._camera_readers:
+            for cdr, _ in take_raw(reader, CAMERA_DEPTH):
+                n += 1
+                self.camera_stats["camera_images"] += 1
+                try:
+                    cloud = decode_point_cloud(cdr)
+                except CdrError as err:
+                    self._emit(self.session.handle(UndecodableReceived("camera", f"cloud: {err}")))
+                    continue
+                assert self._worker is not None
+                self.camera_stats["camera_pairs"] += 1
+                self._worker.submit(cloud, None, cloud.frame_id.strip("/"))
         return n
 
     def _submit(self, color: ImageMessage, depth: ImageMessage, make: Any) -> None:
@@ -612,13 +638,15 @@ class PointingNode:
         return published
 
     def _camera_result(self, result: CameraResult) -> list[dict[str, Any]]:
-        self.camera_stats["camera_frames"] += 1
-        self.camera_stats["camera_ms"] = round(1000 * result.seconds)
         published: list[dict[str, Any]] = []
         for note in result.notes:
             if self._on_publish is not None:
                 self._on_publish("error", note)
         seen = result.perception
+        if seen is None and result.rejected:  # a cloud that does not fit, found out in the worker
+            return self._camera_reject("invalid", str(result.error))
+        self.camera_stats["camera_frames"] += 1
+        self.camera_stats["camera_ms"] = round(1000 * result.seconds)
         if seen is None:
             self.camera_stats["camera_errors"] += 1
             return self._camera_reject("invalid", f"frame at {result.stamp_ns} ns: {result.error}")

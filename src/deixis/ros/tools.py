@@ -359,8 +359,9 @@ class CameraPublisher:
         depth_topic: str = "/camera/aligned_depth_to_color/image_raw",
         info_topic: str = "/camera/color/camera_info",
         frame_id: str = "camera_color_optical_frame",
+        cloud_topic: str | None = None,
     ) -> None:
-        from deixis.ros.messages import CameraInfo, Image, dds_topic
+        from deixis.ros.messages import CameraInfo, Image, PointCloud2, dds_topic
         from deixis.ros.typehash import user_data
 
         if not frame_id.strip("/"):
@@ -369,25 +370,46 @@ class CameraPublisher:
         self.frame_id = frame_id
         self._participant = participant(domain, enclave="/")
         self._writers: dict[str, Any] = {}
-        for role, topic, idl in (
+        roles: tuple[tuple[str, str, Any], ...] = (
             ("color", color_topic, Image),
             ("depth", depth_topic, Image),
             ("info", info_topic, CameraInfo),
-        ):
+        )
+        if cloud_topic is not None:
+            roles = (("cloud", cloud_topic, PointCloud2),)
+        self.cloud = cloud_topic is not None
+        for role, topic, idl in roles:
             qos = ros_qos(5, user_data=user_data(idl))
             t = m.topic.Topic(self._participant, dds_topic(topic), idl, qos=ros_qos(5))
             self._writers[role] = m.pub.DataWriter(self._participant, t, qos=qos)
 
     def wait_for_subscribers(self, timeout: float = 1.0) -> bool:
-        """Block until a reader of the colour topic matched (or ``timeout`` s); True if so."""
-        w = self._writers["color"]
+        """Block until a reader of the colour (or cloud) topic matched (or ``timeout`` s); True if so."""
+        w = self._writers["cloud" if self.cloud else "color"]
         return wait_matched(
             w, lambda: int(w.get_publication_matched_status().current_count), self._participant, timeout
         )
 
     def publish(self, stamp_ns: int, color: Any, depth: Any, intrinsics: Any) -> None:
-        """Publish one frame: camera info, colour, then depth, all stamped ``stamp_ns``."""
-        from deixis.ros.camera import encode_camera_info, encode_image
+        """Publish one frame: camera info, colour, then depth, all stamped ``stamp_ns``.
+
+        With a ``cloud_topic``: one organised ``PointCloud2`` instead, the depth's points (NaN where
+        there is no depth) with the colour packed in ``rgb``.
+        """
+        from deixis.ros.camera import encode_camera_info, encode_image, encode_point_cloud
+
+        if self.cloud:
+            z = np.asarray(depth, dtype=np.float64)
+            if np.asarray(depth).dtype == np.uint16:
+                z = z / 1000.0
+            z = np.where(z > 0, z, np.nan)
+            v, u = np.indices(z.shape, dtype=np.float64)
+            k = intrinsics
+            xyz = np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=2)
+            write_raw(
+                self._writers["cloud"], encode_point_cloud(stamp_ns, self.frame_id, xyz, np.asarray(color))
+            )
+            return
 
         depth_arr = np.asarray(depth)
         encoding = "16UC1" if depth_arr.dtype == np.uint16 else "32FC1"
@@ -397,10 +419,10 @@ class CameraPublisher:
         write_raw(self._writers["color"], encode_image(stamp_ns, self.frame_id, "rgb8", np.asarray(color)))
         write_raw(self._writers["depth"], encode_image(stamp_ns, self.frame_id, encoding, depth_arr))
 
-    def write(self, role: Literal["color", "depth", "info"], cdr: bytes) -> None:
+    def write(self, role: Literal["color", "depth", "info", "cloud"], cdr: bytes) -> None:
         """Write one serialised sample on ``role``'s topic as it is (recorded bytes, a foreign driver's)."""
         if role not in self._writers:
-            raise InputError(f"role must be color, depth or info, got {role!r}")
+            raise InputError(f"role must be one of {', '.join(self._writers)}, got {role!r}")
         write_raw(self._writers[role], cdr)
 
     def publish_info(self, stamp_ns: int, intrinsics: Any) -> None:
@@ -443,7 +465,7 @@ def play_rgbd(
         raise InputError(f"speed must be positive, got {speed}")
     if not (np.isfinite(lead) and lead >= 0):
         raise InputError(f"lead must be a number of seconds >= 0, got {lead}")
-    if lead > 0:
+    if lead > 0 and not publisher.cloud:
         publisher.publish_info(time.time_ns(), source.intrinsics)
         time.sleep(lead)
     start = time.time_ns() if start_ns is None else int(start_ns)
