@@ -445,3 +445,23 @@ def test_play_rgbd_publishes_a_folder_at_its_rate(
             main([*args, *bad])
         assert exc.value.code == 1
         assert message in capsys.readouterr().err
+
+
+def test_run_takes_the_camera_from_a_params_file(domain: int, tmp_path: Path) -> None:
+    params = tmp_path / "deixis.yaml"
+    params.write_text(
+        "deixis:\n  ros__parameters:\n    camera: true\n    skeleton: tf\n    slop: 0.05\n"
+        "    color_topic: /cam/rgb\n    sensor: kinect\n    camera_reliable: true\n"
+    )
+    args = ["ros", "run", "--params-file", str(params), "--domain", str(domain), "--duration", "0"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert (
+        "camera: /cam/rgb + /camera/aligned_depth_to_color/image_raw + /camera/color/camera_info"
+        in result.stderr
+    )
+    assert "(slop 0.05 s); the person from TF" in result.stderr
+    assert "camera: 0 frames processed, 0 dropped while the pipeline was busy" in result.stderr
+    params.write_text("deixis:\n  ros__parameters:\n    camera: true\n    skeleton: kinect\n")
+    bad = runner.invoke(app, args)
+    assert bad.exit_code == 1 and "skeleton: expected one of camera, tf, got 'kinect'" in str(bad.exception)

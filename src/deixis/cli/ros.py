@@ -534,6 +534,11 @@ def register(app: typer.Typer) -> None:
                     f"{s['tf_messages']} TF messages, {s['frames']} frames, {s['gestures']} gestures, "
                     f"{s['resolutions']} published"
                 )
+                if camera_cfg is not None:
+                    err.print(
+                        f"camera: {s['camera_frames']} frames processed, {s['camera_dropped']} dropped while "
+                        f"the pipeline was busy, {s['camera_unpaired']} images unpaired"
+                    )
                 if node.rejected:
                     err.print(f"{s['bad_messages']} inputs rejected ({escape(_rejections(node.rejected))})")
 
