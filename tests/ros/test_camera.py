@@ -313,3 +313,31 @@ def test_a_cloud_that_is_not_a_projection_is_refused() -> None:
         frame_from_cloud(decode_point_cloud(encode_point_cloud(STAMP, FRAME, empty)))
     with pytest.raises(CdrError):
         decode_point_cloud(encode_point_cloud(STAMP, FRAME, pts)[:200])
+
+
+@pytest.mark.parametrize("queue", [1, 6])
+def test_the_worker_keeps_the_latest_frames_and_counts_the_others(queue: int) -> None:
+    from deixis.model import load_model
+    from deixis.perception.intrinsics import KINECT_V1
+    from deixis.rgbd.sources import RGBDFrame
+    from deixis.ros.camera import CameraWorker
+    from deixis.sim.render import render, robot_camera, tabletop_scene
+
+    shot = render(tabletop_scene(0.3), robot_camera(), KINECT_V1, supersample=1, rng=0)
+    config = CameraConfig(skeleton="tf", sensor="kinect", queue=queue)
+    worker = CameraWorker(config, load_model("NI-Head-Hand"), wake=lambda: None, warmup=False)
+    try:
+        stamps = [STAMP + i * 33_000_000 for i in range(6)]
+        for s in stamps:  # faster than the pipeline: some wait
+            worker.submit(RGBDFrame(0.0, shot.color, shot.depth, str(s)), KINECT_V1, FRAME)
+        assert worker.wait_idle(60.0)
+        done = worker.results()
+    finally:
+        worker.close()
+    assert len(done) + worker.dropped == len(stamps) == worker.processed + worker.dropped
+    assert done[-1].stamp_ns == stamps[-1]  # the newest frame is never the one dropped
+    assert all(r.perception is not None and r.frame_id == FRAME for r in done)
+    if queue >= len(stamps):
+        assert worker.dropped == 0 and [r.stamp_ns for r in done] == stamps
+    else:
+        assert worker.dropped >= len(stamps) - 2  # one in the pipeline, one waiting

@@ -36,10 +36,12 @@ pytestmark = [
 
 
 def test_the_node_answers_the_real_camera_frames_as_deixis_run_does(domain: int, tmp_path: Path) -> None:
-    run = run_camera_graph(FRAMES, MODEL, tmp_path, max_frames=40, domain=domain, limit=120.0)
+    # --camera-queue 8: a replay must see every frame, so a frame that comes while the pipeline is
+    # busy (on a loaded machine) waits instead of replacing the one waiting (the live default).
+    run = run_camera_graph(FRAMES, MODEL, tmp_path, max_frames=40, domain=domain, limit=120.0, queue=8)
     assert run.frames_played == 40
     stats = run.node_stats["stats"]
-    # Every frame reached the pipeline (none dropped as busy: at 5 Hz it has 200 ms a frame).
+    # Every frame reached the pipeline.
     assert (stats["camera_pairs"], stats["camera_frames"], run.dropped) == (40, 40, 0), stats
     assert stats["camera_unpaired"] == stats["camera_errors"] == stats["bad_messages"] == 0
     # The two answers deixis run gives, at the same frames, with the same decisions and candidates.

@@ -601,13 +601,15 @@ def run_camera_graph(
     limit: float = 120.0,
     domain: int | None = None,
     cloud: bool = False,
+    queue: int = 1,
 ) -> CameraRun:
     """The camera path across processes (module docstring) on the RGB-D frames of ``folder``.
 
     ``fps`` and ``hold_time`` are ``deixis run``'s options (the real sequence has no timestamps: its
     page assumes 5 frames a second and a 0.3 s hold); ``max_frames`` plays only the first frames.
     ``domain`` as for :func:`run_graph`. ``cloud``: the player publishes each frame as one organised
-    ``PointCloud2`` and the node reads that (``--cloud-topic``) instead of the images.
+    ``PointCloud2`` and the node reads that (``--cloud-topic``) instead of the images. ``queue``: the
+    node's ``--camera-queue`` (1: the latest frame only, as live).
     """
     from deixis.ros.bag import OUTPUT_TOPICS, RawListener
     from deixis.ros.messages import PointingResult, String, ns_from_time
@@ -616,7 +618,7 @@ def run_camera_graph(
         with tempfile.TemporaryDirectory(prefix="deixis-ros-camera-") as tmp:
             return run_camera_graph(
                 folder, pose_model, Path(tmp), fps=fps, hold_time=hold_time, max_frames=max_frames,
-                trigger=trigger, limit=limit, domain=domain, cloud=cloud,
+                trigger=trigger, limit=limit, domain=domain, cloud=cloud, queue=queue,
             )  # fmt: skip
     t_start = time.monotonic()
     run = CameraRun(fps=fps)
@@ -640,6 +642,7 @@ def run_camera_graph(
         listener = RawListener(domain, OUTPUT_TOPICS)
         node = ["ros", "run", "--camera", "--pose-model", str(pose_model), "--hold-time", str(hold_time), *d]
         node += ["--trigger", trigger, "--json", "--stats", "stats.json", *clouds, *reliable]
+        node += ["--camera-queue", str(queue)]
         procs["node"] = _deixis(node, work, "node")
         _wait_for(
             lambda: b"camera ready" in (work / "node.err").read_bytes(), limit * 2, "node", [procs["node"]]

@@ -134,6 +134,7 @@ def _run_parameters() -> dict[str, Any]:
         "camera_info_topic": ("camera_info_topic", Param("str", dds_topic)),
         "cloud_topic": ("cloud_topic", Param("str", dds_topic)),
         "camera_reliable": ("camera_reliable", Param("bool")),
+        "camera_queue": ("camera_queue", Param("int", lambda v: CameraConfig(queue=v, skeleton="tf"))),
         "slop": ("slop", Param("float", lambda v: CameraConfig(slop=v, skeleton="tf"))),
         "skeleton": ("skeleton", Param("str", one_of("camera", "tf"))),
         "pose_model": ("pose_model", Param("path")),
@@ -180,6 +181,7 @@ def _camera_config(opts: dict[str, Any], config: Any) -> Any:
         **{renamed.get(k, k): v for k, v in topics.items()},
         slop=opts["slop"],
         reliable=opts["camera_reliable"],
+        queue=opts["camera_queue"],
         skeleton=skeleton,
         pose_model=None if path is None else str(path),
         sensor=opts["sensor"],
@@ -376,6 +378,14 @@ def register(app: typer.Typer) -> None:
                 "point clouds between processes.",
             ),
         ] = False,
+        camera_queue: Annotated[
+            int,
+            typer.Option(
+                "--camera-queue",
+                help="Frames that wait for the pipeline at most (1: the latest only; more: a replay that "
+                "must see every frame).",
+            ),
+        ] = 1,
         slop: Annotated[
             float, typer.Option(help="Seconds a colour and a depth stamp may differ to be paired.")
         ] = 0.02,

@@ -10,6 +10,9 @@ What ROS 2 camera drivers publish (RealSense, Orbbec, ZED, Kinect wrappers):
 ``sensor_msgs/msg/CameraInfo`` of the colour camera
     ``k`` (the 3x3 matrix, row by row) and the size. Distortion is not applied: drivers publish the
     aligned depth rectified or nearly so, and the pipeline reads ``k`` only.
+or ``sensor_msgs/msg/PointCloud2``, organised, instead of the three
+    ``FLOAT32`` ``x``, ``y``, ``z`` in the optical frame and an optional packed ``rgb``: its depth image
+    and the intrinsics its points imply (:func:`frame_from_cloud`), one frame per cloud.
 
 Colour and depth are paired by stamp (:class:`ApproximateSync`, as ``message_filters``'
 ``ApproximateTime`` with two inputs: a pair's stamps at most ``slop`` apart, 20 ms by default), each
@@ -18,9 +21,11 @@ colour image's ``frame_id`` (an optical frame: x right, y down, z forward, REP 1
 :mod:`deixis.geometry`).
 
 The messages are decoded from their bytes here (:func:`decode_image`, :func:`decode_camera_info`,
+:func:`decode_point_cloud`,
 the layout of plain CDR as in :mod:`deixis.ros.cdr`), not by cyclonedds' Python decoder, which
 builds a Python list of every byte of an image (a 640x480 colour image is 921 600 of them), and the
-player writes them the same way (:func:`encode_image`, :func:`encode_camera_info`);
+player writes them the same way (:func:`encode_image`, :func:`encode_camera_info`,
+:func:`encode_point_cloud`);
 ``tests/ros/test_camera.py`` checks both against rosbags' CDR. Every field is checked where it
 enters (:func:`frame_from_pair`, :func:`intrinsics_from_info`): encodings, ``step`` against the
 width, the data's length against ``height * step``, sizes beyond
@@ -30,8 +35,8 @@ the colour. A bad message raises :class:`CameraError` (an :class:`~deixis.errors
 one line naming the problem; the node rejects it and counts it (topic ``camera``) and goes on.
 
 The pipeline runs in a worker thread (:class:`CameraWorker`), so that TF and the other topics flow
-while it works: it holds at most one pair waiting (the latest: a new pair replaces a waiting one,
-counted as dropped, as a camera driver's keep-last queue of 1 would), and hands each
+while it works: it holds at most ``queue`` pairs waiting (by default one, the latest: a new pair
+replaces a waiting one, counted as dropped, as a keep-last queue of 1 would), and hands each
 :class:`~deixis.rgbd.pipeline.Perception` back to the node's thread, which gives the session the
 objects (:class:`~deixis.ros.session.CandidatesReceived`) and then the person
 (:class:`~deixis.ros.session.SkeletonReceived`, ``complete``, with the plane's normal as ``up``):
@@ -614,7 +619,9 @@ class CameraConfig:
     image topics (:func:`frame_from_cloud`). ``reliable``: read reliably (the driver's writer must be
     reliable too, as ROS 2's default QoS is) rather than best effort (ROS 2's sensor data QoS, which
     matches either writer but loses a sample when one of its fragments is lost: megabytes of a point
-    cloud between processes).
+    cloud between processes). ``queue``: frames that wait for the pipeline at most (1: only the
+    latest, what a live camera wants; more: a replay that must see every frame, answered later when
+    the pipeline falls behind).
     """
 
     color_topic: str = "/camera/color/image_raw"
@@ -623,6 +630,7 @@ class CameraConfig:
     cloud_topic: str | None = None
     reliable: bool = False
     slop: float = 0.02
+    queue: int = 1
     skeleton: Literal["camera", "tf"] = "camera"
     pose_model: str | None = None
     sensor: str | None = None
@@ -640,6 +648,14 @@ class CameraConfig:
             raise InputError(f"slop must be between 0 and 1 s, got {self.slop!r}")
         if self.sensor is not None:
             preset(self.sensor)
+        if isinstance(self.queue, bool) or not isinstance(self.queue, int) or not 1 <= self.queue <= 1000:
+            raise InputError(f"queue must be a whole number of frames in 1..1000, got {self.queue!r}")
+        from deixis.ros.messages import dds_topic
+
+        for name in ("color_topic", "depth_topic", "info_topic", "cloud_topic"):
+            value = getattr(self, name)
+            if value is not None:
+                dds_topic(value)
 
 
 @dataclass(frozen=True)
@@ -658,7 +674,8 @@ class CameraResult:
 class CameraWorker:
     """Runs the RGB-D pipeline on the latest synchronised pair in a thread of its own.
 
-    ``submit`` hands a frame over (replacing one still waiting, counted in :attr:`dropped`); the
+    ``submit`` hands a frame over (beyond ``config.queue`` frames waiting, the oldest is dropped and
+    counted in :attr:`dropped`: with the default of 1, a new frame replaces the one waiting); the
     thread calls ``wake`` after each result, which ``results`` then returns, in order.
     Before the first frame the thread warms up (``warmup``): it runs a throwaway pipeline on a
     synthetic frame (a floor seen from 1.2 m), so that loading the pose model, its first inference and
@@ -688,7 +705,7 @@ class CameraWorker:
         self._make = make_pipeline if make_pipeline is not None else self._default_pipeline
         self._wake = wake
         self._lock = threading.Condition()
-        self._waiting: tuple[RGBDFrame | CloudMessage, Intrinsics | None, str] | None = None
+        self._waiting: deque[tuple[RGBDFrame | CloudMessage, Intrinsics | None, str]] = deque()
         #: Where cloud frames' times count from (the first cloud's stamp).
         self._t0_ns: int | None = None
         self._prepare: Intrinsics | None = None
@@ -732,19 +749,20 @@ class CameraWorker:
     def busy(self) -> bool:
         """Whether a pair is being processed or waiting."""
         with self._lock:
-            return self._busy or self._waiting is not None
+            return self._busy or bool(self._waiting)
 
     def submit(self, frame: RGBDFrame | CloudMessage, intrinsics: Intrinsics | None, frame_id: str) -> None:
-        """Hand over one frame; a frame still waiting is replaced (and counted in :attr:`dropped`).
+        """Hand over one frame; the oldest waiting beyond ``config.queue`` is dropped (:attr:`dropped`).
 
         A :class:`CloudMessage` is turned into its frame and intrinsics in the thread
         (:func:`frame_from_cloud`: some 0.1 s for 640 x 480 points), the intrinsics kept while
         :func:`same_camera` says they are the camera's; ``intrinsics`` is then ignored.
         """
         with self._lock:
-            if self._waiting is not None:
+            self._waiting.append((frame, intrinsics, frame_id))
+            if len(self._waiting) > self.config.queue:
+                self._waiting.popleft()
                 self.dropped += 1
-            self._waiting = (frame, intrinsics, frame_id)
             self._lock.notify()
 
     def prepare(self, intrinsics: Intrinsics) -> None:
@@ -767,7 +785,7 @@ class CameraWorker:
         """Block until no pair is waiting or in process (or ``timeout`` s); True if idle."""
         deadline = None if timeout is None else time.monotonic() + timeout
         with self._lock:
-            while self._busy or self._waiting is not None:
+            while self._busy or self._waiting:
                 left = None if deadline is None else deadline - time.monotonic()
                 if left is not None and left <= 0:
                     return False
@@ -778,7 +796,7 @@ class CameraWorker:
         """Stop the thread (after the frame in hand) and release the pipeline."""
         with self._lock:
             self._stop = True
-            self._waiting = None
+            self._waiting.clear()
             self._lock.notify_all()
         self._thread.join(timeout=30.0)
         if self._pipeline is not None and not self._thread.is_alive():
@@ -808,17 +826,16 @@ class CameraWorker:
             self._wake()
             while True:
                 with self._lock:
-                    while self._waiting is None and self._prepare is None and not self._stop:
+                    while not self._waiting and self._prepare is None and not self._stop:
                         self._lock.wait()
                     if self._stop:
                         return
                     prepare: Intrinsics | None = None
-                    if self._waiting is None:
+                    if not self._waiting:
                         prepare, self._prepare = self._prepare, None
                         frame = None
                     else:
-                        frame, intrinsics, frame_id = self._waiting
-                        self._waiting = None
+                        frame, intrinsics, frame_id = self._waiting.popleft()
                     self._busy = True
                 if frame is None:
                     assert prepare is not None

@@ -544,13 +544,7 @@ class PointingNode:
 
     def _take_camera(self) -> int:
         """Take every camera sample waiting: intrinsics kept, images paired, pairs to the worker."""
-        from deixis.ros.camera import (
-            CameraError,
-            decode_camera_info,
-            decode_image,
-            frame_from_pair,
-            intrinsics_from_info,
-        )
+        from deixis.ros.camera import CameraError, decode_camera_info, decode_image, intrinsics_from_info
 
         if self.camera is not None and self.camera.cloud_topic is not None:
             return self._take_clouds()
@@ -580,7 +574,7 @@ class PointingNode:
                 if pair is None:
                     continue
                 _, color, depth = pair
-                self._submit(color, depth, frame_from_pair)
+                self._submit(color, depth)
         return n
 
     def _take_clouds(self) -> int:
@@ -602,8 +596,9 @@ class PointingNode:
                 self._worker.submit(cloud, None, cloud.frame_id.strip("/"))
         return n
 
-    def _submit(self, color: ImageMessage, depth: ImageMessage, make: Any) -> None:
-        from deixis.ros.camera import CameraError
+    def _submit(self, color: ImageMessage, depth: ImageMessage) -> None:
+        """Check a pair (:func:`~deixis.ros.camera.frame_from_pair`) and hand it to the worker."""
+        from deixis.ros.camera import CameraError, frame_from_pair
 
         if self._intrinsics is None:
             self.camera_stats["camera_no_info"] += 1
@@ -611,7 +606,7 @@ class PointingNode:
         if self._t0_ns is None:
             self._t0_ns = color.stamp_ns
         try:
-            frame = make(color, depth, self._intrinsics, t0_ns=self._t0_ns)
+            frame = frame_from_pair(color, depth, self._intrinsics, t0_ns=self._t0_ns)
         except CameraError as err:
             self._camera_reject("invalid", str(err))
             return
