@@ -123,6 +123,27 @@ def test_a_gesture_is_resolved_while_the_arm_is_up(domain: int) -> None:
     assert node.frame == "world"
 
 
+def test_the_node_scores_clouds_with_the_compiled_kernel(domain: int) -> None:
+    """A long-running node loads the numba resolver at start; one-shot commands keep the numpy path.
+
+    In a process of its own: in this one, other tests have loaded numba already.
+    """
+    import subprocess
+    import sys
+
+    code = f"""
+import sys
+from deixis.model import kernel, load_model
+from deixis.ros.node import NodeConfig, PointingNode
+before = kernel.backend_for(kernel.NUMPY_MAX_POINTS)
+with PointingNode(load_model("NI-Head-Hand"), None, config=NodeConfig(domain={domain})):
+    print(before, kernel.backend_for(kernel.NUMPY_MAX_POINTS))
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["numpy", "numba"]
+
+
 def test_final_trigger_publishes_what_resolve_skeleton_prints(domain: int) -> None:
     short = {"before": 0.5, "move": 0.4, "hold": 1.0, "after": 0.3}
     script = (

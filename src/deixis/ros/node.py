@@ -260,9 +260,13 @@ class PointingNode:
         clock: Callable[[], float] = time.time,
         camera: CameraConfig | None = None,
     ) -> None:
+        from deixis.model import kernel
         from deixis.ros import messages as msgs
         from deixis.ros.typehash import user_data
 
+        # A long-running program: load the numba resolver now (cached, about 0.5 s), so that the clouds
+        # of /deixis/objects are scored by it from the first gesture on, not by the one-shot numpy path.
+        kernel.load()
         self.config = config if config is not None else NodeConfig()
         #: The state machine; everything but the transport.
         self.session = PointingSession(
