@@ -160,3 +160,13 @@ def test_files_that_are_not_text(tmp_path: Path) -> None:
     bom = tmp_path / "bom.yaml"
     bom.write_text("\ufeffdeixis:\n  ros__parameters:\n    count: 4\n", encoding="utf-8")
     assert read_params_file(bom, SPEC) == {"count": 4}
+
+
+def test_the_nodes_own_parameters_refuse_an_up_whose_norm_would_overflow(tmp_path: Path) -> None:
+    """Found by `make fuzz`: ``up: [1e200, 0, 1]`` passed the reader and overflowed in numpy's norm."""
+    from deixis.cli.ros import _run_parameters
+
+    spec = {k: param for k, (_, param) in _run_parameters().items()}
+    path = _file(tmp_path, "deixis:\n  ros__parameters:\n    up: [1e200, 0, 1]\n")
+    with pytest.raises(DataFormatError, match=r"ros__parameters.up: up must be .* within \+-1e6"):
+        read_params_file(path, spec)

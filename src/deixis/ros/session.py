@@ -414,8 +414,11 @@ class SessionConfig:
             raise InputError(f"flush_after must be a positive number of seconds, got {self.flush_after!r}")
         if self.up is not None:
             up = np.asarray(self.up, dtype=np.float64)
-            if up.shape != (3,) or not np.all(np.isfinite(up)) or np.linalg.norm(up) == 0:
-                raise InputError(f"up must be three finite numbers, not all zero, got {self.up!r}")
+            # A direction: its size does not matter, but beyond 1e6 its norm could overflow later.
+            if up.shape != (3,) or not np.all(np.isfinite(up)) or not 0 < np.abs(up).max() <= 1e6:
+                raise InputError(
+                    f"up must be three finite numbers, not all zero, each within +-1e6, got {self.up!r}"
+                )
             object.__setattr__(self, "up", tuple(float(v) for v in up))
         for name in ("target_frame", "candidates_frame"):
             value = getattr(self, name)
