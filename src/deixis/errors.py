@@ -16,6 +16,7 @@ __all__ = [
     "MissingDependencyError",
     "NotFittedError",
     "OutputError",
+    "WorkerError",
 ]
 
 
@@ -51,3 +52,7 @@ class OutputError(InputError):
 
     The message starts with the option (where known) and the path.
     """
+
+
+class WorkerError(DeixisError, RuntimeError):
+    """A helper process of deixis (the pose worker) died, stopped answering or failed unexpectedly."""

@@ -89,19 +89,70 @@ def test_every_frame_decisions_at_rest_are_none_with_the_reasons(first_frames):
         assert r.evidence.arm == "right" and r.instant.arm == "right" and r.instant.ray is not None
 
 
-def test_threads_give_the_sequential_results(first_frames):
+def _same(a, b, where="result"):
+    """Assert ``a`` and ``b`` equal field by field (arrays exactly, NaN equal to NaN), timings skipped."""
+    import dataclasses
+    import math
+
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        assert type(a) is type(b), where
+        for f in dataclasses.fields(a):
+            if f.name != "timings":
+                _same(getattr(a, f.name), getattr(b, f.name), f"{where}.{f.name}")
+    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.dtype == b.dtype and a.shape == b.shape, where
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"), where
+    elif isinstance(a, dict):
+        assert type(a) is type(b) and list(a) == list(b), where
+        for k in a:
+            _same(a[k], b[k], f"{where}[{k!r}]")
+    elif isinstance(a, (list, tuple)):
+        assert type(a) is type(b) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _same(x, y, f"{where}[{i}]")
+    elif isinstance(a, float) and math.isnan(a):
+        assert isinstance(b, float) and math.isnan(b), where
+    else:
+        assert a == b, f"{where}: {a!r} != {b!r}"
+
+
+@pytest.fixture(scope="module")
+def sequential_all():
+    """Every frame of the real sequence through the sequential pipeline (the reference)."""
+    if not (FRAMES.is_dir() and MODEL.is_file()):
+        pytest.skip("../shared/data/rgbd-pointing or the pose model not found")
     pytest.importorskip("mediapipe")
+    return _run(FRAMES, threads=False)
 
-    def digest(results):
-        return [
-            (r.name, r.end_of_stream, [g.to_dict() for g in r.gestures], [g.onset for g in r.held],
-             r.instant.to_dict() if r.instant is not None else None,
-             None if r.scene is None else [(o.id, o.to_dict()) for o in r.scene.objects],
-             None if r.pose is None else {j.value: p.tolist() for j, p in r.pose.joints.items()}, r.notes)
-            for r in results
-        ]  # fmt: skip
 
-    assert digest(_run(first_frames, threads=True)) == digest(_run(first_frames, threads=False))
+def test_threads_give_the_sequential_results_on_every_real_frame(sequential_all):
+    """The worker process, one frame ahead: every FrameResult field but the timings is the same."""
+    threaded = _run(FRAMES, threads=True)
+    assert len(threaded) == len(sequential_all) >= 76
+    for mine, ref in zip(threaded, sequential_all, strict=True):
+        _same(mine, ref, f"frame {ref.name}")
+    # Not a comparison of nothing: people, objects, gestures and every-frame decisions are there.
+    assert sum(r.pose is not None for r in threaded) >= 70
+    assert sum(len(r.gestures) for r in threaded) >= 5
+    assert {r.instant.decision for r in threaded if r.instant is not None} >= {"none", "unique"}
+
+
+def test_run_pipeline_with_threads_gives_the_sequential_results(sequential_all):
+    """``deixis run``'s loop (read ahead, frames submitted to the worker as read) against the same."""
+    from deixis.gesture.recognizer import GestureConfig
+    from deixis.model import load_model
+    from deixis.perception.segment import preset
+    from deixis.rgbd.run import run_pipeline
+    from deixis.rgbd.sources import open_rgbd
+
+    seen = []
+    summary = run_pipeline(
+        open_rgbd(FRAMES, fps=5), load_model("NI-Elbow-Hand"), MODEL, segment=preset("realsense"),
+        every_frame=True, gesture=GestureConfig(hold_time=0.3), on_result=seen.append, threads=True,
+    )  # fmt: skip
+    assert summary.n_frames == 76
+    _same(seen, sequential_all, "results")
 
 
 def test_deixis_run_cli_json_and_annotations(first_frames, tmp_path, capsys):
@@ -119,7 +170,9 @@ def test_deixis_run_cli_json_and_annotations(first_frames, tmp_path, capsys):
         ("gesture", "00008", False), ("gesture", "00014", True)
     ]  # fmt: skip
     g = lines[0]
-    assert g["arm"] == "right" and g["decision"] in ("none", "unique", "ambiguous")
+    # The right arm points out to the image's left, past the laptop (RGBD.md's frame 8): at nothing.
+    assert [(e["arm"], e["decision"], e["target"]) for e in lines] == [("right", "none", None)] * 2
+    assert all(c["probability"] < 0.05 for e in lines for c in e["candidates"])
     assert {"onset", "fired", "end", "ray", "candidates", "question", "end_of_stream"} <= set(g)
     # No --sensor and no times.csv: what was assumed is said.
     assert "no --sensor: the realsense segmentation preset" in captured.err

@@ -79,6 +79,38 @@ def test_prefetch_raises_a_read_error_in_order():
     assert seen == ["00000", "00001", "00002"]
 
 
+def test_prefetch_poll_takes_a_frame_already_read_and_leaves_the_end_and_errors_in_order():
+    gate = threading.Event()
+
+    def gated(n, fail_at=None):
+        for i, frame in enumerate(_frames(n, fail_at)):
+            if i == 1:
+                gate.wait(10)
+            yield frame
+
+    with Prefetch(gated(4, fail_at=3)) as frames:
+        it = iter(frames)
+        first, _ = next(it)
+        assert first.name == "00000"
+        assert frames.poll() is None  # frame 1 is not read yet: no waiting for it
+        gate.set()
+        deadline = time.monotonic() + 10
+        polled = None
+        while polled is None and time.monotonic() < deadline:
+            polled = frames.poll()
+            time.sleep(0.01)
+        assert polled is not None and polled[0].name == "00001"
+        assert next(it)[0].name == "00002"
+        time.sleep(0.1)
+        assert frames.poll() is None  # the read error is met by the iteration, after frame 2
+        with pytest.raises(DataFormatError, match="frame 3: damaged"):
+            next(it)
+    with Prefetch(_frames(2)) as frames:
+        time.sleep(0.1)
+        assert [frames.poll()[0].name for _ in range(2)] == ["00000", "00001"]  # type: ignore[index]
+        assert frames.poll() is None and list(frames) == []
+
+
 def test_prefetch_stops_its_thread_when_the_consumer_stops():
     read = []
 

@@ -1,15 +1,23 @@
 """Benchmark of ``deixis run``'s frame loop against MediaPipe's detection alone, in the same process.
 
-``rgbd.loop`` runs the real RGB-D sequence (``../shared/data/rgbd-pointing``, 76 frames; 16 with
-``quick``) through :func:`deixis.rgbd.run.run_pipeline` (reading the PNGs, pose, segmentation, the
-recogniser and the resolver; no annotation) and reports the median wall time per frame of the loop,
-after the first frame. The reference is MediaPipe's pose landmarker alone (VIDEO mode, segmentation
-masks on, as the pipeline runs it) on the same frames, decoded beforehand: the part of the loop no
-code of deixis can make faster. ``speedup`` is then the share of the loop's time that is MediaPipe's:
-1 / 1.2 = 0.83 or more means the loop runs within 1.2 times MediaPipe's time. ``extra`` gives the
-sequential loop (``threads=False``) and the stage medians of the threaded one.
+``rgbd.loop`` runs the real RGB-D sequence (``--data``, by default ``../shared/data/rgbd-pointing``,
+76 frames; 16 with ``quick``) through :func:`deixis.rgbd.run.run_pipeline` (reading the PNGs, pose,
+segmentation, the recogniser and the resolver; no annotation) and takes the median wall time per
+frame of the loop, after the first frame. The anchor is MediaPipe's pose landmarker alone (VIDEO
+mode, segmentation masks on, as the pipeline runs it) on the same frames, decoded beforehand: the
+part of the loop no code of deixis can make faster. The anchor, the loop with ``threads`` (MediaPipe
+in its worker process, :mod:`deixis.pose.worker`) and the sequential loop (``threads=False``) take
+turns in ``min(repeat, 5)`` rounds (the order rotating), so load that comes and goes falls on all
+three; ``time / anchor`` is the median of the rounds' medians over the anchor's, and ``extra`` has
+each round's ratio (``ratio_low``, ``ratio_high``), the sequential loop and the stage medians.
 
-Needs ``../shared`` and the ``pose`` extra; skipped otherwise.
+It also gives the floor the ratio cannot go under when no second core is free: CPU seconds per
+frame (``time.process_time``, every thread of the process) of the sequential loop against
+MediaPipe's alone (``cpu_floor``). With two idle cores the work beside MediaPipe (decoding,
+segmentation, the lift and the resolver) can hide behind it; on one core it adds up.
+
+Needs the frames, ``../shared/models/pose_landmarker_full.task`` and the ``pose`` extra; skipped
+(saying so) otherwise.
 """
 
 from __future__ import annotations
@@ -24,28 +32,33 @@ from deixis.bench import BenchContext, BenchResult
 __all__ = ["BENCHMARKS", "mediapipe_alone"]
 
 _SHARED = Path(__file__).resolve().parents[3] / ".." / "shared"
-_FRAMES = _SHARED / "data" / "rgbd-pointing"
 _MODEL = _SHARED / "models" / "pose_landmarker_full.task"
 
 
-def mediapipe_alone(colors: list[np.ndarray], period: float, model: Path = _MODEL) -> list[float]:
-    """Seconds per frame of MediaPipe's pose landmarker alone on ``colors`` (VIDEO mode, with masks)."""
+def mediapipe_alone(
+    colors: list[np.ndarray], period: float, model: Path = _MODEL, *, cpu: bool = False
+) -> list[float]:
+    """Seconds per frame of MediaPipe's pose landmarker alone on ``colors`` (VIDEO mode, with masks).
+
+    Wall seconds, or with ``cpu`` the process's CPU seconds (every thread's) per frame.
+    """
     from deixis.pose.mediapipe import MediaPipePose
 
+    clock = time.process_time if cpu else time.perf_counter
     out = []
     with MediaPipePose(model, masks=True, video=True) as pose:
         for i, color in enumerate(colors):
-            t0 = time.perf_counter()
+            t0 = clock()
             pose.detect(color, timestamp_ms=round(1000 * i * period))
-            out.append(time.perf_counter() - t0)
+            out.append(clock() - t0)
     return out
 
 
 def _loop(ctx: BenchContext) -> BenchResult:
-    if not (_FRAMES.is_dir() and _MODEL.is_file()):
-        return BenchResult(
-            "rgbd.loop", "skipped: ../shared/data/rgbd-pointing or the pose model not found", 0.0
-        )
+    frames = ctx.frames()
+    if frames is None or not _MODEL.is_file():
+        where = ctx.data if frames is None else _MODEL
+        return BenchResult("rgbd.loop", f"skipped: {where} not found (the frames or the pose model)", 0.0)
     try:
         import mediapipe  # noqa: F401
     except ImportError:
@@ -56,39 +69,72 @@ def _loop(ctx: BenchContext) -> BenchResult:
     from deixis.gesture.recognizer import GestureConfig
     from deixis.model import load_model
     from deixis.perception.segment import preset
+    from deixis.rgbd.pipeline import FrameResult
     from deixis.rgbd.run import run_pipeline
-    from deixis.rgbd.sources import open_rgbd
+    from deixis.rgbd.sources import RGBDSource, open_rgbd
 
     n = 16 if ctx.quick else 76
     model = load_model("NI-Elbow-Hand")
 
-    def source() -> object:
-        src = open_rgbd(_FRAMES, fps=5)
+    def source() -> RGBDSource:
+        src = open_rgbd(frames, fps=5)
         return dataclasses.replace(src, frames=itertools.islice(src.frames, n), n_frames=n)
 
-    colors = [f.color for f in itertools.islice(open_rgbd(_FRAMES, fps=5).frames, n)]
-    alone = float(np.median(mediapipe_alone(colors, 0.2)[1:]))
-    runs = {}
-    for threads in (True, False):
+    def loop(threads: bool) -> dict[str, float]:
+        ticks: list[float] = []
+
+        def tick(result: FrameResult) -> None:
+            if not result.end_of_stream:
+                ticks.append(time.process_time())
+
         summary = run_pipeline(
-            source(),  # type: ignore[arg-type]
-            model,
-            _MODEL,
-            gesture=GestureConfig(hold_time=0.3),
-            segment=preset("realsense"),
-            threads=threads,
-        )
-        runs[threads] = summary.stage_ms
-    loop = runs[True]["frame"] / 1000
-    extra: dict[str, float | str] = {"frames": n, "sequential_loop_ms": round(runs[False]["frame"], 2)}
-    extra.update({f"{k}_ms": round(v, 2) for k, v in runs[True].items() if k != "frame"})
+            source(), model, _MODEL, gesture=GestureConfig(hold_time=0.3), segment=preset("realsense"),
+            threads=threads, on_result=tick,
+        )  # fmt: skip
+        out = dict(summary.stage_ms)
+        out["cpu"] = 1000 * float(np.median(np.diff(ticks)[1:])) if len(ticks) > 2 else float("nan")
+        return out
+
+    colors = [f.color for f in itertools.islice(open_rgbd(frames, fps=5).frames, n)]
+    rounds = min(ctx.repeat, 5)
+    alone: list[float] = []
+    alone_cpu: list[float] = []
+    runs: dict[bool, list[dict[str, float]]] = {True: [], False: []}
+    for r in range(rounds):
+        for job in np.roll(np.arange(3), -r):
+            if job == 0:
+                alone.append(1000 * float(np.median(mediapipe_alone(colors, 0.2)[1:])))
+                alone_cpu.append(1000 * float(np.median(mediapipe_alone(colors, 0.2, cpu=True)[1:])))
+            else:
+                runs[bool(job == 1)].append(loop(threads=bool(job == 1)))
+    ratios = [t["frame"] / a for t, a in zip(runs[True], alone, strict=True)]
+    loop_ms = [t["frame"] for t in runs[True]]
+
+    def med(values: list[float]) -> float:
+        return float(np.median(values))
+
+    extra: dict[str, float | str] = {
+        "frames": n,
+        "rounds": rounds,
+        "ratio_low": round(min(ratios), 3),
+        "ratio_high": round(max(ratios), 3),
+        "sequential_loop_ms": round(med([t["frame"] for t in runs[False]]), 2),
+        "sequential_ratio": round(med([t["frame"] / a for t, a in zip(runs[False], alone, strict=True)]), 3),
+        "sequential_cpu_ms": round(med([t["cpu"] for t in runs[False]]), 2),
+        "mediapipe_cpu_ms": round(med(alone_cpu), 2),
+        "cpu_floor": round(med([t["cpu"] for t in runs[False]]) / med(alone_cpu), 3),
+    }
+    for k in runs[True][0]:
+        if k not in ("frame", "cpu"):
+            extra[f"{k}_ms"] = round(med([t[k] for t in runs[True]]), 2)
     return BenchResult(
         "rgbd.loop",
-        f"deixis run's loop per frame ({n} real RealSense frames, threads) vs MediaPipe alone",
-        loop,
-        alone,
-        "MediaPipe pose landmarker alone (VIDEO mode, masks), frames decoded beforehand",
-        extra,
+        f"deixis run's loop per frame ({n} real RealSense frames; MediaPipe in its worker process)",
+        med(loop_ms) / 1000,
+        extra=extra,
+        anchor="MediaPipe pose landmarker alone (VIDEO mode, masks), frames decoded beforehand",
+        anchor_seconds=med(alone) / 1000,
+        seconds_range=(min(loop_ms) / 1000, max(loop_ms) / 1000),
     )
 
 

@@ -9,8 +9,11 @@ Per frame:
 2. The depth is segmented into a supporting plane and the objects on it
    (:class:`deixis.perception.segment.SceneSegmenter`, plane tracked between frames); segments lying
    mostly on the person's mask (dilated) are dropped, so a hand or a knee is never a candidate. The
-   segmentation does not need the pose: with ``threads=True`` (the default) it runs in a worker thread
-   while MediaPipe runs (both release the GIL), and the person's mask is applied after. (Cutting the
+   segmentation does not need the pose: with ``threads=True`` (the default) MediaPipe runs in a worker
+   process (:class:`deixis.pose.worker.PoseWorker`) while this process segments the depth, and the
+   person's mask is applied after. :meth:`RGBDPipeline.submit` hands a frame to the worker ahead of
+   its :meth:`~RGBDPipeline.process`, so the worker starts on the next frame while this one is still
+   being resolved (:meth:`~RGBDPipeline.run` and :func:`deixis.rgbd.run.run_pipeline` do). (Cutting the
    person out of the depth *before* segmenting was tried: it leaves fragments of the furniture behind
    the person, e.g. a sofa's front between the legs, that look like objects.)
 3. The plane's normal gives "up" (the camera's tilt is unknown otherwise), so the hand frame is
@@ -33,8 +36,8 @@ Everything is in the camera's optical frame (x right, y down, z forward).
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Iterable, Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -62,10 +65,11 @@ __all__ = ["STAGES", "FrameResult", "RGBDPipeline"]
 
 PERSON = "0"
 
-#: The stages :attr:`FrameResult.timings` times (seconds): ``pose`` (MediaPipe and the depth lift),
-#: ``scene`` (segmentation, in a worker thread while the pose runs, plus the person mask and object
-#: ids), ``resolve`` (the recogniser and every resolution) and ``total`` (the frame's wall time in
-#: :meth:`RGBDPipeline.process`). :func:`deixis.rgbd.run.run_pipeline` adds ``read`` and ``annotate``.
+#: The stages :attr:`FrameResult.timings` times (seconds): ``pose`` (MediaPipe, timed where it runs:
+#: in the worker process with ``threads``, and the depth lift), ``scene`` (segmentation, while the
+#: worker runs MediaPipe, plus the person mask and object ids), ``resolve`` (the recogniser and every
+#: resolution) and ``total`` (the frame's wall time in :meth:`RGBDPipeline.process`, waiting for the
+#: worker included). :func:`deixis.rgbd.run.run_pipeline` adds ``read`` and ``annotate``.
 STAGES = ("pose", "scene", "resolve", "total")
 
 
@@ -245,8 +249,10 @@ class RGBDPipeline:
     rng : Generator, int or None
         Seeds the plane search.
     threads : bool
-        Segment the depth in a worker thread while the pose model runs. The results are the same
-        as without (the segmentation never sees the pose); only the wall time differs.
+        Run MediaPipe in a worker process (:class:`deixis.pose.worker.PoseWorker`) while this process
+        segments the depth, one frame ahead with :meth:`submit`. The results are the same as without
+        (the same MediaPipe on the same pixels and timestamps, in order; the segmentation never sees
+        the pose); only the wall time differs. Without, everything runs in the calling thread.
 
     Use as a context manager, or call :meth:`close`.
     """
@@ -266,8 +272,6 @@ class RGBDPipeline:
         rng: np.random.Generator | int | None = 0,
         threads: bool = True,
     ) -> None:
-        from deixis.pose.mediapipe import MediaPipePose
-
         if mask_dilation < 0:
             raise InputError(f"mask_dilation must be >= 0 pixels, got {mask_dilation}")
         self.intrinsics = intrinsics
@@ -286,15 +290,30 @@ class RGBDPipeline:
         self._state = _State()
         self._last_ms = -1
         self._answers: dict[tuple[str, str, float], GestureResolution] = {}
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="deixis-scene") if threads else None
-        self._pose = MediaPipePose(pose_model, masks=True, video=True)
+        self._ahead: deque[RGBDFrame] = deque()  # submitted to the worker, not yet processed
+        self._pose: Any = None
+        self._worker: Any = None
+        if threads:
+            from deixis.pose.worker import PoseWorker
+
+            self._worker = PoseWorker(pose_model, shape=intrinsics.shape, masks=True, video=True)
+            try:
+                self._worker.wait_ready()
+            except BaseException:
+                self._worker.close()
+                raise
+        else:
+            from deixis.pose.mediapipe import MediaPipePose
+
+            self._pose = MediaPipePose(pose_model, masks=True, video=True)
 
     def close(self) -> None:
-        """Release the pose model and the segmentation thread."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-        self._pose.close()
+        """Release the pose model (stop the worker process, free its shared memory)."""
+        self._ahead.clear()
+        if self._worker is not None:
+            self._worker.close()
+        if self._pose is not None:
+            self._pose.close()
 
     def __enter__(self) -> RGBDPipeline:
         return self
@@ -303,12 +322,55 @@ class RGBDPipeline:
         self.close()
 
     # -- one frame ---------------------------------------------------------------------------------
-    def _person(self, frame: RGBDFrame) -> tuple[dict[Joint, NDArray[np.float64]], NDArray[np.float64], Any]:
+    def _timestamp(self, frame: RGBDFrame) -> int:
+        """MediaPipe's timestamp of ``frame``: its time in milliseconds, increasing strictly."""
         ms = max(round(frame.time * 1000), self._last_ms + 1)
         self._last_ms = ms
-        people = self._pose.detect(frame.color, timestamp_ms=ms)
+        return ms
+
+    def submit(self, frame: RGBDFrame) -> bool:
+        """Start the pose of ``frame`` in the worker ahead of :meth:`process`; whether it was taken.
+
+        Frames are then processed in the order submitted. Without ``threads`` (nothing to start), or
+        with the worker's slots full, nothing happens and False is returned; a frame already
+        submitted is not submitted again.
+        """
+        if any(f is frame for f in self._ahead):
+            return True
+        if self._worker is None or self._worker.in_flight >= self._worker.slots:
+            return False
+        self._worker.submit(frame.color, self._timestamp(frame))
+        self._ahead.append(frame)
+        return True
+
+    def _check_order(self, frame: RGBDFrame) -> None:
+        if self._ahead and self._ahead[0] is not frame:
+            raise InputError(
+                f"frame {frame.name!r} is not the next one submitted ({self._ahead[0].name!r}): "
+                "process frames in the order submitted"
+            )
+
+    def _detect(self, frame: RGBDFrame) -> tuple[list[Any], float]:
+        """MediaPipe's people in ``frame`` and the seconds it took (in the worker, with ``threads``)."""
+        if self._worker is None:
+            t0 = time.perf_counter()
+            people = self._pose.detect(frame.color, timestamp_ms=self._timestamp(frame))
+            return people, time.perf_counter() - t0
+        self._check_order(frame)
+        if not self._ahead:
+            self.submit(frame)
+        people, seconds = self._worker.result()
+        self._ahead.popleft()
+        return people, float(seconds)
+
+    def _person(
+        self, frame: RGBDFrame
+    ) -> tuple[dict[Joint, NDArray[np.float64]], NDArray[np.float64], Any, float]:
+        """The frame's person: joints, landmark pixels, mask, and the pose's seconds (MediaPipe, lift)."""
+        people, seconds = self._detect(frame)
         if not people:
-            return {}, np.empty((0, 2)), None
+            return {}, np.empty((0, 2)), None, seconds
+        t0 = time.perf_counter()
         person = people[0]
         depth_m = np.asarray(frame.depth, dtype=np.float64)
         if frame.depth.dtype == np.uint16:
@@ -322,7 +384,7 @@ class RGBDPipeline:
             joint = self._tracker.get(name)
             if joint is not None and c >= self.gesture.min_confidence and np.all(np.isfinite(p)):
                 joints[joint] = p
-        return derive_joints(joints), person.pixels, person.mask
+        return derive_joints(joints), person.pixels, person.mask, seconds + time.perf_counter() - t0
 
     def _segment(self, frame: RGBDFrame) -> tuple[Scene | None, str | None, float]:
         """The frame's raw scene (or why there is none) and the seconds it took; no pose needed."""
@@ -351,22 +413,17 @@ class RGBDPipeline:
         """Run every step on one frame (see the module docstring)."""
         notes: list[str] = []
         t0 = time.perf_counter()
-        job: Future[tuple[Scene | None, str | None, float]] | None = None
-        if self._pool is not None:
-            job = self._pool.submit(self._segment, frame)
-        try:
-            joints, pixels, mask = self._person(frame)
-        finally:
-            # Never leave the worker writing into the segmenter's buffers while an error unwinds.
-            raw = job.result() if job is not None else None
-        t1 = time.perf_counter()
-        raw_scene, why, seg_seconds = raw if raw is not None else self._segment(frame)
+        if self._worker is not None:
+            self._check_order(frame)
+            self.submit(frame)  # (if not yet) MediaPipe starts in the worker; the depth is segmented here
+        raw_scene, why, seg_seconds = self._segment(frame)
+        joints, pixels, mask, pose_seconds = self._person(frame)
         t2 = time.perf_counter()
         scene = self._without_person(raw_scene, mask) if raw_scene is not None else None
         if why is not None:
             notes.append(why)
         t3 = time.perf_counter()
-        timings = {"pose": t1 - t0, "scene": seg_seconds + (t3 - t2)}
+        timings = {"pose": pose_seconds, "scene": seg_seconds + (t3 - t2)}
         state = self._state
         if scene is not None and scene.plane is not None:
             state.up = scene.plane.normal.copy()
@@ -457,13 +514,31 @@ class RGBDPipeline:
     def run_with_frames(self, frames: Iterable[RGBDFrame]) -> Iterator[tuple[RGBDFrame | None, FrameResult]]:
         """:meth:`run`, each result with its frame.
 
+        With ``threads`` the next frame is taken from ``frames`` and submitted before this one is
+        processed (an error reading it is raised after this frame's result, as without threads).
+
         The closing result (``end_of_stream`` True, only when the end made gestures final) has frame
         ``None`` and carries the last frame's name and time.
         """
         last: RGBDFrame | None = None
-        for frame in frames:
+        it = iter(frames)
+        frame = next(it, None)
+        while frame is not None:
             last = frame
+            self.submit(frame)
+            nxt: RGBDFrame | None = None
+            failed: DeixisError | None = None
+            if self._worker is not None:  # one frame ahead, for the worker to start on
+                try:
+                    nxt = next(it, None)
+                except DeixisError as err:  # raised after this frame's result, as without threads
+                    failed = err
+                if nxt is not None:
+                    self.submit(nxt)
             yield frame, self.process(frame)
+            if failed is not None:
+                raise failed
+            frame = nxt if self._worker is not None else next(it, None)
         tail = self.finish()
         if tail and last is not None:
             yield None, self.closing(last, tail)

@@ -7,10 +7,13 @@ timings. The command line only parses, checks its outputs, calls it and prints.
 
 The frame loop
     With ``threads=True`` (the default) the next frame is read (PNG decoding, a bag's messages, a
-    camera's frames) in a background thread (:class:`Prefetch`) while the current one is processed,
-    and the pipeline segments the depth in a worker thread while MediaPipe runs (both release the
-    GIL). The results are the same as with ``threads=False`` (one thread, in order): only the wall
-    time differs. An exception or a signal in the loop stops the reader thread before it returns.
+    camera's frames) in a background thread (:class:`Prefetch`) while the current one is processed;
+    MediaPipe runs in a worker process (:class:`deixis.pose.worker.PoseWorker`) while this process
+    segments the depth; and a frame already read is handed to the worker before the current one is
+    resolved (:meth:`Prefetch.poll`: a live camera's next frame is not waited for), so the worker
+    starts on it at once. The results are the same as with ``threads=False`` (one thread, in order):
+    only the wall time differs. An exception or a signal in the loop stops the reader thread and the
+    worker before it returns.
 """
 
 from __future__ import annotations
@@ -71,7 +74,8 @@ class Prefetch:
     """Iterate ``frames`` in a background thread, ``depth`` frames ahead; a context manager.
 
     Iterating yields ``(frame, seconds)``: each frame with the time its reading took in the thread.
-    An exception raised while reading is raised by the iteration, in order. Closing (the end of the
+    An exception raised while reading is raised by the iteration, in order; :meth:`poll` takes a frame
+    only if it has been read already. Closing (the end of the
     ``with`` block, also on an error or a signal in the consumer) stops the thread: it finishes the
     frame it is reading, and its source is not read again.
     """
@@ -84,6 +88,7 @@ class Prefetch:
         self._frames = iter(frames)
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=depth)
         self._stop = threading.Event()
+        self._held: Any = None
         self._thread = threading.Thread(target=self._work, name="deixis-read", daemon=True)
         self._thread.start()
 
@@ -113,17 +118,39 @@ class Prefetch:
 
     def __iter__(self) -> Iterator[tuple[RGBDFrame, float]]:
         while True:
-            try:
-                item = self._queue.get(timeout=0.1)
-            except queue.Empty:
-                if not self._thread.is_alive() and self._queue.empty():
-                    return
-                continue
+            item = self._next(block=True)
             if item is self._DONE:
                 return
+            yield item
+
+    def poll(self) -> tuple[RGBDFrame, float] | None:
+        """The next frame if it has been read already, else None (also at the end, or before an error).
+
+        The end of the frames and a reading error are left for the iteration to meet, in order.
+        """
+        item = self._next(block=False)
+        return None if item is self._DONE or item is None else item
+
+    def _next(self, *, block: bool) -> Any:
+        """The next frame, or ``_DONE`` at the end; None if not ``block`` and nothing is ready."""
+        while True:
+            if self._held is not None:
+                item, self._held = self._held, None
+            else:
+                try:
+                    item = self._queue.get(timeout=0.1) if block else self._queue.get_nowait()
+                except queue.Empty:
+                    if not self._thread.is_alive() and self._queue.empty():
+                        return self._DONE
+                    if not block:
+                        return None
+                    continue
+            if not block and (item is self._DONE or isinstance(item, BaseException)):
+                self._held = item  # for the iteration, after the frames before it
+                return None
             if isinstance(item, BaseException):
                 raise item
-            yield item
+            return item
 
     def close(self) -> None:
         """Stop the reader thread (it finishes the frame it is reading)."""
@@ -164,7 +191,8 @@ class RunSummary:
     (decoding the frame, in the reader thread), ``pose``, ``scene``, ``resolve`` (see
     :data:`deixis.rgbd.pipeline.STAGES`), ``annotate`` (drawing and writing the PNG, on the frames
     annotated) and ``frame`` (the loop's wall time per frame: what the rate is). With threads, read
-    and scene overlap pose, so ``frame`` is less than their sum. ``n_gestures`` counts gestures
+    and scene overlap pose (MediaPipe in its worker process), so ``frame`` can be less than their
+    sum; on a machine with no core to spare it is about their sum. ``n_gestures`` counts gestures
     (each fires once and is final once); ``skipped`` the frames that could not be read (with
     ``skip_bad``), ``not_annotated`` the requested ``annotate_frames`` no frame matched.
     """
@@ -222,7 +250,8 @@ def run_pipeline(
     on_result : callable, optional
         Called with every :class:`FrameResult`, in order (the closing ``end_of_stream`` result last).
     threads : bool
-        Read ahead and segment while the pose runs (module docstring); same results either way.
+        Read ahead, and run MediaPipe in its worker process one frame ahead (module docstring); the
+        same results either way.
     max_frames : int, optional
         Stop after this many frames (a live camera runs until interrupted otherwise).
 
@@ -274,9 +303,23 @@ def run_pipeline(
                 on_result(result)
 
         last: RGBDFrame | None = None
+        reader = frames if isinstance(frames, Prefetch) else None
+        items = iter(frames)
+        ahead: tuple[RGBDFrame, float] | None = None
         tick = time.perf_counter()
-        for frame, read_s in frames:
+        while True:
+            item, ahead = (ahead, None) if ahead is not None else (next(items, None), None)
+            if item is None:
+                break
+            frame, read_s = item
             last = frame
+            if reader is not None and (max_frames is None or n_frames + 1 < max_frames):
+                # One frame ahead, if it has been read already (a live camera's next frame is not
+                # waited for): the pose worker starts on it while this one is resolved.
+                pipeline.submit(frame)
+                ahead = reader.poll()
+                if ahead is not None:
+                    pipeline.submit(ahead[0])
             if recorder is not None:
                 recorder.add(frame)
             result = pipeline.process(frame)
