@@ -8,7 +8,8 @@ perception rows. Usage (the commands the documents print)::
     for i in 1 2 3 4 5; do deixis bench resolve perception command --repeat 50 --json > bench-$i.json; done
     for i in 1 2 3; do .venv-anchors/bin/deixis bench perception --anchor open3d --repeat 50 --json \\
         > o3d-$i.json; done
-    .venv/bin/python scripts/bench_table.py bench-*.json o3d-*.json
+    for i in 1 2 3 4 5; do deixis bench rgbd.loop --repeat 3 --json > rgbd-$i.json; done
+    .venv/bin/python scripts/bench_table.py bench-*.json o3d-*.json rgbd-*.json
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ ROWS = (
     "command.resolve_objects",
     "command.resolve_targets",
     "command.segment",
+    "rgbd.loop",
 )
 
 
@@ -45,10 +47,11 @@ def _ms(values: list[float]) -> str:
     return f"{med:.{digits}f} ({lo:.{digits}f}-{hi:.{digits}f})"
 
 
-def _x(values: list[float]) -> str:
+def _x(values: list[float], digits: int = 1) -> str:
     """``median x (low-high)`` of ratios."""
     med, lo, hi = statistics.median(values), min(values), max(values)
-    return f"{med:.1f}x ({lo:.1f}-{hi:.1f})" if med < 100 else f"{med:.0f}x ({lo:.0f}-{hi:.0f})"
+    d = digits if med < 100 else 0
+    return f"{med:.{d}f}x ({lo:.{d}f}-{hi:.{d}f})"
 
 
 def _inverse(values: list[float]) -> str:
@@ -95,7 +98,9 @@ def main() -> None:
         if base[0].get("anchor_seconds"):
             a_secs = [r["anchor_seconds"] for r in base]
             ratio = [r["seconds"] / r["anchor_seconds"] for r in base]
-            _row(f"`{name}`", what, _ms(secs), anchor, _ms(a_secs), _x(ratio))
+            _row(
+                f"`{name}`", what, _ms(secs), anchor, _ms(a_secs), _x(ratio, 2 if name == "rgbd.loop" else 1)
+            )
         else:
             _row(f"`{name}`", what, _ms(secs), "", "", "")
         if name == "resolve.cloud_300k":
@@ -104,6 +109,22 @@ def main() -> None:
             mem = [r["memory_pass_ms"] / 1e3 for r in base]
             what = "D of every point, each object's minimum"
             _row("(its kernel)", what, _ms(kern), anchor, _ms(mem), _x(kx))
+        if name == "rgbd.loop":
+            seq = [r["sequential_loop_ms"] / 1e3 for r in base]
+            seq_x = [r["sequential_ratio"] for r in base]
+            what = "the same loop without threads (one thread, in order)"
+            _row("", what, _ms(seq), anchor, _ms(a_secs), _x(seq_x, 2))
+            dec = [r for r in base if "decoded_loop_ms" in r]
+            if dec:
+                what = "the same loop on frames decoded beforehand (as a live camera's come)"
+                dec_s = [r["decoded_loop_ms"] / 1e3 for r in dec]
+                dec_a = [r["anchor_seconds"] for r in dec]
+                _row("", what, _ms(dec_s), anchor, _ms(dec_a), _x([r["decoded_ratio"] for r in dec], 2))
+            cpu = [r["sequential_cpu_ms"] / 1e3 for r in base]
+            mp_cpu = [r["mediapipe_cpu_ms"] / 1e3 for r in base]
+            floor = [r["cpu_floor"] for r in base]
+            what = "CPU time a frame, sequential loop: the ratio's floor when no second core is free"
+            _row("", what, _ms(cpu), "MediaPipe alone, CPU time", _ms(mp_cpu), _x(floor, 2))
         if o3d:
             full = [r["open3d_ms"] / 1e3 for r in o3d]
             vox = [r["open3d_voxel_ms"] / 1e3 for r in o3d]

@@ -7,9 +7,11 @@ frame of the loop, after the first frame. The anchor is MediaPipe's pose landmar
 mode, segmentation masks on, as the pipeline runs it) on the same frames, decoded beforehand: the
 part of the loop no code of deixis can make faster. The anchor, the loop with ``threads`` (MediaPipe
 in its worker process, :mod:`deixis.pose.worker`) and the sequential loop (``threads=False``) take
-turns in ``min(repeat, 5)`` rounds (the order rotating), so load that comes and goes falls on all
-three; ``time / anchor`` is the median of the rounds' medians over the anchor's, and ``extra`` has
-each round's ratio (``ratio_low``, ``ratio_high``), the sequential loop and the stage medians.
+turns in ``min(repeat, 5)`` rounds (the order rotating), with a fourth: the threaded loop on the
+frames decoded beforehand (``decoded_*``: what the loop costs when the frames come decoded, as a live
+camera's do), so load that comes and goes falls on all four; ``time / anchor`` is the median of the
+rounds' medians over the anchor's, and ``extra`` has each round's ratio (``ratio_low``,
+``ratio_high``), the sequential and decoded loops' medians and ratios, and the stage medians.
 
 It also gives the floor the ratio cannot go under when no second core is free: CPU seconds per
 frame (``time.process_time``, every thread of the process) of the sequential loop against
@@ -76,11 +78,14 @@ def _loop(ctx: BenchContext) -> BenchResult:
     n = 16 if ctx.quick else 76
     model = load_model("NI-Elbow-Hand")
 
-    def source() -> RGBDSource:
-        src = open_rgbd(frames, fps=5)
-        return dataclasses.replace(src, frames=itertools.islice(src.frames, n), n_frames=n)
+    decoded = list(itertools.islice(open_rgbd(frames, fps=5).frames, n))
 
-    def loop(threads: bool) -> dict[str, float]:
+    def source(in_memory: bool = False) -> RGBDSource:
+        src = open_rgbd(frames, fps=5)
+        taken = iter(decoded) if in_memory else itertools.islice(src.frames, n)
+        return dataclasses.replace(src, frames=taken, n_frames=n)
+
+    def loop(threads: bool, in_memory: bool = False) -> dict[str, float]:
         ticks: list[float] = []
 
         def tick(result: FrameResult) -> None:
@@ -88,45 +93,54 @@ def _loop(ctx: BenchContext) -> BenchResult:
                 ticks.append(time.process_time())
 
         summary = run_pipeline(
-            source(), model, _MODEL, gesture=GestureConfig(hold_time=0.3), segment=preset("realsense"),
-            threads=threads, on_result=tick,
+            source(in_memory), model, _MODEL, gesture=GestureConfig(hold_time=0.3),
+            segment=preset("realsense"), threads=threads, on_result=tick,
         )  # fmt: skip
         out = dict(summary.stage_ms)
         out["cpu"] = 1000 * float(np.median(np.diff(ticks)[1:])) if len(ticks) > 2 else float("nan")
         return out
 
-    colors = [f.color for f in itertools.islice(open_rgbd(frames, fps=5).frames, n)]
+    colors = [f.color for f in decoded]
     rounds = min(ctx.repeat, 5)
     alone: list[float] = []
     alone_cpu: list[float] = []
-    runs: dict[bool, list[dict[str, float]]] = {True: [], False: []}
+    runs: dict[str, list[dict[str, float]]] = {"threads": [], "sequential": [], "decoded": []}
     for r in range(rounds):
-        for job in np.roll(np.arange(3), -r):
+        for job in np.roll(np.arange(4), -r):
             if job == 0:
                 alone.append(1000 * float(np.median(mediapipe_alone(colors, 0.2)[1:])))
                 alone_cpu.append(1000 * float(np.median(mediapipe_alone(colors, 0.2, cpu=True)[1:])))
+            elif job == 1:
+                runs["threads"].append(loop(threads=True))
+            elif job == 2:
+                runs["sequential"].append(loop(threads=False))
             else:
-                runs[bool(job == 1)].append(loop(threads=bool(job == 1)))
-    ratios = [t["frame"] / a for t, a in zip(runs[True], alone, strict=True)]
-    loop_ms = [t["frame"] for t in runs[True]]
+                runs["decoded"].append(loop(threads=True, in_memory=True))
+    ratios = [t["frame"] / a for t, a in zip(runs["threads"], alone, strict=True)]
+    loop_ms = [t["frame"] for t in runs["threads"]]
 
     def med(values: list[float]) -> float:
         return float(np.median(values))
+
+    def per_round(kind: str) -> list[float]:
+        return [t["frame"] / a for t, a in zip(runs[kind], alone, strict=True)]
 
     extra: dict[str, float | str] = {
         "frames": n,
         "rounds": rounds,
         "ratio_low": round(min(ratios), 3),
         "ratio_high": round(max(ratios), 3),
-        "sequential_loop_ms": round(med([t["frame"] for t in runs[False]]), 2),
-        "sequential_ratio": round(med([t["frame"] / a for t, a in zip(runs[False], alone, strict=True)]), 3),
-        "sequential_cpu_ms": round(med([t["cpu"] for t in runs[False]]), 2),
+        "sequential_loop_ms": round(med([t["frame"] for t in runs["sequential"]]), 2),
+        "sequential_ratio": round(med(per_round("sequential")), 3),
+        "decoded_loop_ms": round(med([t["frame"] for t in runs["decoded"]]), 2),
+        "decoded_ratio": round(med(per_round("decoded")), 3),
+        "sequential_cpu_ms": round(med([t["cpu"] for t in runs["sequential"]]), 2),
         "mediapipe_cpu_ms": round(med(alone_cpu), 2),
-        "cpu_floor": round(med([t["cpu"] for t in runs[False]]) / med(alone_cpu), 3),
+        "cpu_floor": round(med([t["cpu"] for t in runs["sequential"]]) / med(alone_cpu), 3),
     }
-    for k in runs[True][0]:
+    for k in runs["threads"][0]:
         if k not in ("frame", "cpu"):
-            extra[f"{k}_ms"] = round(med([t[k] for t in runs[True]]), 2)
+            extra[f"{k}_ms"] = round(med([t[k] for t in runs["threads"]]), 2)
     return BenchResult(
         "rgbd.loop",
         f"deixis run's loop per frame ({n} real RealSense frames; MediaPipe in its worker process)",

@@ -254,11 +254,18 @@ class PoseWorker:
             }  # fmt: skip
             # Its own process group: the terminal's Ctrl-C goes to the parent only, which closes the
             # worker. Standard output stays the parent's (a JSON stream must not get the worker's lines).
+            # The worker imports the deixis this process runs, wherever that came from.
+            here = str(Path(__file__).resolve().parents[2])
+            env = {
+                **os.environ,
+                "PYTHONPATH": os.pathsep.join([here, *filter(None, [os.environ.get("PYTHONPATH")])]),
+            }
             self._process = subprocess.Popen(
                 [sys.executable, "-m", "deixis.pose.worker", str(child.fileno()), json.dumps(settings)],
                 pass_fds=(child.fileno(),),
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
+                env=env,
                 process_group=0,
             )
         except BaseException:

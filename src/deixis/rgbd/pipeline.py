@@ -359,8 +359,10 @@ class RGBDPipeline:
         self._check_order(frame)
         if not self._ahead:
             self.submit(frame)
-        people, seconds = self._worker.result()
-        self._ahead.popleft()
+        try:
+            people, seconds = self._worker.result()
+        finally:
+            self._ahead.popleft()  # its result is taken, even if it was an error
         return people, float(seconds)
 
     def _person(
