@@ -417,9 +417,13 @@ class RGBDPipeline:
         t0 = time.perf_counter()
         if self._worker is not None:
             self._check_order(frame)
-            self.submit(frame)  # (if not yet) MediaPipe starts in the worker; the depth is segmented here
-        raw_scene, why, seg_seconds = self._segment(frame)
-        joints, pixels, mask, pose_seconds = self._person(frame)
+            self.submit(frame)  # if not submitted yet
+        if self._worker is not None:  # the depth is segmented while the worker runs MediaPipe
+            raw_scene, why, seg_seconds = self._segment(frame)
+            joints, pixels, mask, pose_seconds = self._person(frame)
+        else:
+            joints, pixels, mask, pose_seconds = self._person(frame)
+            raw_scene, why, seg_seconds = self._segment(frame)
         t2 = time.perf_counter()
         scene = self._without_person(raw_scene, mask) if raw_scene is not None else None
         if why is not None:
