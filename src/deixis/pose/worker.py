@@ -23,9 +23,10 @@ The ring
 Cleaning up
     :meth:`PoseWorker.close` (also the end of a ``with`` block, on an error or a signal) stops the
     worker, ends it if it does not stop within a few seconds, and unlinks both blocks; it runs at
-    interpreter exit too if nobody called it. The worker ignores SIGINT (Ctrl-C reaches every process
-    of the terminal's group: the parent handles it and closes the worker) and exits by itself when
-    the parent's end of the pipe closes, so a parent killed outright leaves no worker behind (and
+    interpreter exit too if nobody called it. The worker is ``python -m deixis.pose.worker`` in a
+    process group of its own, so the terminal's Ctrl-C reaches the parent only, which closes it (as
+    on SIGTERM, turned into an exception by :mod:`deixis.cli.app`). It exits by itself when the
+    parent's end of the pipe closes, so a parent killed outright leaves no worker behind (and
     multiprocessing's resource tracker unlinks the blocks then). A worker that dies is reported as a
     :class:`~deixis.errors.WorkerError` by the next call that needs it.
 """
