@@ -36,9 +36,13 @@ pytestmark = [
 
 
 def test_the_node_answers_the_real_camera_frames_as_deixis_run_does(domain: int, tmp_path: Path) -> None:
-    # --camera-queue 8: a replay must see every frame, so a frame that comes while the pipeline is
-    # busy (on a loaded machine) waits instead of replacing the one waiting (the live default).
-    run = run_camera_graph(FRAMES, MODEL, tmp_path, max_frames=40, domain=domain, limit=120.0, queue=8)
+    # A replay must see every frame: --camera-queue 8, so that a frame that comes while the pipeline is
+    # busy (on a loaded machine) waits instead of replacing the one waiting (the live default), and
+    # --camera-reliable, so that DDS resends an image whose fragments a loaded machine lost (best
+    # effort, the live default, lost one pair in ten runs here).
+    run = run_camera_graph(
+        FRAMES, MODEL, tmp_path, max_frames=40, domain=domain, limit=120.0, queue=8, reliable=True
+    )
     assert run.frames_played == 40
     stats = run.node_stats["stats"]
     # Every frame reached the pipeline.

@@ -602,6 +602,7 @@ def run_camera_graph(
     domain: int | None = None,
     cloud: bool = False,
     queue: int = 1,
+    reliable: bool | None = None,
 ) -> CameraRun:
     """The camera path across processes (module docstring) on the RGB-D frames of ``folder``.
 
@@ -609,7 +610,9 @@ def run_camera_graph(
     page assumes 5 frames a second and a 0.3 s hold); ``max_frames`` plays only the first frames.
     ``domain`` as for :func:`run_graph`. ``cloud``: the player publishes each frame as one organised
     ``PointCloud2`` and the node reads that (``--cloud-topic``) instead of the images. ``queue``: the
-    node's ``--camera-queue`` (1: the latest frame only, as live).
+    node's ``--camera-queue`` (1: the latest frame only, as live). ``reliable``: the node reads the
+    camera reliably (``--camera-reliable``; the player writes reliably either way); default: for clouds
+    only, images best effort as from a live driver (which may then lose a sample on a loaded machine).
     """
     from deixis.ros.bag import OUTPUT_TOPICS, RawListener
     from deixis.ros.messages import PointingResult, String, ns_from_time
@@ -619,13 +622,14 @@ def run_camera_graph(
             return run_camera_graph(
                 folder, pose_model, Path(tmp), fps=fps, hold_time=hold_time, max_frames=max_frames,
                 trigger=trigger, limit=limit, domain=domain, cloud=cloud, queue=queue,
+                reliable=reliable,
             )  # fmt: skip
     t_start = time.monotonic()
     run = CameraRun(fps=fps)
     folder, pose_model = Path(folder).resolve(), Path(pose_model).resolve()
     common = ["--fps", str(fps)] + ([] if max_frames is None else ["--max-frames", str(max_frames)])
     clouds = ["--cloud-topic", "/camera/depth/color/points"] if cloud else []
-    reliable = ["--camera-reliable"] if cloud else []
+    reliable_args = ["--camera-reliable"] if (cloud if reliable is None else reliable) else []
     ref = ["run", str(folder), "--pose-model", str(pose_model), "--hold-time", str(hold_time), "--json"]
     if _deixis([*ref, *common], work, "reference").wait(limit * 4) != 0:
         raise RuntimeError(f"deixis run failed: {(work / 'reference.err').read_text()}")
@@ -641,7 +645,7 @@ def run_camera_graph(
     try:
         listener = RawListener(domain, OUTPUT_TOPICS)
         node = ["ros", "run", "--camera", "--pose-model", str(pose_model), "--hold-time", str(hold_time), *d]
-        node += ["--trigger", trigger, "--json", "--stats", "stats.json", *clouds, *reliable]
+        node += ["--trigger", trigger, "--json", "--stats", "stats.json", *clouds, *reliable_args]
         node += ["--camera-queue", str(queue)]
         procs["node"] = _deixis(node, work, "node")
         _wait_for(

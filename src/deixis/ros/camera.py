@@ -736,6 +736,9 @@ class CameraWorker:
         cfg = self.config
         sensor = cfg.sensor if cfg.sensor is not None else infer_sensor(intrinsics)[0]
         pose = cfg.pose_model if cfg.skeleton == "camera" else None
+        # threads=False: the node hands the pipeline one frame at a time (no frame ahead for a pose
+        # worker process to start on), and spawning that process (seconds on a loaded machine) each time
+        # the camera's intrinsics change would hold up the frames waiting behind it.
         return RGBDPipeline(
             intrinsics,
             self._model,
@@ -743,6 +746,7 @@ class CameraWorker:
             gesture=self._gesture,
             resolver=self._resolver,
             segment=preset(sensor),
+            threads=False,
         )
 
     @property
