@@ -8,7 +8,7 @@ perception rows. Usage (the commands the documents print)::
     for i in 1 2 3 4 5; do deixis bench resolve perception command --repeat 50 --json > bench-$i.json; done
     for i in 1 2 3; do .venv-anchors/bin/deixis bench perception --anchor open3d --repeat 50 --json \\
         > o3d-$i.json; done
-    for i in 1 2 3 4 5 6 7 8 9; do deixis bench rgbd.loop --repeat 3 --json > rgbd-$i.json; done
+    for i in 1 2 3 4 5; do deixis bench rgbd.loop --repeat 3 --json > rgbd-$i.json; done
     .venv/bin/python scripts/bench_table.py bench-*.json o3d-*.json rgbd-*.json
 """
 
