@@ -34,6 +34,22 @@ FRAMES = SHARED / "data" / "rgbd-pointing"
 POSE_MODEL = SHARED / "models" / "pose_landmarker_full.task"
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _compiled_kernels() -> None:
+    """``deixis warmup`` first, as ``make demo`` does: the signal comes while each command works, not while
+    numba compiles its kernels for the first time.
+
+    On a fresh clone (as in CI) the commands here were the first to compile some kernels, and a SIGTERM
+    sent then was now and then taken only after the command had finished (exit 143, but the output
+    written whole): seen in 3 of some 28 such runs in two fresh clones, never with the kernels compiled
+    (not understood yet; a signal inside llvmlite's callbacks is tested in test_signal_handler.py).
+    """
+    done = subprocess.run(
+        [sys.executable, "-m", "deixis", "warmup"], capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
 def _cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
