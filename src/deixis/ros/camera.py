@@ -736,6 +736,9 @@ class CameraWorker:
         cfg = self.config
         sensor = cfg.sensor if cfg.sensor is not None else infer_sensor(intrinsics)[0]
         pose = cfg.pose_model if cfg.skeleton == "camera" else None
+        # threads=False: MediaPipe in this process. The node perceives one frame at a time (nothing to
+        # hand the pose worker ahead), and a worker process would be started anew with every pipeline
+        # (the warm-up's, then the camera's at its first frame: seconds in which frames pile up).
         return RGBDPipeline(
             intrinsics,
             self._model,
@@ -743,6 +746,7 @@ class CameraWorker:
             gesture=self._gesture,
             resolver=self._resolver,
             segment=preset(sensor),
+            threads=False,
         )
 
     @property
