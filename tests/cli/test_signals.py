@@ -39,10 +39,8 @@ def _compiled_kernels() -> None:
     """``deixis warmup`` first, as ``make demo`` does: the signal comes while each command works, not while
     numba compiles its kernels for the first time.
 
-    On a fresh clone (as in CI) the commands here were the first to compile some kernels, and a SIGTERM
-    sent then was now and then taken only after the command had finished (exit 143, but the output
-    written whole): seen in 3 of some 28 such runs in two fresh clones, never with the kernels compiled
-    (not understood yet; a signal inside llvmlite's callbacks is tested in test_signal_handler.py).
+    While numba compiles, a signal often lands where Python swallows exceptions (llvmlite's ``__del__``
+    and its callbacks from LLVM); that case is tested on purpose in test_signal_handler.py.
     """
     done = subprocess.run(
         [sys.executable, "-m", "deixis", "warmup"], capture_output=True, text=True, timeout=600
@@ -119,20 +117,7 @@ def test_demo(tmp_path, sig, code, line):
     _check(result, code, line, tmp_path, tmp_path / "demo-output")
 
 
-# A known bug, not understood yet: in 2 of 4 fresh clones' make test, `deixis bench` took a SIGTERM only
-# after it had finished (exit 143, but the whole report printed); never on a warm checkout, never SIGINT.
-BENCH_SIGNALS = [
-    SIGNALS[0],
-    pytest.param(
-        *SIGNALS[1],
-        marks=pytest.mark.xfail(
-            strict=False, reason="known: on a fresh clone deixis bench now and then takes SIGTERM late"
-        ),
-    ),
-]
-
-
-@pytest.mark.parametrize(("sig", "code", "line"), BENCH_SIGNALS)
+@pytest.mark.parametrize(("sig", "code", "line"), SIGNALS)
 def test_bench(tmp_path, sig, code, line):
     result = _interrupt(["bench", "resolve", "--repeat", "2000", "--json"], sig, tmp_path)
     _check(result, code, line, tmp_path)

@@ -21,7 +21,16 @@ from typer.core import TyperCommand, TyperGroup
 
 from deixis.errors import DeixisError
 
-__all__ = ["COMMAND_MODULES", "DeixisCommand", "DeixisGroup", "Terminated", "app", "main", "one_line"]
+__all__ = [
+    "COMMAND_MODULES",
+    "DeixisCommand",
+    "DeixisGroup",
+    "Interrupted",
+    "Terminated",
+    "app",
+    "main",
+    "one_line",
+]
 
 #: Command-group modules, in help order. Each must exist: a missing one is a broken install.
 COMMAND_MODULES = (
@@ -146,27 +155,62 @@ class Terminated(BaseException):
     """
 
 
+class Interrupted(KeyboardInterrupt):
+    """Raised in the main thread when the process receives SIGINT (Ctrl-C).
+
+    It is a ``KeyboardInterrupt``, so code that cleans up on one cleans up on it too.
+
+    Why not ``KeyboardInterrupt`` itself: CPython remembers a ``KeyboardInterrupt`` that leaves any
+    ``exec``/``eval`` of a string (which dataclasses, namedtuples and numba's code generation all do) as
+    "unhandled", and under ``python -m deixis`` it then kills the process with SIGINT at exit even though
+    the command caught it and asked for 130 (seen in CI as exit -2). It compares the type exactly, so a
+    subclass is never taken for an unhandled Ctrl-C.
+    """
+
+
 #: The signals received while a command ran (their exit codes win over whatever happened after).
 _received: list[int] = []
 
-#: Code that native libraries call back into (ctypes callbacks): an exception raised there is printed
-#: as "ignored" and swallowed, so a signal arriving in it is delivered again a moment later instead. An
-#: interrupted numba compilation showed it: llvmlite's object-cache callback swallowed the exception,
-#: and the command went on (to exit 0, or to fail on the half-compiled kernel).
-_CALLBACK_CODE = ("/llvmlite/",)
+#: Where Python swallows an exception (a ``__del__``, a weakref callback, a ctypes callback from native
+#: code), it reports it to :data:`sys.unraisablehook` and goes on. A signal raised there would be lost: the
+#: command ran on to its end and only then exited 143 (seen in CI, once numba was compiling: llvmlite
+#: frees its objects in ``__del__`` and is called back from LLVM). So the hook sends that signal again a
+#: moment later, when the main thread is back in code that can raise.
+_resend_lock = threading.RLock()  # re-entrant: the handler may run while the main thread holds it
+_resend: list[threading.Timer] = []
+#: Set while a command runs. After it ends, a signal is only recorded (the exit code already says it
+#: came), and none sent again may arrive: the default handlers are back by then, and SIGINT would kill.
+_running = threading.Event()
+_SIGNAL_OF = {Interrupted: signal.SIGINT, Terminated: signal.SIGTERM}
 
 
-def _on_signal(signum: int, frame: FrameType | None) -> None:
-    _received.append(signum)
-    where = frame
-    while where is not None:
-        if any(part in where.f_code.co_filename for part in _CALLBACK_CODE):
-            timer = threading.Timer(0.01, os.kill, (os.getpid(), signum))
+def _send_again(signum: int) -> None:
+    with _resend_lock:
+        _resend.clear()
+        if _running.is_set():
+            os.kill(os.getpid(), signum)
+
+
+def _on_unraisable(unraisable: Any) -> None:
+    signum = _SIGNAL_OF.get(type(unraisable.exc_value))
+    if signum is None or not _running.is_set():
+        _previous_unraisablehook(unraisable)
+        return
+    with _resend_lock:
+        if not _resend:
+            timer = threading.Timer(0.01, _send_again, (signum,))
             timer.daemon = True
+            _resend.append(timer)
             timer.start()
-            return
-        where = where.f_back
-    raise KeyboardInterrupt if signum == signal.SIGINT else Terminated
+
+
+_previous_unraisablehook = sys.unraisablehook
+
+
+def _on_signal(signum: int, _frame: FrameType | None) -> None:
+    _received.append(signum)
+    if _running.is_set():
+        raise Interrupted if signum == signal.SIGINT else Terminated
 
 
 def _install_signal_handlers() -> dict[int, Any]:
@@ -178,7 +222,21 @@ def _install_signal_handlers() -> dict[int, Any]:
         if sig == signal.SIGINT and current not in (signal.default_int_handler, signal.SIG_DFL):
             continue  # SIGINT ignored (a background job) or handled by an embedding program: leave it
         previous[sig] = signal.signal(sig, _on_signal)
+    global _previous_unraisablehook
+    if sys.unraisablehook is not _on_unraisable:
+        _previous_unraisablehook = sys.unraisablehook
+        sys.unraisablehook = _on_unraisable
+    _running.set()
     return previous
+
+
+def _stop_raising() -> None:
+    """The command has ended: from now on a signal is only recorded, and none sent again will arrive."""
+    _running.clear()
+    with _resend_lock:
+        for timer in _resend:
+            timer.cancel()
+        _resend.clear()
 
 
 def _signal_exit() -> NoReturn:
@@ -215,7 +273,10 @@ def main(argv: list[str] | None = None) -> None:
     _received.clear()
     previous = _install_signal_handlers()
     try:
-        rv = app(args=argv, standalone_mode=False)
+        try:
+            rv = app(args=argv, standalone_mode=False)
+        finally:
+            _stop_raising()
     except (typer.Abort, KeyboardInterrupt, Terminated):
         if not _received:  # a KeyboardInterrupt raised by code, or Typer's Abort (end of input)
             _fail("interrupted", EXIT_INTERRUPTED)
@@ -228,6 +289,8 @@ def main(argv: list[str] | None = None) -> None:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        if previous and sys.unraisablehook is _on_unraisable:
+            sys.unraisablehook = _previous_unraisablehook
     if _received:
         _signal_exit()
     # Typer returns the code of a KeyboardInterrupt it caught itself (130) instead of raising it.
