@@ -7,7 +7,6 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from types import SimpleNamespace
@@ -59,10 +58,11 @@ def test_other_unraisable_errors_go_to_the_previous_hook(running, monkeypatch):
 
 def test_no_signal_is_sent_again_after_the_command_ended(running):
     cli_app._on_unraisable(SimpleNamespace(exc_value=cli_app.Interrupted()))
+    (timer,) = cli_app._resend
     cli_app._stop_raising()  # before the 10 ms are up
-    time.sleep(0.1)
-    assert running == []
-    assert not [t for t in threading.enumerate() if isinstance(t, threading.Timer) and t.is_alive()]
+    timer.join(5)
+    time.sleep(0.05)
+    assert running == [] and not timer.is_alive() and cli_app._resend == []
     cli_app._on_signal(signal.SIGTERM, sys._getframe())  # after the end: recorded, not raised
     assert cli_app._received == [signal.SIGTERM]
 
