@@ -211,6 +211,8 @@ def test_deixis_run_stopped_by_a_signal_stops_its_worker(tmp_path, sig, code):
         [sys.executable, "-m", "deixis", "run", str(FRAMES), "--pose-model", str(MODEL), "--fps", "5",
          "--hold-time", "0.3", "--json", "--every-frame"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        # Started from a background job, the child would inherit SIGINT ignored and never see it.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     try:
         assert run.stdout is not None
