@@ -107,3 +107,31 @@ def test_segment_sequence_directory(tmp_path: Path, frame_files: tuple[Path, Pat
     assert cv2.imread(str(tmp_path / "ov" / "00001.png")).shape == (240, 320, 3)
     lines = CliRunner().invoke(app, [*args, "--json"]).stdout.strip().splitlines()
     assert [json.loads(line)["n_objects"] for line in lines] == [2, 2, 2]
+
+
+def test_one_frame_takes_the_numpy_kernels_and_finds_the_same_scene(
+    tmp_path: Path, frame_files: tuple[Path, Path, Path]
+) -> None:
+    """One PNG: numpy's kernels (numba never starts, so the command answers at once), numba's scene."""
+    import subprocess
+    import sys
+
+    depth, _, k = frame_files
+    script = (
+        "import sys\n"
+        "from deixis.cli.app import main\n"
+        "try:\n"
+        f"    main(['segment', '-d', {str(depth)!r}, '-k', {str(k)!r}, '-o', {str(tmp_path / 'a.npz')!r}])\n"
+        "except SystemExit as exit:\n"
+        "    assert not exit.code, exit.code\n"
+        "assert 'numba' not in sys.modules, 'numba was imported'\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    args = ["segment", "-d", str(depth), "-k", str(k), "-o", str(tmp_path / "b.npz"), "--backend", "numba"]
+    assert CliRunner().invoke(app, args).exit_code == 0
+    a, b = Scene.load(tmp_path / "a.npz"), Scene.load(tmp_path / "b.npz")
+    assert a.pixels is not None and b.pixels is not None
+    assert np.array_equal(a.pixels, b.pixels) and np.array_equal(a.offsets, b.offsets)
+    result = CliRunner().invoke(app, [*args[:-1], "cuda"])
+    assert result.exit_code == 2 and "expected auto, numpy or numba" in result.output

@@ -60,26 +60,38 @@ def _files() -> dict[str, Path]:
     return _inputs
 
 
-def _timed(args: list[str], runs: int) -> tuple[float, float, float]:
-    """Median, smallest and largest wall time of ``python -m deixis ARGS`` over ``runs`` runs (+1 untimed)."""
+def _run(cmd: list[str], env: dict[str, str]) -> float:
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd[3:])} failed: {done.stderr.strip()[-300:]}")
+    return time.perf_counter() - t0
+
+
+def _timed(args: list[str], runs: int) -> tuple[tuple[float, float, float], float]:
+    """Wall times of ``python -m deixis ARGS``: (median, smallest, largest), and the anchor's median.
+
+    ``runs`` runs (+1 untimed), each right after a run of ``deixis --version``. Taking turns, the
+    command and its anchor see the same load (this machine's swings it many times over).
+    """
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     cmd = [sys.executable, "-m", "deixis", *args]
-    times = []
+    anchor = [sys.executable, "-m", "deixis", "--version"]
+    times, base = [], []
     for i in range(runs + 1):
-        t0 = time.perf_counter()
-        done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600, check=False)
-        if done.returncode != 0:
-            raise RuntimeError(f"{' '.join(args)} failed: {done.stderr.strip()[-300:]}")
+        t_anchor = _run(anchor, env)
+        t = _run(cmd, env)
         if i:
-            times.append(time.perf_counter() - t0)
+            times.append(t)
+            base.append(t_anchor)
     times.sort()
-    return times[len(times) // 2], times[0], times[-1]
+    base.sort()
+    return (times[len(times) // 2], times[0], times[-1]), base[len(base) // 2]
 
 
 def _command(name: str, what: str, args: list[str], ctx: BenchContext) -> BenchResult:
     runs = 2 if ctx.quick else 5
-    t, lo, hi = _timed(args, runs)
-    base = _timed(["--version"], runs)[0]
+    (t, lo, hi), base = _timed(args, runs)
     shown = " ".join(a if "/" not in a else Path(a).name for a in args)
     extra: dict[str, float | str] = {"command": f"deixis {shown}"}
     return BenchResult(
@@ -104,15 +116,35 @@ def resolve_objects(ctx: BenchContext) -> BenchResult:
 
 
 def segment(ctx: BenchContext) -> BenchResult:
-    """``deixis segment``: one 640x480 depth PNG to a scene file (the numba front end)."""
+    """``deixis segment``: one 640x480 depth PNG to a scene file (the numpy front end, its default)."""
     f = _files()
     out = f["folder"] / "out.npz"
     args = ["segment", "-d", str(f["depth"]), "-k", str(f["intrinsics"]), "-o", str(out)]
     return _command("command.segment", "deixis segment, one 640x480 depth PNG", args, ctx)
 
 
+def segment_numba(ctx: BenchContext) -> BenchResult:
+    """``deixis segment --backend numba``: the same frame through the numba kernels (their start-up)."""
+    f = _files()
+    out = f["folder"] / "out-numba.npz"
+    args = [
+        "segment",
+        "-d",
+        str(f["depth"]),
+        "-k",
+        str(f["intrinsics"]),
+        "-o",
+        str(out),
+        "--backend",
+        "numba",
+    ]
+    what = "deixis segment --backend numba, the same PNG"
+    return _command("command.segment_numba", what, args, ctx)
+
+
 BENCHMARKS: dict[str, Any] = {
     "command.resolve_targets": resolve_targets,
     "command.resolve_objects": resolve_objects,
     "command.segment": segment,
+    "command.segment_numba": segment_numba,
 }

@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal
 
 import typer
 
-from deixis.cli.options import Json, Seed, integer, number
+from deixis.cli.options import Json, Seed, choice, integer, number
 from deixis.errors import InputError
 from deixis.outputs import check_output
 
@@ -81,6 +81,14 @@ def register(app: typer.Typer) -> None:
                 "--any-plane", help="Take the largest plane of any orientation (default: roughly level)."
             ),
         ] = False,
+        backend: Annotated[
+            str,
+            typer.Option(
+                parser=choice("auto", "numpy", "numba"),
+                help="Kernels: numpy (no start-up, one frame), numba (fast per frame, a sequence) or auto "
+                "(numpy for one PNG, numba for a folder). The objects are the same.",
+            ),
+        ] = "auto",
         seed: Seed = 0,
         json_out: Json = False,
     ) -> None:
@@ -111,7 +119,8 @@ def register(app: typer.Typer) -> None:
         config = replace(config, plane=plane_cfg)
         if min_points is not None:
             config = replace(config, min_points=min_points)
-        results = _segment(depth, intrinsics, output, color, overlay, overlay_scale, config, seed)
+        chosen = None if backend == "auto" else backend
+        results = _segment(depth, intrinsics, output, color, overlay, overlay_scale, config, seed, chosen)
         if json_out:
             for r in results:
                 summary = r.scene.to_dict()
@@ -149,6 +158,7 @@ def _segment(
     overlay_scale: float,
     config: Any,
     seed: int,
+    backend: Any,
 ) -> list[Any]:
     """:func:`deixis.perception.segment.segment_files`, with a sequence's folders staged.
 
@@ -163,14 +173,14 @@ def _segment(
     if not depth.is_dir():
         return segment_files(
             depth, intrinsics, output, color_path=color, overlay_path=overlay, overlay_scale=overlay_scale,
-            config=config, rng=seed,
+            config=config, rng=seed, backend=backend,
         )  # fmt: skip
     with contextlib.ExitStack() as stack:
         scenes = stack.enter_context(staged_directory(output, names=_is_scene))
         overlays = None if overlay is None else stack.enter_context(staged_directory(overlay, names=_is_png))
         results = segment_files(
             depth, intrinsics, scenes, color_path=color, overlay_path=overlays, overlay_scale=overlay_scale,
-            config=config, rng=seed,
+            config=config, rng=seed, backend=backend,
         )  # fmt: skip
     return [
         replace(

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import ModuleType
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,15 +33,36 @@ from deixis.perception.intrinsics import Intrinsics
 
 __all__ = [
     "CAMERA_UP",
+    "Backend",
     "PlaneFit",
     "PlaneTracker",
     "RansacConfig",
     "fit_plane_lstsq",
     "fit_plane_ransac",
     "fit_plane_ransac_depth",
+    "kernels_for",
     "plane_from_moments",
     "refit_plane",
 ]
+
+#: The front end's kernels: numba's (compiled, for sequences and the live loop) or plain numpy's (no
+#: start-up cost, for one frame; :mod:`deixis.perception.kernels_numpy`).
+Backend = Literal["numba", "numpy"]
+BACKENDS: tuple[Backend, ...] = ("numba", "numpy")
+
+
+def kernels_for(backend: Backend) -> ModuleType:
+    """The kernel module of ``backend``: :mod:`deixis.perception.kernels` or its numpy twin."""
+    if backend == "numba":
+        from deixis.perception import kernels
+
+        return kernels
+    if backend == "numpy":
+        from deixis.perception import kernels_numpy
+
+        return kernels_numpy
+    raise InputError(f"unknown front-end backend {backend!r}: use one of {', '.join(BACKENDS)}")
+
 
 #: Up in the camera optical frame of a level camera (y points down).
 CAMERA_UP = (0.0, -1.0, 0.0)
@@ -177,15 +200,14 @@ def fit_plane_lstsq(points: ArrayLike) -> Plane:
 
 
 def refit_plane(
-    points: ArrayLike, plane: Plane, threshold: float, *, iterations: int = 1
+    points: ArrayLike, plane: Plane, threshold: float, *, iterations: int = 1, backend: Backend = "numba"
 ) -> tuple[Plane, int, float, int]:
     """Refit ``plane`` by least squares to the points within ``threshold`` of it, ``iterations`` times.
 
     Returns ``(plane, n_inliers, rms, n_valid)``: the inlier count is that of the last refit's input
     set, ``n_valid`` the number of non-NaN points.
     """
-    from deixis.perception import kernels
-
+    kernels = kernels_for(backend)
     flat = _flat(points)
     moments = np.zeros(11)
     current = plane
@@ -226,17 +248,16 @@ def _score(
     up: NDArray[np.float64],
     cos_min: float,
     threshold: float,
+    backend: Backend = "numba",
 ) -> Plane | None:
     """The hypothesis through ``sample[triples[k]]`` with the most sample inliers, None if none has any.
 
     Hypotheses whose normal is farther than ``arccos(cos_min)`` from ``up`` do not count (``up`` zero:
     every orientation counts).
     """
-    from deixis.perception import kernels
-
     planes = np.zeros((triples.shape[0], 4))
     counts = np.zeros(triples.shape[0], dtype=np.int64)
-    kernels.ransac_score(sample, triples, up, cos_min, threshold, planes, counts)
+    kernels_for(backend).ransac_score(sample, triples, up, cos_min, threshold, planes, counts)
     best = int(np.argmax(counts))
     return Plane(planes[best, :3], planes[best, 3]) if counts[best] >= 3 else None
 
@@ -262,7 +283,9 @@ def _support(sample: NDArray[np.float64], plane: Plane, height: float, threshold
     return int(np.count_nonzero((h >= -threshold) & (h <= height)))
 
 
-def _best_hypothesis(sample: NDArray[np.float64], config: RansacConfig, gen: np.random.Generator) -> Plane:
+def _best_hypothesis(
+    sample: NDArray[np.float64], config: RansacConfig, gen: np.random.Generator, backend: Backend = "numba"
+) -> Plane:
     """The supporting plane's hypothesis: the most sample inliers, unless a higher plane supports more.
 
     Objects hide the surface they stand on: 48 cans on a table leave it fewer pixels than the floor
@@ -276,7 +299,7 @@ def _best_hypothesis(sample: NDArray[np.float64], config: RansacConfig, gen: np.
         raise GeometryError(f"no plane: the cloud has {sample.shape[0]} valid points")
     up = np.zeros(3) if config.up_hint is None else np.asarray(config.up_hint)
     triples = gen.integers(0, sample.shape[0], size=(config.n_hypotheses, 3))
-    plane = _score(sample, triples, up, float(np.cos(config.max_tilt)), config.threshold)
+    plane = _score(sample, triples, up, float(np.cos(config.max_tilt)), config.threshold, backend)
     if plane is None:
         raise GeometryError(f"no plane found{_tilt_text(config)}: no hypothesis had any support")
     height = config.support_height
@@ -287,7 +310,7 @@ def _best_hypothesis(sample: NDArray[np.float64], config: RansacConfig, gen: np.
     if above.shape[0] < 3:
         return plane
     triples_above = _fixed_triples(config.n_hypotheses, above.shape[0])
-    upper = _score(above, triples_above, plane.normal, _COS_PARALLEL, config.threshold)
+    upper = _score(above, triples_above, plane.normal, _COS_PARALLEL, config.threshold, backend)
     if upper is None or upper.offset >= plane.offset:
         return plane
     below = int(np.count_nonzero((h >= -config.threshold) & (h <= height)))
@@ -323,6 +346,7 @@ def fit_plane_ransac(
     config: RansacConfig = RansacConfig(),
     *,
     rng: np.random.Generator | int | None = None,
+    backend: Backend = "numba",
 ) -> PlaneFit:
     """The dominant plane of a cloud ``(n_points, 3)`` or ``(height, width, 3)`` (NaN = invalid).
 
@@ -331,8 +355,10 @@ def fit_plane_ransac(
     """
     gen = np.random.default_rng(rng)
     flat = _flat(points)
-    plane = _best_hypothesis(_sample_valid(flat, config.n_sample, gen), config, gen)
-    plane, n_in, rms, n_valid = refit_plane(flat, plane, config.threshold, iterations=max(1, config.refits))
+    plane = _best_hypothesis(_sample_valid(flat, config.n_sample, gen), config, gen, backend)
+    plane, n_in, rms, n_valid = refit_plane(
+        flat, plane, config.threshold, iterations=max(1, config.refits), backend=backend
+    )
     return _checked(plane, n_in, rms, n_valid, config)
 
 
@@ -346,6 +372,7 @@ def fit_plane_ransac_depth(
     min_depth: float,
     max_depth: float,
     rng: np.random.Generator,
+    backend: Backend = "numba",
 ) -> PlaneFit:
     """:func:`fit_plane_ransac` of the cloud of ``depth``, written into ``out`` ``(h * w, 3)`` on the way.
 
@@ -357,9 +384,9 @@ def fit_plane_ransac_depth(
     metres per unit. Raises :class:`InputError` when no pixel has a valid reading, and
     :class:`GeometryError` when no plane is found.
     """
-    from deixis.perception import kernels
     from deixis.perception.cloud import points_at_pixels
 
+    kernels = kernels_for(backend)
     k = intrinsics
     n = depth.size
     m = config.n_sample
@@ -383,7 +410,7 @@ def fit_plane_ransac_depth(
                 f"the depth image has no valid depth readings (all zero, NaN or outside "
                 f"{min_depth}-{max_depth} m)"
             )
-    plane = _best_hypothesis(sample, config, rng)
+    plane = _best_hypothesis(sample, config, rng, backend)
     ref = -plane.offset * plane.normal
     moments = np.zeros(11)
     p4 = np.array([*plane.normal, plane.offset])
@@ -396,7 +423,9 @@ def fit_plane_ransac_depth(
     plane, rms = plane_from_moments(moments, ref)
     n_valid = int(moments[10])
     if config.refits > 1:
-        plane, n_in, rms, n_valid = refit_plane(out, plane, config.threshold, iterations=config.refits - 1)
+        plane, n_in, rms, n_valid = refit_plane(
+            out, plane, config.threshold, iterations=config.refits - 1, backend=backend
+        )
     return _checked(plane, n_in, rms, n_valid, config)
 
 
@@ -417,9 +446,12 @@ class PlaneTracker:
         max_shift: float = 0.05,
         max_turn: float = float(np.deg2rad(5.0)),
         rng: np.random.Generator | int | None = None,
+        backend: Backend = "numba",
     ) -> None:
         if not 0 < keep <= 1:
             raise InputError(f"keep must be in (0, 1], got {keep}")
+        kernels_for(backend)  # an unknown backend fails here, not at the first frame
+        self.backend = backend
         self.config = config
         self.keep = keep
         self.max_shift = max_shift
@@ -443,7 +475,9 @@ class PlaneTracker:
         flat = _flat(points)
         if self._last is not None:
             try:
-                plane, n_in, rms, n_valid = refit_plane(flat, self._last.plane, self.config.threshold)
+                plane, n_in, rms, n_valid = refit_plane(
+                    flat, self._last.plane, self.config.threshold, backend=self.backend
+                )
             except GeometryError:
                 pass
             else:
@@ -502,4 +536,4 @@ class PlaneTracker:
         return None
 
     def _reestimate(self, flat: NDArray[np.floating]) -> PlaneFit:
-        return self.adopt(fit_plane_ransac(flat, self.config, rng=self._rng))
+        return self.adopt(fit_plane_ransac(flat, self.config, rng=self._rng, backend=self.backend))

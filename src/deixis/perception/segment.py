@@ -38,6 +38,7 @@ import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -49,11 +50,13 @@ from deixis.perception.cloud import MAX_DEPTH, MIN_DEPTH, _check_depth, _scale_f
 from deixis.perception.intrinsics import Intrinsics
 from deixis.perception.objects import RejectedSegment, Scene, plane_frame
 from deixis.perception.planes import (
+    Backend,
     PlaneFit,
     PlaneTracker,
     RansacConfig,
     fit_plane_ransac,
     fit_plane_ransac_depth,
+    kernels_for,
 )
 
 __all__ = [
@@ -229,13 +232,12 @@ def _select(
     bbox: NDArray[np.int64] | None,
     config: SegmentConfig,
     low: float,
+    kernels: ModuleType,
 ) -> _Selection:
     """Apply the object rules of the module docstring to per-component statistics.
 
-    One numba call, :func:`deixis.perception.kernels.select_objects`: every frame pays for this.
+    One kernel call, :func:`deixis.perception.kernels.select_objects`: every frame pays for this.
     """
-    from deixis.perception import kernels
-
     flags, object_of, g_counts, g_sums, g_lo, g_hi, g_box, too_large, n_small = kernels.select_objects(
         counts, sums, lo, hi, np.zeros((0, 4), dtype=np.int64) if bbox is None else bbox,
         config.min_points, max(1, config.min_points // 2), config.max_extent, config.max_object_height,
@@ -266,9 +268,8 @@ def _segment_flat(
     color: NDArray[np.uint8] | None,
     intrinsics: Intrinsics | None,
     meta: dict[str, float | int | str],
+    kernels: ModuleType,
 ) -> Scene:
-    from deixis.perception import kernels
-
     width = shape[1]
     p4 = np.array([*plane.normal, plane.offset])
     thr = config.plane.threshold
@@ -285,7 +286,7 @@ def _segment_flat(
     )  # fmt: skip
     counts, lo, hi, sums, bbox = b.counts[:k], b.lo[:k], b.hi[:k], b.sums[:k], b.bbox[:k]
     low_counts = b.counts_low[:k]
-    sel = _select(counts, sums, lo, hi, bbox, config, max(thr, config.min_height))
+    sel = _select(counts, sums, lo, hi, bbox, config, max(thr, config.min_height), kernels)
     remap = sel.object_of if k else np.full(1, -1, dtype=np.int64)
     offsets = np.zeros(sel.counts.shape[0] + 1, dtype=np.int64)
     np.cumsum(sel.counts, out=offsets[1:])
@@ -386,6 +387,9 @@ class SceneSegmenter:
         RANSAC only on the first frame and when the plane is lost.
     rng : Generator, int or None
         Seeds RANSAC.
+    backend : "numba" or "numpy"
+        The kernels (:func:`deixis.perception.planes.kernels_for`): numba's for a stream, numpy's for a
+        frame or two in a process that has not started numba (the same results up to rounding).
     """
 
     def __init__(
@@ -395,11 +399,14 @@ class SceneSegmenter:
         *,
         track: bool = True,
         rng: np.random.Generator | int | None = None,
+        backend: Backend = "numba",
     ) -> None:
         self.intrinsics = intrinsics
         self.config = config.for_camera(intrinsics)
         self.track = track
-        self.tracker = PlaneTracker(self.config.plane, rng=rng)
+        self.backend = backend
+        self._kernels = kernels_for(backend)
+        self.tracker = PlaneTracker(self.config.plane, rng=rng, backend=backend)
         self._buffers = _Buffers(intrinsics.width * intrinsics.height)
         self._cloud = np.empty((intrinsics.height, intrinsics.width, 3), dtype=np.float32)
         self.last_fit: PlaneFit | None = None
@@ -426,8 +433,7 @@ class SceneSegmenter:
         ``plane`` fixes the plane instead of estimating it. Raises :class:`InputError` when the frame
         has no valid depth and :class:`GeometryError` when no plane is found.
         """
-        from deixis.perception import kernels
-
+        kernels = self._kernels
         k = self.intrinsics
         d = _check_depth(depth, k)
         col = _check_color(color, k.shape)
@@ -457,7 +463,7 @@ class SceneSegmenter:
         else:  # RANSAC, its first refit fused with the cloud sweep
             fit = fit_plane_ransac_depth(
                 d, k, scale, flat, cfg.plane, min_depth=cfg.min_depth, max_depth=cfg.max_depth,
-                rng=self.tracker.rng,
+                rng=self.tracker.rng, backend=self.backend,
             )  # fmt: skip
             if self.track:
                 self.tracker.adopt(fit)
@@ -468,7 +474,9 @@ class SceneSegmenter:
             "plane_rms": fit.rms,
             "plane_tracked": int(fit.tracked),
         }
-        return _segment_flat(flat, k.shape, fit.plane, cfg, self._buffers, color=col, intrinsics=k, meta=meta)
+        return _segment_flat(
+            flat, k.shape, fit.plane, cfg, self._buffers, color=col, intrinsics=k, meta=meta, kernels=kernels
+        )
 
 
 def segment_depth(
@@ -480,9 +488,10 @@ def segment_depth(
     plane: Plane | None = None,
     depth_scale: float | None = None,
     rng: np.random.Generator | int | None = None,
+    backend: Backend = "numba",
 ) -> Scene:
     """Segment one depth image (see :class:`SceneSegmenter`; this one estimates the plane afresh)."""
-    seg = SceneSegmenter(intrinsics, config, track=False, rng=rng)
+    seg = SceneSegmenter(intrinsics, config, track=False, rng=rng, backend=backend)
     return seg.segment(depth, color, depth_scale=depth_scale, plane=plane)
 
 
@@ -494,6 +503,7 @@ def segment_cloud(
     plane: Plane | None = None,
     intrinsics: Intrinsics | None = None,
     rng: np.random.Generator | int | None = None,
+    backend: Backend = "numba",
 ) -> Scene:
     """Segment an organized cloud ``(height, width, 3)`` (camera frame, NaN = invalid).
 
@@ -507,7 +517,7 @@ def segment_cloud(
     if not np.any(np.isfinite(flat[:, 2])):
         raise _no_valid("the cloud", config)
     if plane is None:
-        fit = fit_plane_ransac(flat, config.plane, rng=rng)
+        fit = fit_plane_ransac(flat, config.plane, rng=rng, backend=backend)
     else:
         fit = PlaneFit(plane, 0, int(np.count_nonzero(np.isfinite(flat[:, 2]))), float("nan"))
     meta: dict[str, float | int | str] = {
@@ -515,8 +525,10 @@ def segment_cloud(
         "n_valid": fit.n_valid,
         "plane_rms": fit.rms,
     }
+    buffers = _Buffers(flat.shape[0])
+    kernels = kernels_for(backend)
     return _segment_flat(
-        flat, shape, fit.plane, config, _Buffers(flat.shape[0]), color=col, intrinsics=intrinsics, meta=meta
+        flat, shape, fit.plane, config, buffers, color=col, intrinsics=intrinsics, meta=meta, kernels=kernels
     )
 
 
@@ -566,6 +578,7 @@ def segment_points(
     plane: Plane | None = None,
     colors: ArrayLike | None = None,
     rng: np.random.Generator | int | None = None,
+    backend: Backend = "numba",
 ) -> Scene:
     """Segment an unorganized cloud ``(n_points, 3)``: plane, then Euclidean clusters standing on it.
 
@@ -583,7 +596,7 @@ def segment_points(
     if not np.any(finite):
         raise InputError("the cloud is empty: no finite points")
     if plane is None:
-        fit = fit_plane_ransac(pts, config.plane, rng=rng)
+        fit = fit_plane_ransac(pts, config.plane, rng=rng, backend=backend)
     else:
         with np.errstate(invalid="ignore"):
             n_in = int(np.count_nonzero(np.abs(plane.signed_distance(pts[finite])) <= config.plane.threshold))
@@ -606,7 +619,7 @@ def segment_points(
         np.maximum.at(hi[:, a], labels[sel], q[sel, a])
     sums = np.zeros((n_clusters, 3))
     np.add.at(sums, labels[sel], pts[cand][sel])
-    chosen = _select(counts, sums, lo, hi, None, config, low)
+    chosen = _select(counts, sums, lo, hi, None, config, low, kernels_for(backend))
     object_of = np.where(labels >= 0, chosen.object_of[np.maximum(labels, 0)], -1) if n_clusters else labels
     groups = [cand[object_of == o] for o in range(chosen.counts.shape[0])]
     idx = np.concatenate(groups) if groups else np.zeros(0, dtype=np.int64)
@@ -651,6 +664,7 @@ def segment_files(
     overlay_scale: float = 1.0,
     config: SegmentConfig = SegmentConfig(),
     rng: np.random.Generator | int | None = 0,
+    backend: Backend | None = None,
 ) -> list[SegmentResult]:
     """``deixis segment``: read depth PNGs (and colour), segment, write ``scene.npz`` (and overlays).
 
@@ -658,14 +672,19 @@ def segment_files(
     order with the plane tracked from frame to frame; then ``output`` (and ``overlay_path``) are
     directories that receive ``<frame>.npz`` (``<frame>.png``), and ``color_path``, if given, is a
     directory holding colour PNGs of the same names. Errors about the input name the file.
+
+    ``backend`` None: numpy's kernels for one PNG (no numba start-up: the command answers at once),
+    numba's for a sequence.
     """
     from deixis.perception.intrinsics import load_intrinsics
 
     if not (np.isfinite(overlay_scale) and 0 < overlay_scale <= 4):
         raise InputError(f"overlay scale must be in (0, 4], got {overlay_scale}")
     intrinsics = load_intrinsics(intrinsics_path)
-    segmenter = SceneSegmenter(intrinsics, config, track=True, rng=rng)
     src = Path(depth_path)
+    if backend is None:
+        backend = "numba" if src.is_dir() else "numpy"
+    segmenter = SceneSegmenter(intrinsics, config, track=True, rng=rng, backend=backend)
     if not src.is_dir():
         return [_segment_one(segmenter, src, Path(output), color_path, overlay_path, overlay_scale, config)]
     frames = sorted(src.glob("*.png"))

@@ -1,0 +1,514 @@
+"""The front end's kernels in plain numpy and OpenCV, without numba.
+
+The same functions, arguments and outputs as :mod:`deixis.perception.kernels`. Why a second set: a
+one-shot ``deixis segment`` of one frame spends about 10 ms segmenting and some 0.5 s starting numba
+(its import, its type registries, which import SciPy's linear algebra, and loading the cached
+kernels). This module answers a single frame in tens of milliseconds and imports nothing beyond numpy
+and OpenCV, so the command answers at once; sequences and the live loop, where numba's start-up is
+paid once, keep the numba kernels (``SceneSegmenter(backend=...)``).
+
+The results are the numba kernels' up to rounding: the same expressions in the same order, but numba
+may fuse multiply-adds and reassociate sums (its fast-math flags), so a coordinate, a height or a sum
+can differ in its last bits, and a pixel lying exactly on a threshold could be classed differently.
+The two are compared on the 76 real RealSense frames and rendered scenes in
+``tests/perception/test_kernels_numpy.py``: the same objects, pixel for pixel.
+
+Connected components: the object pixels and the joins between neighbours (left, above) are drawn into
+an image of twice the size, a pixel at ``(2i, 2j)`` and a join between two pixels on the cell between
+them, and OpenCV labels its 4-connected components; the components are then numbered by their first
+run in scan order, as the union-find of :func:`deixis.perception.kernels.label_runs` numbers them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "EXCLUDED",
+    "FLOATING",
+    "INVALID",
+    "PLANE",
+    "TOO_LARGE",
+    "TOO_TALL",
+    "count_inliers",
+    "depth_to_cloud",
+    "depth_to_cloud_moments",
+    "gather_runs",
+    "label_runs",
+    "merge_runs",
+    "plane_moments",
+    "ransac_score",
+    "sample_pixels",
+    "select_objects",
+]
+
+#: Label codes of :func:`label_runs` (module docstring of :mod:`deixis.perception.kernels`).
+INVALID = -1
+PLANE = -2
+EXCLUDED = -3
+
+#: Bits of the shape flags of :func:`select_objects`.
+TOO_LARGE = 1
+TOO_TALL = 2
+FLOATING = 4
+
+_Array = NDArray[Any]
+
+
+def _cloud64(
+    depth: _Array,
+    scale: float,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    min_depth: float,
+    max_depth: float,
+) -> tuple[_Array, _Array, _Array, _Array]:
+    """Float64 camera coordinates ``(h*w,)`` of every pixel (NaN where invalid), and the valid mask."""
+    h, w = depth.shape
+    z = scale * depth.reshape(-1).astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        ok = (z >= min_depth) & (z <= max_depth)
+    j = np.tile(np.arange(w, dtype=np.float64), h)
+    fi = np.repeat(np.arange(h, dtype=np.float64), w) - cy
+    x = (z * (j - cx)) * (1.0 / fx)
+    y = (fi * z) * (1.0 / fy)
+    nan = np.float64(np.nan)
+    return np.where(ok, x, nan), np.where(ok, y, nan), np.where(ok, z, nan), ok
+
+
+def _store(out: _Array, x: _Array, y: _Array, z: _Array) -> None:
+    flat = out.reshape(-1, 3)
+    flat[:, 0] = x
+    flat[:, 1] = y
+    flat[:, 2] = z
+
+
+def depth_to_cloud(
+    depth: _Array,
+    scale: float,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    min_depth: float,
+    max_depth: float,
+    out: _Array,
+) -> int:
+    """Fill ``out`` (h*w, 3) float32 from ``depth`` (h, w) times ``scale``; returns the valid count."""
+    x, y, z, ok = _cloud64(depth, scale, fx, fy, cx, cy, min_depth, max_depth)
+    _store(out, x, y, z)
+    return int(np.count_nonzero(ok))
+
+
+def sample_pixels(
+    depth: _Array,
+    pixels: _Array,
+    scale: float,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    min_depth: float,
+    max_depth: float,
+    out: _Array,
+) -> int:
+    """The cloud's points at the valid ``pixels`` (flat indices, in order), until ``out`` ``(m, 3)`` fills."""
+    w = depth.shape[1]
+    p = np.asarray(pixels, dtype=np.int64)
+    z = scale * depth.reshape(-1)[p].astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        ok = (z >= min_depth) & (z <= max_depth)
+    keep = np.flatnonzero(ok)[: out.shape[0]]
+    p, z = p[keep], z[keep]
+    i = p // w
+    j = (p - i * w).astype(np.float64)
+    out[: keep.size, 0] = ((z * (j - cx)) * (1.0 / fx)).astype(np.float32)
+    out[: keep.size, 1] = (((i.astype(np.float64) - cy) * z) * (1.0 / fy)).astype(np.float32)
+    out[: keep.size, 2] = z.astype(np.float32)
+    return int(keep.size)
+
+
+def _moments(
+    x: _Array, y: _Array, z: _Array, inlier: _Array, ref: _Array, moments: _Array, n_valid: int
+) -> int:
+    xr, yr, zr = x[inlier] - ref[0], y[inlier] - ref[1], z[inlier] - ref[2]
+    moments[0] = xr.size
+    moments[1:4] = xr.sum(), yr.sum(), zr.sum()
+    moments[4:7] = (xr * xr).sum(), (xr * yr).sum(), (xr * zr).sum()
+    moments[7:10] = (yr * yr).sum(), (yr * zr).sum(), (zr * zr).sum()
+    moments[10] = n_valid
+    return int(xr.size)
+
+
+def depth_to_cloud_moments(
+    depth: _Array,
+    scale: float,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    min_depth: float,
+    max_depth: float,
+    plane: _Array,
+    threshold: float,
+    ref: _Array,
+    out: _Array,
+    moments: _Array,
+) -> int:
+    """:func:`depth_to_cloud` and the plane moments of :func:`plane_moments` (of the float64 points)."""
+    x, y, z, ok = _cloud64(depth, scale, fx, fy, cx, cy, min_depth, max_depth)
+    _store(out, x, y, z)
+    with np.errstate(invalid="ignore"):
+        dist = ((z * plane[2] + plane[3]) + y * plane[1]) + x * plane[0]
+        inlier = np.abs(dist) <= threshold
+    return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(ok)))
+
+
+def plane_moments(points: _Array, plane: _Array, threshold: float, ref: _Array, moments: _Array) -> int:
+    """The count and moments about ``ref`` of the points within ``threshold`` of ``plane`` (see kernels)."""
+    p = points.reshape(-1, 3)
+    x, y, z = (p[:, a].astype(np.float64) for a in range(3))
+    with np.errstate(invalid="ignore"):
+        dist = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
+        inlier = np.abs(dist) <= threshold
+    return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(z == z)))
+
+
+def count_inliers(points: _Array, plane: _Array, threshold: float) -> int:
+    """Number of points within ``threshold`` of ``plane``."""
+    p = points.reshape(-1, 3)
+    with np.errstate(invalid="ignore"):
+        dist = plane[0] * p[:, 0] + plane[1] * p[:, 1] + plane[2] * p[:, 2] + plane[3]
+        return int(np.count_nonzero(np.abs(dist) <= threshold))
+
+
+def ransac_score(
+    sample: _Array,
+    triples: _Array,
+    up: _Array,
+    cos_min: float,
+    threshold: float,
+    planes: _Array,
+    counts: _Array,
+) -> None:
+    """Score the plane hypotheses through ``sample[triples[k]]`` by their inlier count in ``sample``."""
+    s = np.asarray(sample, dtype=np.float64)
+    a, b, c = (s[triples[:, t]] for t in range(3))
+    u, v = b - a, c - a
+    nx = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    ny = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    nz = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+    counts[:] = -1
+    good = norm > 1e-12
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nx, ny, nz = nx / norm, ny / norm, nz / norm
+    d = -(nx * a[:, 0] + ny * a[:, 1] + nz * a[:, 2])
+    flip = np.where(d < 0.0, -1.0, 1.0)
+    nx, ny, nz, d = nx * flip, ny * flip, nz * flip, d * flip
+    if up[0] != 0.0 or up[1] != 0.0 or up[2] != 0.0:
+        with np.errstate(invalid="ignore"):
+            good &= ~(nx * up[0] + ny * up[1] + nz * up[2] < cos_min)
+    k = np.flatnonzero(good)
+    planes[k, 0], planes[k, 1], planes[k, 2], planes[k, 3] = nx[k], ny[k], nz[k], d[k]
+    for start in range(0, k.size, 64):  # 64 hypotheses at a time: a (64, m) block of distances
+        kk = k[start : start + 64]
+        dist = np.outer(nx[kk], s[:, 0]) + np.outer(ny[kk], s[:, 1]) + np.outer(nz[kk], s[:, 2]) + d[kk, None]
+        counts[kk] = np.count_nonzero(np.abs(dist) <= threshold, axis=1)
+
+
+def label_runs(
+    points: _Array,
+    width: int,
+    plane: _Array,
+    frame: _Array,
+    inlier_threshold: float,
+    min_height: float,
+    max_height: float,
+    jump_abs: float,
+    jump_quad: float,
+    labels: _Array,
+    parent: _Array,
+    run_start: _Array,
+    run_len: _Array,
+    run_low: _Array,
+    run_sum: _Array,
+    run_lo: _Array,
+    run_hi: _Array,
+    stats_height: float = np.inf,
+) -> tuple[int, int]:
+    """The components of the points standing on ``plane``, as runs.
+
+    See :func:`deixis.perception.kernels.label_runs` for the rules and the outputs. Here ``parent[r]``
+    is the root run of run ``r`` directly (the first run of its component).
+    """
+    n = points.shape[0]
+    height = n // width
+    p = points.reshape(n, 3)
+    x, y, z = (p[:, a].astype(np.float64) for a in range(3))
+    n0, n1, n2, d = (float(v) for v in plane[:4])
+    with np.errstate(invalid="ignore"):
+        hgt = ((x * n0 + d) + y * n1) + z * n2
+        code = np.full(n, EXCLUDED, dtype=np.int32)
+        code[np.abs(hgt) <= inlier_threshold] = PLANE
+        code[z != z] = INVALID
+        low = max(inlier_threshold, min_height)
+        obj = (hgt > low) & (hgt <= max_height)
+    code[obj] = 0
+    labels[:n] = code
+    n_pix = int(np.count_nonzero(obj))
+    if n_pix == 0:
+        return 0, 0
+
+    grid_x, grid_y, grid_z = (a.reshape(height, width) for a in (x, y, z))
+    img = obj.reshape(height, width)
+    tol = grid_z * grid_z * jump_quad + jump_abs
+    tol2 = tol * tol
+    with np.errstate(invalid="ignore"):
+        dx, dy, dz = (np.diff(g, axis=1) for g in (grid_x, grid_y, grid_z))
+        left = np.zeros((height, width), dtype=bool)
+        left[:, 1:] = img[:, 1:] & img[:, :-1] & ((dy * dy + dx * dx) + dz * dz < tol2[:, 1:])
+        dx, dy, dz = (np.diff(g, axis=0) for g in (grid_x, grid_y, grid_z))
+        above = img[1:] & img[:-1] & ((dy * dy + dx * dx) + dz * dz < tol2[1:])
+
+    # Runs: object pixels not joined to their left neighbour start one.
+    flat_obj = np.flatnonzero(obj)
+    starts = ~left.reshape(-1)[flat_obj]
+    n_runs = int(np.count_nonzero(starts))
+    run_of = np.cumsum(starts) - 1  # each object pixel's run, in scan order
+    begin = flat_obj[starts]
+    run_start[:n_runs] = begin
+    run_len[:n_runs] = np.diff(np.append(np.flatnonzero(starts), flat_obj.size))
+    labels[flat_obj] = run_of
+
+    # Per-run statistics; the pixels above stats_height count only towards the size and the top.
+    h_obj = hgt[flat_obj]
+    is_low = h_obj <= stats_height
+    low_run = run_of[is_low]
+    xs, ys, zs = x[flat_obj][is_low], y[flat_obj][is_low], z[flat_obj][is_low]
+    run_low[:n_runs] = np.bincount(low_run, minlength=n_runs)
+    for a, v in enumerate((xs, ys, zs)):
+        run_sum[:n_runs, a] = np.bincount(low_run, weights=v, minlength=n_runs)
+    q0 = (ys * frame[0, 1] + xs * frame[0, 0]) + zs * frame[0, 2]
+    q1 = (ys * frame[1, 1] + xs * frame[1, 0]) + zs * frame[1, 2]
+    run_first = np.flatnonzero(starts)  # each run's first object pixel (in flat_obj order)
+    for a, v in enumerate((q0, q1, h_obj[is_low])):
+        lo = np.full(flat_obj.size, np.inf)
+        hi = np.full(flat_obj.size, -np.inf)
+        lo[is_low] = v
+        hi[is_low] = v
+        run_lo[:n_runs, a] = np.minimum.reduceat(lo, run_first)
+        if a < 2:
+            run_hi[:n_runs, a] = np.maximum.reduceat(hi, run_first)
+    run_hi[:n_runs, 2] = np.maximum.reduceat(h_obj, run_first)
+
+    # Components: pixels at (2i, 2j), joins on the cells between them; OpenCV labels the 4-connected parts.
+    cells = np.zeros((2 * height - 1, 2 * width - 1), dtype=np.uint8)
+    cells[0::2, 0::2] = img
+    cells[0::2, 1::2] = left[:, 1:]
+    cells[1::2, 0::2] = above
+    _, comp_img = cv2.connectedComponents(cells, connectivity=4, ltype=cv2.CV_32S)
+    comp = comp_img[0::2, 0::2].reshape(-1)[begin]  # each run's component (OpenCV's numbering)
+    _, first_run = np.unique(comp, return_index=True)
+    root = np.empty(int(comp.max()) + 1, dtype=np.int64)
+    root[comp[first_run]] = first_run
+    parent[:n_runs] = root[comp]
+    return n_runs, n_pix
+
+
+def merge_runs(
+    n_runs: int,
+    width: int,
+    parent: _Array,
+    run_comp: _Array,
+    run_start: _Array,
+    run_len: _Array,
+    run_low: _Array,
+    run_sum: _Array,
+    run_lo: _Array,
+    run_hi: _Array,
+    frame: _Array,
+    origin: _Array,
+    counts: _Array,
+    counts_low: _Array,
+    sums: _Array,
+    lo: _Array,
+    hi: _Array,
+    bbox: _Array,
+) -> int:
+    """Number the components and merge the runs' statistics into them (see kernels.merge_runs)."""
+    if n_runs == 0:
+        return 0
+    r = np.arange(n_runs)
+    par = np.asarray(parent[:n_runs], dtype=np.int64)
+    par = par[par]  # the root (already so for label_runs here; one step more for any forest)
+    is_root = par == r
+    rank = np.cumsum(is_root) - 1
+    comp = rank[par]
+    k = int(np.count_nonzero(is_root))
+    run_comp[:n_runs] = comp
+    lengths = run_len[:n_runs]
+    counts[:k] = np.bincount(comp, weights=lengths, minlength=k).astype(np.int64)
+    counts_low[:k] = np.bincount(comp, weights=run_low[:n_runs], minlength=k).astype(np.int64)
+    for a in range(3):
+        sums[:k, a] = np.bincount(comp, weights=run_sum[:n_runs, a], minlength=k)
+    shift = (
+        frame[0, 0] * origin[0] + frame[0, 1] * origin[1] + frame[0, 2] * origin[2],
+        frame[1, 0] * origin[0] + frame[1, 1] * origin[1] + frame[1, 2] * origin[2],
+        0.0,
+    )
+    lo[:k] = np.inf
+    hi[:k] = -np.inf
+    for a in range(3):
+        np.minimum.at(lo[:, a], comp, run_lo[:n_runs, a] - shift[a] if a < 2 else run_lo[:n_runs, a])
+        np.maximum.at(hi[:, a], comp, run_hi[:n_runs, a] - shift[a] if a < 2 else run_hi[:n_runs, a])
+    starts = run_start[:n_runs]
+    i = starts // width
+    j = starts - i * width
+    bbox[:k, 0:2] = 1 << 30
+    bbox[:k, 2:4] = -1
+    np.minimum.at(bbox[:, 0], comp, j)
+    np.minimum.at(bbox[:, 1], comp, i)
+    np.maximum.at(bbox[:, 2], comp, j + lengths - 1)
+    np.maximum.at(bbox[:, 3], comp, i)
+    return k
+
+
+def gather_runs(
+    points: _Array,
+    n_runs: int,
+    run_comp: _Array,
+    run_start: _Array,
+    run_len: _Array,
+    remap: _Array,
+    offsets: _Array,
+    out_points: _Array,
+    out_index: _Array,
+) -> None:
+    """Copy the points of kept components grouped by object, in pixel order (see kernels.gather_runs)."""
+    if n_runs == 0:
+        return
+    obj = remap[run_comp[:n_runs]]
+    kept = np.flatnonzero(obj >= 0)
+    if kept.size == 0:
+        return
+    lengths = run_len[kept]
+    # Every pixel of the kept runs, in scan order, with its object; a stable sort groups them.
+    pixel = np.repeat(run_start[kept] - np.cumsum(lengths) + lengths, lengths) + np.arange(int(lengths.sum()))
+    order = np.argsort(np.repeat(obj[kept], lengths), kind="stable")
+    pixel = pixel[order]
+    out_index[: pixel.size] = pixel
+    out_points[: pixel.size] = points.reshape(-1, 3)[pixel]
+
+
+def _shape_flags(
+    lo: _Array, hi: _Array, max_extent: float, max_object_height: float, max_bottom: float
+) -> _Array:
+    """Bits ``TOO_LARGE | TOO_TALL | FLOATING`` of in-plane boxes ``lo``/``hi`` ``(k, 3)``."""
+    flags = np.zeros(lo.shape[0], dtype=np.int64)
+    flags[np.maximum(hi[:, 0] - lo[:, 0], hi[:, 1] - lo[:, 1]) > max_extent] |= TOO_LARGE
+    flags[hi[:, 2] > max_object_height] |= TOO_TALL
+    flags[lo[:, 2] > max_bottom] |= FLOATING
+    return flags
+
+
+def select_objects(
+    counts: _Array,
+    sums: _Array,
+    lo: _Array,
+    hi: _Array,
+    bbox: _Array,
+    min_points: int,
+    min_fragment: int,
+    max_extent: float,
+    max_object_height: float,
+    max_bottom: float,
+    min_top: float,
+    merge: bool,
+) -> tuple[_Array, _Array, _Array, _Array, _Array, _Array, _Array, _Array, int]:
+    """The object rules on per-component statistics (see kernels.select_objects: the same results)."""
+    k = counts.shape[0]
+    has_box = bbox.shape[0] == k and k > 0
+    flags = _shape_flags(lo, hi, max_extent, max_object_height, max_bottom)
+    cand = np.flatnonzero((flags == 0) & (counts >= (min_fragment if merge else min_points)))
+    n_cand = cand.size
+    root = list(range(n_cand))
+
+    def find(a: int) -> int:
+        while root[a] != a:
+            a = root[a]
+        return a
+
+    if merge and n_cand > 1:
+        ou = np.minimum.outer(hi[cand, 0], hi[cand, 0]) - np.maximum.outer(lo[cand, 0], lo[cand, 0])
+        ov = np.minimum.outer(hi[cand, 1], hi[cand, 1]) - np.maximum.outer(lo[cand, 1], lo[cand, 1])
+        for a, b in zip(*np.nonzero(np.triu((ou > 0) & (ov > 0), 1)), strict=True):
+            ra, rb = find(int(a)), find(int(b))
+            if ra < rb:
+                root[rb] = ra
+            elif rb < ra:
+                root[ra] = rb
+    group = np.empty(n_cand, dtype=np.int64)
+    n_groups = 0
+    for a in range(n_cand):  # roots come first: groups in order of their first component
+        r = find(a)
+        if r == a:
+            group[a] = n_groups
+            n_groups += 1
+        else:
+            group[a] = group[r]
+    g_first = np.full(n_groups, -1, dtype=np.int64)
+    g_counts = np.zeros(n_groups, dtype=np.int64)
+    g_sums = np.zeros((n_groups, 3))
+    g_lo = np.empty((n_groups, 3))
+    g_hi = np.empty((n_groups, 3))
+    g_box = np.empty((n_groups, 4), dtype=np.int64)
+    for a in range(n_cand):
+        g, c = int(group[a]), int(cand[a])
+        if g_first[g] < 0:
+            g_first[g] = c
+            g_counts[g] = counts[c]
+            g_sums[g] = sums[c]
+            g_lo[g] = lo[c]
+            g_hi[g] = hi[c]
+            if has_box:
+                g_box[g] = bbox[c]
+        else:
+            g_counts[g] += counts[c]
+            for t in range(3):  # in order, one by one, as the numba kernel adds them
+                g_sums[g, t] += sums[c, t]
+            g_lo[g] = np.minimum(g_lo[g], lo[c])
+            g_hi[g] = np.maximum(g_hi[g], hi[c])
+            if has_box:
+                g_box[g, :2] = np.minimum(g_box[g, :2], bbox[c, :2])
+                g_box[g, 2:] = np.maximum(g_box[g, 2:], bbox[c, 2:])
+    n_small = int(np.count_nonzero(counts < min_points))
+    big = g_counts >= min_points
+    g_flags = _shape_flags(g_lo, g_hi, max_extent, max_object_height, max_bottom)
+    tall_enough = g_hi[:, 2] >= min_top
+    keep = np.flatnonzero(big & (g_flags == 0) & tall_enough)
+    too_large = g_first[big & (g_flags != 0)]
+    n_small += int(np.count_nonzero(big & ~tall_enough))
+    order = keep[np.argsort(g_sums[keep, 0] / g_counts[keep], kind="mergesort")]
+    rank = np.full(n_groups, -1, dtype=np.int64)
+    rank[order] = np.arange(order.size)
+    object_of = np.full(k, -1, dtype=np.int64)
+    object_of[cand] = rank[group]
+    o_box = g_box[order] if has_box else np.zeros((0, 4), dtype=np.int64)
+    return (
+        flags,
+        object_of,
+        g_counts[order],
+        g_sums[order],
+        g_lo[order],
+        g_hi[order],
+        o_box,
+        too_large,
+        n_small,
+    )

@@ -1,0 +1,222 @@
+"""The numpy front end (``backend="numpy"``, :mod:`deixis.perception.kernels_numpy`) against numba's.
+
+Both find the same objects, pixel for pixel, on the 76 real RealSense frames and on rendered scenes
+(crowded tables, three resolutions, tracked sequences, given planes); numbers agree to rounding. The
+numpy path must not start numba: that is what makes a one-shot ``deixis segment`` answer at once.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from deixis.errors import InputError
+from deixis.perception import kernels, kernels_numpy
+from deixis.perception.cloud import read_depth, write_depth
+from deixis.perception.intrinsics import KINECT_V1, load_intrinsics
+from deixis.perception.objects import Scene
+from deixis.perception.planes import kernels_for
+from deixis.perception.segment import (
+    SceneSegmenter,
+    SegmentConfig,
+    preset,
+    segment_cloud,
+    segment_depth,
+    segment_points,
+)
+from deixis.sim.render import Cylinder, DepthNoise, RenderScene, render, robot_camera, tabletop_scene
+
+from strategies import SHARED
+
+FRAMES = SHARED / "data" / "rgbd-pointing"
+
+
+def _same(a: Scene, b: Scene) -> None:
+    """The same objects, pixel for pixel; the same rejected segments; numbers equal to rounding."""
+    assert len(a.objects) == len(b.objects)
+    assert np.array_equal(a.offsets, b.offsets)
+    assert a.pixels is not None and b.pixels is not None
+    assert np.array_equal(a.pixels, b.pixels)
+    assert np.array_equal(a.points, b.points)  # float32 cloud values, copied
+    assert a.plane is not None and b.plane is not None
+    # Sums over some 10^5 points, in other orders: the planes agree to about 1e-12.
+    np.testing.assert_allclose(a.plane.normal, b.plane.normal, rtol=0, atol=1e-9)
+    assert a.plane.offset == pytest.approx(b.plane.offset, abs=1e-9)
+    for oa, ob in zip(a.objects, b.objects, strict=True):
+        np.testing.assert_allclose(oa.centroid, ob.centroid, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(oa.extent, ob.extent, rtol=0, atol=1e-9)
+        assert oa.height == pytest.approx(ob.height, abs=1e-9) and oa.bbox == ob.bbox
+    assert [(r.n_points, r.reason, r.bbox) for r in a.rejected] == [
+        (r.n_points, r.reason, r.bbox) for r in b.rejected
+    ]
+    for ra, rb in zip(a.rejected, b.rejected, strict=True):
+        np.testing.assert_allclose(ra.centroid, rb.centroid, rtol=0, atol=1e-9)
+    ints = ("plane_inliers", "n_valid", "n_segments", "n_small", "plane_tracked")
+    assert {k: a.meta.get(k) for k in ints} == {k: b.meta.get(k) for k in ints}
+
+
+def _both(depth: np.ndarray, intrinsics: object, **kw: object) -> tuple[Scene, Scene]:
+    return (
+        segment_depth(depth, intrinsics, rng=0, backend="numba", **kw),  # type: ignore[arg-type]
+        segment_depth(depth, intrinsics, rng=0, backend="numpy", **kw),  # type: ignore[arg-type]
+    )
+
+
+def _crowded(n: int, radius: float, height: float) -> RenderScene:
+    nx = int(np.ceil(np.sqrt(n * 0.8 / 1.2)))
+    xs, ys = np.linspace(0.56, 1.24, nx), np.linspace(-0.54, 0.54, int(np.ceil(n / nx)))
+    cans = tuple(
+        Cylinder(np.array([xs[i % nx], ys[i // nx], 0.75]), radius=radius, height=height, label=f"c{i}")
+        for i in range(n)
+    )
+    return tabletop_scene(None, extra=cans)
+
+
+SCENES: dict[str, Callable[[], RenderScene]] = {
+    "two cans": lambda: tabletop_scene(0.05),
+    "touching cans": lambda: tabletop_scene(0.0),
+    "empty table": lambda: tabletop_scene(None),
+    "48 cans": lambda: _crowded(48, 0.025, 0.12),
+    "200 small cans": lambda: _crowded(200, 0.012, 0.05),
+}
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_rendered_scenes(name: str, seed: int) -> None:
+    scene = SCENES[name]()
+    frame = render(scene, robot_camera(), noise=DepthNoise(), supersample=1, rng=seed)
+    a, b = _both(frame.depth, frame.intrinsics)
+    _same(a, b)
+
+
+@pytest.mark.parametrize("scale", [0.5, 2.0])
+def test_other_resolutions(scale: float) -> None:
+    k = KINECT_V1.scaled(scale)
+    frame = render(tabletop_scene(0.1), robot_camera(), k, supersample=1, rng=0)
+    a, b = _both(frame.depth, frame.intrinsics)
+    assert len(a.objects) == 2
+    _same(a, b)
+
+
+def test_a_tracked_sequence_and_a_given_plane() -> None:
+    frames = [
+        render(tabletop_scene(0.05 + 0.01 * i), robot_camera(), supersample=1, rng=i).depth for i in range(4)
+    ]
+    seg = {b: SceneSegmenter(KINECT_V1, track=True, rng=0, backend=b) for b in ("numba", "numpy")}
+    for depth in frames:
+        scenes = [seg[b].segment(depth) for b in ("numba", "numpy")]
+        _same(*scenes)
+    assert scenes[0].meta["plane_tracked"] == 1  # the later frames took the tracked path
+    plane = scenes[0].plane
+    _same(*_both(frames[0], KINECT_V1, plane=plane))
+
+
+def test_the_settings_reach_the_numpy_kernels() -> None:
+    frame = render(tabletop_scene(0.05), robot_camera(), supersample=1, rng=0)
+    for config in (SegmentConfig(merge_fragments=False), SegmentConfig(min_points=5), preset("realsense")):
+        _same(*_both(frame.depth, frame.intrinsics, config=config))
+
+
+def test_clouds_and_unorganized_points() -> None:
+    frame = render(tabletop_scene(0.05), robot_camera(), supersample=1, rng=0)
+    cloud = np.empty((480, 640, 3), dtype=np.float32)
+    k = frame.intrinsics
+    kernels.depth_to_cloud(frame.depth, 0.001, k.fx, k.fy, k.cx, k.cy, 0.3, 8.0, cloud.reshape(-1, 3))
+    a, b = (segment_cloud(cloud, rng=0, backend=be) for be in ("numba", "numpy"))
+    _same(a, b)
+    pts = cloud.reshape(-1, 3)[::7]
+    pa, pb = (segment_points(pts, rng=0, backend=be) for be in ("numba", "numpy"))
+    assert len(pa.objects) == len(pb.objects) == 2
+    for oa, ob in zip(pa.objects, pb.objects, strict=True):
+        np.testing.assert_allclose(oa.centroid, ob.centroid, rtol=0, atol=1e-9)
+
+
+def test_bad_frames_fail_the_same_way() -> None:
+    empty = np.zeros((480, 640), dtype=np.uint16)
+    messages = []
+    for backend in ("numba", "numpy"):
+        with pytest.raises(InputError) as err:
+            segment_depth(empty, KINECT_V1, backend=backend)
+        messages.append(str(err.value))
+    assert messages[0] == messages[1]
+    with pytest.raises(InputError, match="unknown front-end backend"):
+        kernels_for("cuda")  # type: ignore[arg-type]
+
+
+def test_sparse_depth_takes_the_same_fallback() -> None:
+    frame = render(tabletop_scene(0.05), robot_camera(), supersample=1, rng=0)
+    sparse = frame.depth.copy()
+    sparse[np.random.default_rng(0).random(sparse.shape) < 0.9] = 0  # RANSAC's first draw runs short
+    _same(*_both(sparse, frame.intrinsics))
+
+
+def test_the_kernels_agree_on_random_input() -> None:
+    rng = np.random.default_rng(3)
+    sample = rng.normal(size=(500, 3)) * [1.0, 0.02, 1.0] + [0.0, 1.0, 2.0]
+    triples = rng.integers(0, 500, size=(200, 3))
+    triples[:5] = triples[:5, :1]  # degenerate: one point three times
+    up = np.array([0.0, -1.0, 0.0])
+    out = {}
+    for name, mod in (("numba", kernels), ("numpy", kernels_numpy)):
+        planes, counts = np.zeros((200, 4)), np.zeros(200, dtype=np.int64)
+        mod.ransac_score(sample, triples, up, 0.9, 0.01, planes, counts)
+        moments = np.zeros(11)
+        n = mod.plane_moments(sample.astype(np.float32), planes[np.argmax(counts)], 0.01, sample[0], moments)
+        out[name] = (planes, counts, moments, n)
+    np.testing.assert_allclose(out["numba"][0], out["numpy"][0], rtol=0, atol=1e-12)
+    assert np.array_equal(out["numba"][1], out["numpy"][1]) and out["numba"][3] == out["numpy"][3]
+    np.testing.assert_allclose(out["numba"][2], out["numpy"][2], rtol=1e-12, atol=1e-12)
+    assert (out["numpy"][1][:5] == -1).all()
+    # The object rules on random component statistics: plain IEEE arithmetic in both, so equal.
+    k = 300
+    lo = rng.uniform(-1, 1, size=(k, 3))
+    hi = lo + rng.uniform(0, 0.4, size=(k, 3))
+    counts = rng.integers(1, 2000, size=k)
+    sums = rng.normal(size=(k, 3)) * counts[:, None]
+    bbox = rng.integers(0, 600, size=(k, 4))
+    args = (counts, sums, lo, hi, bbox, 200, 100, 0.5, 0.45, 0.3, 0.05)
+    for merge in (True, False):
+        a = kernels.select_objects(*args, merge)
+        b = kernels_numpy.select_objects(*args, merge)
+        for x, y in zip(a, b, strict=True):
+            assert np.array_equal(np.asarray(x), np.asarray(y))
+    for name in ("INVALID", "PLANE", "EXCLUDED", "TOO_LARGE", "TOO_TALL", "FLOATING"):
+        assert getattr(kernels, name) == getattr(kernels_numpy, name)
+
+
+@pytest.mark.shared
+def test_the_76_real_frames() -> None:
+    if not (FRAMES / "depth").is_dir():
+        pytest.skip(f"the real RGB-D frames are not in {FRAMES} (../shared/data/rgbd-pointing)")
+    intrinsics = load_intrinsics(FRAMES / "cam_params_realsense.json")
+    paths = sorted((FRAMES / "depth").glob("*.png"))
+    assert len(paths) == 76
+    for path in paths:
+        depth = read_depth(path, shape=intrinsics.shape)
+        a, b = _both(depth, intrinsics, config=preset("realsense"))
+        assert len(a.objects) >= 4, path.name
+        _same(a, b)
+
+
+def test_the_numpy_path_does_not_start_numba(tmp_path: Path) -> None:
+    frame = render(tabletop_scene(0.05), robot_camera(), supersample=1, rng=0)
+    write_depth(tmp_path / "depth.png", frame.depth)
+    script = (
+        "import sys\n"
+        "from deixis.perception.cloud import read_depth\n"
+        "from deixis.perception.intrinsics import KINECT_V1\n"
+        "from deixis.perception.segment import segment_depth\n"
+        f"depth = read_depth({str(tmp_path / 'depth.png')!r})\n"
+        "scene = segment_depth(depth, KINECT_V1, rng=0, backend='numpy')\n"
+        "assert 'numba' not in sys.modules, 'numba was imported'\n"
+        "print(len(scene.objects))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "2"
