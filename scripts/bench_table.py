@@ -35,6 +35,7 @@ ROWS = (
     "command.resolve_objects",
     "command.resolve_targets",
     "command.segment",
+    "command.segment_numba",
     "rgbd.loop",
 )
 

@@ -192,12 +192,16 @@ def _front_end(
     tracked.segment(depth)  # the first frame estimates the plane
     fresh = SceneSegmenter(intrinsics, config, track=False, rng=ctx.seed)
     scene = fresh.segment(depth)
+    # The numpy twins of the kernels (what a one-shot deixis segment of one PNG runs): the same objects.
+    numpy_fresh = SceneSegmenter(intrinsics, config, track=False, rng=ctx.seed, backend="numpy")
+    numpy_scene = numpy_fresh.segment(depth)
     thr = config.plane.threshold
     png = cv2.imencode(".png", np.ascontiguousarray(depth, dtype=np.uint16))[1]
     t = time_interleaved(
         {
             "tracked": lambda: tracked.segment(depth),
             "fresh": lambda: fresh.segment(depth),
+            "numpy": lambda: numpy_fresh.segment(depth),
             "png": lambda: cv2.imdecode(png, cv2.IMREAD_UNCHANGED),
         },
         max(1, ctx.repeat // 5),
@@ -246,6 +250,16 @@ def _front_end(
             extra["open3d_voxel_speedup"] = float(common["open3d_voxel_ms"]) / (t[key].median * 1e3)
         if key == "tracked":
             extra.update(stages)
+        else:
+            extra["numpy_backend_ms"] = t["numpy"].median * 1e3
+            extra["numpy_backend_same_objects"] = (
+                "yes"
+                if numpy_scene.pixels is not None
+                and scene.pixels is not None
+                and np.array_equal(numpy_scene.pixels, scene.pixels)
+                and np.array_equal(numpy_scene.offsets, scene.offsets)
+                else "no"
+            )
         out[key] = BenchResult(
             name,
             f"{what}: depth -> cloud -> {sweep} -> objects",
