@@ -220,3 +220,28 @@ def test_the_numpy_path_does_not_start_numba(tmp_path: Path) -> None:
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip() == "2"
+
+
+def test_segment_files_picks_numpy_for_one_small_frame(tmp_path: Path, monkeypatch) -> None:
+    from deixis.perception import segment as seg
+    from deixis.perception.intrinsics import save_intrinsics
+
+    frame = render(tabletop_scene(0.05), robot_camera(), supersample=1, rng=0)
+    write_depth(tmp_path / "depth.png", frame.depth)
+    save_intrinsics(tmp_path / "k.json", KINECT_V1)
+    chosen: list[str] = []
+
+    class Recording(seg.SceneSegmenter):
+        def __init__(self, *args: object, backend: str = "numba", **kw: object) -> None:
+            chosen.append(backend)
+            super().__init__(*args, backend=backend, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(seg, "SceneSegmenter", Recording)
+    seg.segment_files(tmp_path / "depth.png", tmp_path / "k.json", tmp_path / "a.npz")
+    monkeypatch.setattr(seg, "NUMPY_MAX_PIXELS", 640 * 480 - 1)  # a larger image: numba's
+    seg.segment_files(tmp_path / "depth.png", tmp_path / "k.json", tmp_path / "b.npz")
+    (tmp_path / "seq").mkdir()
+    (tmp_path / "seq" / "0.png").symlink_to(tmp_path / "depth.png")
+    monkeypatch.setattr(seg, "NUMPY_MAX_PIXELS", 10**9)
+    seg.segment_files(tmp_path / "seq", tmp_path / "k.json", tmp_path / "out")  # a sequence: numba's
+    assert chosen == ["numpy", "numba", "numba"]

@@ -61,6 +61,7 @@ from deixis.perception.planes import (
 
 __all__ = [
     "KINECT_FOCAL",
+    "NUMPY_MAX_PIXELS",
     "PRESETS",
     "REALSENSE_FOCAL",
     "SceneSegmenter",
@@ -654,6 +655,10 @@ class SegmentResult:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+#: The largest image ``segment_files`` gives numpy's kernels unasked (3840 x 2160).
+NUMPY_MAX_PIXELS = 3840 * 2160
+
+
 def segment_files(
     depth_path: str | os.PathLike[str],
     intrinsics_path: str | os.PathLike[str],
@@ -673,8 +678,9 @@ def segment_files(
     directories that receive ``<frame>.npz`` (``<frame>.png``), and ``color_path``, if given, is a
     directory holding colour PNGs of the same names. Errors about the input name the file.
 
-    ``backend`` None: numpy's kernels for one PNG (no numba start-up: the command answers at once),
-    numba's for a sequence.
+    ``backend`` None: numpy's kernels for one PNG of up to :data:`NUMPY_MAX_PIXELS` (no numba start-up:
+    the command answers at once), numba's for a sequence or a larger image (numpy's temporaries take some
+    100 bytes a pixel).
     """
     from deixis.perception.intrinsics import load_intrinsics
 
@@ -683,7 +689,8 @@ def segment_files(
     intrinsics = load_intrinsics(intrinsics_path)
     src = Path(depth_path)
     if backend is None:
-        backend = "numba" if src.is_dir() else "numpy"
+        small = intrinsics.width * intrinsics.height <= NUMPY_MAX_PIXELS
+        backend = "numpy" if small and not src.is_dir() else "numba"
     segmenter = SceneSegmenter(intrinsics, config, track=True, rng=rng, backend=backend)
     if not src.is_dir():
         return [_segment_one(segmenter, src, Path(output), color_path, overlay_path, overlay_scale, config)]
