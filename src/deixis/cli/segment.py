@@ -86,7 +86,8 @@ def register(app: typer.Typer) -> None:
             typer.Option(
                 parser=choice("auto", "numpy", "numba"),
                 help="Kernels: numpy (no start-up, one frame), numba (fast per frame, a sequence) or auto "
-                "(numpy for one PNG, numba for a folder). The objects are the same.",
+                "(numpy for one PNG up to 3840x2160, numba for a folder or a larger image). The objects "
+                "are the same.",
             ),
         ] = "auto",
         seed: Seed = 0,
