@@ -1,6 +1,10 @@
-"""The CLI's signal handler: a signal that lands in a native library's callback is sent again instead of
-raised there (where the exception would be swallowed and the command would go on); once the command has
-ended, a signal is only recorded, and none sent again arrives late."""
+"""The CLI's signal handler.
+
+A signal raised where Python swallows the exception (a ``__del__``, a native library's callback, the
+unraisable hook itself) is sent again, so the command stops instead of going on; a signal that comes
+while the handlers go in stops the command at once; once the command has ended, a signal is only
+recorded, and none sent again arrives late. Only the outermost ``main()`` on the main thread owns them.
+"""
 
 from __future__ import annotations
 
@@ -22,7 +26,7 @@ def running(monkeypatch) -> Iterator[list[int]]:
     sent: list[int] = []
     monkeypatch.setattr(cli_app, "_received", [])
     monkeypatch.setattr(cli_app.os, "kill", lambda pid, signum: sent.append(signum))
-    cli_app._running.set()
+    cli_app._state[0] = True
     yield sent
     cli_app._stop_raising()
 
@@ -65,6 +69,52 @@ def test_no_signal_is_sent_again_after_the_command_ended(running):
     assert running == [] and not timer.is_alive() and cli_app._resend == []
     cli_app._on_signal(signal.SIGTERM, sys._getframe())  # after the end: recorded, not raised
     assert cli_app._received == [signal.SIGTERM]
+
+
+def test_a_timer_that_fires_after_the_end_sends_nothing(running):
+    cli_app._send_soon(signal.SIGTERM)
+    cli_app._state[0] = False  # the command ended, but the timer was not cancelled (yet)
+    cli_app._resend[0].join(5)
+    assert running == []
+
+
+def test_a_signal_inside_the_unraisable_hook_is_sent_again(running, monkeypatch):
+    # Python prints and drops an exception raised inside sys.unraisablehook (pytest's hook is Python).
+    def previous(unraisable: object) -> None:
+        cli_app._on_signal(signal.SIGTERM, sys._getframe())  # the signal lands in the previous hook
+
+    monkeypatch.setattr(cli_app, "_previous_unraisablehook", previous)
+    cli_app._on_unraisable(SimpleNamespace(exc_value=ValueError("in a __del__")))  # did not raise
+    _wait_for(running)
+    assert running == [signal.SIGTERM] and cli_app._state[1] is False
+
+
+def test_main_puts_everything_back(monkeypatch):
+    before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM), sys.unraisablehook)
+    with pytest.raises(SystemExit) as done:
+        cli_app.main(["--version"])
+    assert done.value.code == 0
+    after = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM), sys.unraisablehook)
+    assert after == before and cli_app._state == [False, False] and cli_app._resend == []
+
+
+def test_main_in_a_worker_thread_leaves_the_command_alone(running):
+    import threading
+
+    cli_app._received.append(signal.SIGTERM)
+    codes: list[object] = []
+
+    def run() -> None:
+        try:
+            cli_app.main(["--version"])
+        except SystemExit as exit:
+            codes.append(exit.code)
+
+    worker = threading.Thread(target=run)
+    worker.start()
+    worker.join(30)
+    assert codes == [0]
+    assert cli_app._state[0] is True and cli_app._received == [signal.SIGTERM]  # untouched
 
 
 # Commands that a test registers, run through ``python -m`` as a user's ``python -m deixis`` would be.
@@ -121,6 +171,36 @@ def _term_in_callback() -> None:
     print("finished")
 
 
+@cli.app.command("ran")
+def _ran() -> None:
+    print("ran")
+
+
+if sys.argv[1] == "ran":  # a SIGTERM while the handlers go in: the command must not run
+    install = cli._install_signal_handlers
+
+    def installing():
+        previous = install()
+        os.kill(os.getpid(), signal.SIGTERM)
+        return previous
+
+    cli._install_signal_handlers = installing
+
+
+@cli.app.command("stop-window")
+def _stop_window() -> None:
+    # A swallowed SIGTERM, sent again in 10 ms; then a Ctrl-C just as the command's end is handled.
+    cli._received.append(signal.SIGTERM)
+    cli._send_soon(signal.SIGTERM)
+    stop = cli._stop_raising
+
+    def stopping():
+        os.kill(os.getpid(), signal.SIGINT)
+        stop()
+
+    cli._stop_raising = stopping
+
+
 cli.main(sys.argv[1:])
 """
 
@@ -152,4 +232,17 @@ def test_a_signal_where_python_cannot_raise_still_stops_the_command(tmp_path, co
     done = _run_module(tmp_path, command)
     assert done.returncode == 143, (done.returncode, done.stderr[-2000:])
     assert "finished" not in done.stdout, "the command ran on after the signal"
+    assert done.stderr.strip().splitlines() == ["deixis: terminated"]
+
+
+def test_a_signal_while_the_handlers_go_in_stops_the_command(tmp_path):
+    done = _run_module(tmp_path, "ran")
+    assert done.returncode == 143, (done.returncode, done.stderr[-2000:])
+    assert done.stdout == "" and done.stderr.strip().splitlines() == ["deixis: terminated"]
+
+
+def test_no_signal_arrives_after_the_end(tmp_path):
+    """A Ctrl-C while the end is handled, with a SIGTERM on its way: exit 143, and no kill after."""
+    done = _run_module(tmp_path, "stop-window")
+    assert done.returncode == 143, (done.returncode, done.stderr[-2000:])
     assert done.stderr.strip().splitlines() == ["deixis: terminated"]

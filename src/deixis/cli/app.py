@@ -178,30 +178,48 @@ _received: list[int] = []
 #: moment later, when the main thread is back in code that can raise.
 _resend_lock = threading.RLock()  # re-entrant: the handler may run while the main thread holds it
 _resend: list[threading.Timer] = []
-#: Set while a command runs. After it ends, a signal is only recorded (the exit code already says it
-#: came), and none sent again may arrive: the default handlers are back by then, and SIGINT would kill.
-_running = threading.Event()
+
+#: ``[running, in_hook]``. *running*: a command runs, and a signal raises; otherwise it is only recorded
+#: (the exit code will say it came), and none sent again may arrive (the default handlers are back by
+#: then, and SIGINT would kill). *in_hook*: the main thread is inside :func:`_on_unraisable`, where an
+#: exception would be lost too, so a signal is sent again instead. Plain stores into a list: a signal
+#: handler runs only between bytecodes that may call out, never inside ``_state[0] = False``.
+_state = [False, False]
 _SIGNAL_OF = {Interrupted: signal.SIGINT, Terminated: signal.SIGTERM}
+
+
+def _signal_exception(signum: int) -> BaseException:
+    return Interrupted() if signum == signal.SIGINT else Terminated()
 
 
 def _send_again(signum: int) -> None:
     with _resend_lock:
         _resend.clear()
-        if _running.is_set():
+        if _state[0]:
             os.kill(os.getpid(), signum)
 
 
-def _on_unraisable(unraisable: Any) -> None:
-    signum = _SIGNAL_OF.get(type(unraisable.exc_value))
-    if signum is None or not _running.is_set():
-        _previous_unraisablehook(unraisable)
-        return
+def _send_soon(signum: int) -> None:
+    """Send ``signum`` to this process 10 ms from now, unless one is on its way or the command ends."""
     with _resend_lock:
-        if not _resend:
-            timer = threading.Timer(0.01, _send_again, (signum,))
-            timer.daemon = True
-            _resend.append(timer)
-            timer.start()
+        if _resend:
+            return
+        timer = threading.Timer(0.01, _send_again, (signum,))
+        timer.daemon = True
+        timer.start()
+        _resend.append(timer)
+
+
+def _on_unraisable(unraisable: Any) -> None:
+    _state[1] = True
+    try:
+        signum = _SIGNAL_OF.get(type(unraisable.exc_value))
+        if signum is not None and _state[0]:
+            _send_soon(signum)
+        else:
+            _previous_unraisablehook(unraisable)
+    finally:
+        _state[1] = False
 
 
 _previous_unraisablehook = sys.unraisablehook
@@ -209,13 +227,16 @@ _previous_unraisablehook = sys.unraisablehook
 
 def _on_signal(signum: int, _frame: FrameType | None) -> None:
     _received.append(signum)
-    if _running.is_set():
-        raise Interrupted if signum == signal.SIGINT else Terminated
+    if not _state[0]:
+        return
+    if _state[1]:
+        _send_soon(signum)
+        return
+    raise _signal_exception(signum)
 
 
 def _install_signal_handlers() -> dict[int, Any]:
-    if threading.current_thread() is not threading.main_thread():
-        return {}
+    """Install the handlers (they only record until :func:`main` sets ``_state[0]``); the previous ones."""
     previous: dict[int, Any] = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
         current = signal.getsignal(sig)
@@ -226,21 +247,29 @@ def _install_signal_handlers() -> dict[int, Any]:
     if sys.unraisablehook is not _on_unraisable:
         _previous_unraisablehook = sys.unraisablehook
         sys.unraisablehook = _on_unraisable
-    _running.set()
     return previous
 
 
 def _stop_raising() -> None:
     """The command has ended: from now on a signal is only recorded, and none sent again will arrive."""
-    _running.clear()
+    _state[0] = False
     with _resend_lock:
         for timer in _resend:
             timer.cancel()
         _resend.clear()
 
 
-def _signal_exit() -> NoReturn:
-    if _received[0] == signal.SIGINT:
+def _restore_signal_handlers(previous: dict[int, Any]) -> None:
+    # signal.signal() runs the pending handlers first, so a signal already on its way meets ours (which
+    # only records now), not the default one.
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
+    if sys.unraisablehook is _on_unraisable:
+        sys.unraisablehook = _previous_unraisablehook
+
+
+def _signal_exit(received: list[int]) -> NoReturn:
+    if received[0] == signal.SIGINT:
         _fail("interrupted", EXIT_INTERRUPTED)
     _fail("terminated", EXIT_TERMINATED)
 
@@ -270,29 +299,40 @@ def main(argv: list[str] | None = None) -> None:
     A :class:`DeixisError` exits 1, a usage error 2 (``deixis: error: ... (see 'deixis CMD --help')``),
     Ctrl-C 130 and SIGTERM 143, after the temporary files of any output being written are removed.
     """
-    _received.clear()
-    previous = _install_signal_handlers()
+    # Only the outermost call on the main thread owns the signals: a main() run in a worker thread, or
+    # from inside a command, neither installs handlers nor touches the running command's state.
+    owner = threading.current_thread() is threading.main_thread() and not _state[0]
+    received = _received if owner else []
+    previous: dict[int, Any] = {}
+    if owner:
+        _received.clear()
+        previous = _install_signal_handlers()
     try:
         try:
+            if owner:
+                _state[0] = True
+                if _received:  # one came while the handlers went in
+                    raise _signal_exception(_received[0])
             rv = app(args=argv, standalone_mode=False)
         finally:
-            _stop_raising()
+            if owner:
+                _state[0] = False  # first: no handler raises once this runs
+                _stop_raising()
     except (typer.Abort, KeyboardInterrupt, Terminated):
-        if not _received:  # a KeyboardInterrupt raised by code, or Typer's Abort (end of input)
+        if not received:  # a KeyboardInterrupt raised by code, or Typer's Abort (end of input)
             _fail("interrupted", EXIT_INTERRUPTED)
-        _signal_exit()
+        _signal_exit(received)
     except BaseException as err:
-        if _received:  # whatever a signal broke on its way out, the signal is the reason
-            _signal_exit()
+        if received:  # whatever a signal broke on its way out, the signal is the reason
+            _signal_exit(received)
         _report(err)
         raise
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        if previous and sys.unraisablehook is _on_unraisable:
-            sys.unraisablehook = _previous_unraisablehook
-    if _received:
-        _signal_exit()
+        if owner:
+            _stop_raising()
+            _restore_signal_handlers(previous)
+    if received:
+        _signal_exit(received)
     # Typer returns the code of a KeyboardInterrupt it caught itself (130) instead of raising it.
     if rv == EXIT_INTERRUPTED:
         _fail("interrupted", EXIT_INTERRUPTED)
