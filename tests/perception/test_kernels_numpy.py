@@ -245,3 +245,64 @@ def test_segment_files_picks_numpy_for_one_small_frame(tmp_path: Path, monkeypat
     monkeypatch.setattr(seg, "NUMPY_MAX_PIXELS", 10**9)
     seg.segment_files(tmp_path / "seq", tmp_path / "k.json", tmp_path / "out")  # a sequence: numba's
     assert chosen == ["numpy", "numba", "numba"]
+
+
+def test_a_speckled_frame_of_thousands_of_fragments() -> None:
+    # 15% of the pixels raised 4 cm, every fragment a candidate: some 15,000 components. The numpy
+    # object rules used to build a candidates-squared overlap matrix (5.4 GB); now they sweep.
+    frame = render(tabletop_scene(0.05), robot_camera(), supersample=1, rng=0)
+    depth = frame.depth.copy()
+    raised = (depth > 0) & (np.random.default_rng(0).random(depth.shape) < 0.15)
+    depth[raised] -= 40
+    a, b = _both(depth, frame.intrinsics, config=SegmentConfig(min_points=2))
+    assert len(a.objects) > 1000
+    _same(a, b)
+
+
+def _depth(parent: np.ndarray) -> int:
+    most = 0
+    for r in range(parent.size):
+        steps, x = 0, r
+        while parent[x] != x:
+            x, steps = parent[x], steps + 1
+        most = max(most, steps)
+    return most
+
+
+def test_the_numpy_run_kernels_take_any_forest_and_offsets() -> None:
+    """Fed the numba kernel's union-find forest (three levels deep), and offsets not from zero."""
+    rng = np.random.default_rng(1)
+    plane, frame = np.array([0.0, 0.0, 1.0, 0.0]), np.eye(3)
+    for _ in range(20000):  # random masks until the numba union-find leaves a forest three deep
+        h, w = int(rng.integers(2, 16)), int(rng.integers(2, 16))
+        n = h * w
+        ii, jj = np.mgrid[0:h, 0:w]
+        z = np.where(rng.random((h, w)) < 0.6, 0.5, 0.0)
+        pts = np.stack([jj * 0.01, ii * 0.01, z], -1).reshape(-1, 3).astype(np.float32)
+        labels, parent = np.zeros(n, dtype=np.int32), np.zeros(n, dtype=np.int32)
+        start, length, low = (np.zeros(n, dtype=np.int64) for _ in range(3))
+        run_sum, run_lo, run_hi = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+        n_runs, _ = kernels.label_runs(
+            pts, w, plane, frame, 0.01, 0.005, 1.0, 1.0, 0.0, labels, parent, start, length, low,
+            run_sum, run_lo, run_hi,
+        )  # fmt: skip
+        if _depth(parent[:n_runs]) >= 3:
+            break
+    assert _depth(parent[:n_runs]) >= 3
+    out = {}
+    for name, mod in (("numba", kernels), ("numpy", kernels_numpy)):
+        comp = np.zeros(n, dtype=np.int32)
+        counts, counts_low = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        sums, lo, hi, box = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 4), np.int64)
+        k = mod.merge_runs(
+            n_runs, w, parent.copy(), comp, start, length, low, run_sum, run_lo, run_hi, frame,
+            np.zeros(3), counts, counts_low, sums, lo, hi, box,
+        )  # fmt: skip
+        remap = np.full(k, -1, dtype=np.int64)
+        remap[1::2] = np.arange(remap[1::2].size)  # every other component kept, as objects 0, 1, ...
+        offsets = np.concatenate([[2], 2 + np.cumsum(counts[:k][1::2])]).astype(np.int64)
+        points, index = np.zeros((offsets[-1] + 3, 3), np.float32), np.full(offsets[-1] + 3, -1)
+        mod.gather_runs(pts, n_runs, comp, start, length, remap, offsets, points, index)
+        out[name] = (k, comp[:n_runs].copy(), counts[:k].copy(), box[:k].copy(), index)
+    for x, y in zip(out["numba"], out["numpy"], strict=True):
+        assert np.array_equal(np.asarray(x), np.asarray(y))

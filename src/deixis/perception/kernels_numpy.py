@@ -21,6 +21,7 @@ run in scan order, as the union-find of :func:`deixis.perception.kernels.label_r
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import cv2
@@ -346,8 +347,7 @@ def merge_runs(
     if n_runs == 0:
         return 0
     r = np.arange(n_runs)
-    par = np.asarray(parent[:n_runs], dtype=np.int64)
-    par = par[par]  # the root (already so for label_runs here; one step more for any forest)
+    par = _roots(np.asarray(parent[:n_runs], dtype=np.int64))  # any forest with parent[r] <= r
     is_root = par == r
     rank = np.cumsum(is_root) - 1
     comp = rank[par]
@@ -399,12 +399,66 @@ def gather_runs(
     if kept.size == 0:
         return
     lengths = run_len[kept]
-    # Every pixel of the kept runs, in scan order, with its object; a stable sort groups them.
-    pixel = np.repeat(run_start[kept] - np.cumsum(lengths) + lengths, lengths) + np.arange(int(lengths.sum()))
-    order = np.argsort(np.repeat(obj[kept], lengths), kind="stable")
-    pixel = pixel[order]
-    out_index[: pixel.size] = pixel
-    out_points[: pixel.size] = points.reshape(-1, 3)[pixel]
+    total = int(lengths.sum())
+    # Every pixel of the kept runs, in scan order, with its object; a stable sort groups them, and each
+    # object's pixels go to its slot from offsets[o] on.
+    pixel = np.repeat(run_start[kept] - np.cumsum(lengths) + lengths, lengths) + np.arange(total)
+    owner = np.repeat(obj[kept], lengths)
+    order = np.argsort(owner, kind="stable")
+    pixel, owner = pixel[order], owner[order]
+    per_object = np.bincount(owner)
+    first = np.cumsum(per_object) - per_object  # where each object starts in the sorted order
+    dest = offsets[owner] + (np.arange(total) - first[owner])
+    out_index[dest] = pixel
+    out_points[dest] = points.reshape(-1, 3)[pixel]
+
+
+def _roots(parent: _Array) -> _Array:
+    """Every node's root in a forest given by ``parent`` (pointer jumping until nothing changes)."""
+    while True:
+        up = parent[parent]
+        if np.array_equal(up, parent):
+            return parent
+        parent = up
+
+
+def _union(root: _Array, a: _Array, b: _Array) -> _Array:
+    """Join ``a[i]`` with ``b[i]`` in the forest ``root``; a larger root always hangs under a smaller."""
+    while True:
+        root = _roots(root)
+        ra, rb = root[a], root[b]
+        apart = ra != rb
+        if not apart.any():
+            return root
+        np.minimum.at(root, np.maximum(ra, rb)[apart], np.minimum(ra, rb)[apart])
+
+
+def _overlapping(lo: _Array, hi: _Array, block: int = 1 << 20) -> Iterator[tuple[_Array, _Array]]:
+    """Pairs ``(a, b)`` of the boxes ``lo``/``hi`` that overlap in both in-plane axes, in blocks.
+
+    The same test as the numba kernel (``min(hi) - max(lo) > 0`` on u and on v), but only for pairs
+    whose u ranges can meet: sorted by ``lo[:, 0]``, a box meets the ones after it that start before it
+    ends. At most ``block`` pairs are tested at a time, so memory stays flat however many boxes.
+    """
+    n = lo.shape[0]
+    order = np.argsort(lo[:, 0], kind="stable")
+    lo_u = lo[order, 0]
+    ends = np.searchsorted(lo_u, hi[order, 0], side="left")  # boxes before `ends` start before i ends
+    counts = np.maximum(ends - np.arange(1, n + 1), 0)
+    i = 0
+    while i < n:
+        j = i + max(1, int(np.searchsorted(np.cumsum(counts[i:]), block, side="right")))
+        c = counts[i:j]
+        if c.sum():
+            first = np.repeat(np.arange(i, j), c)
+            second = first + 1 + np.arange(int(c.sum())) - np.repeat(np.cumsum(c) - c, c)
+            a, b = order[first], order[second]
+            ou = np.minimum(hi[a, 0], hi[b, 0]) - np.maximum(lo[a, 0], lo[b, 0])
+            ov = np.minimum(hi[a, 1], hi[b, 1]) - np.maximum(lo[a, 1], lo[b, 1])
+            meet = (ou > 0) & (ov > 0)
+            if meet.any():
+                yield a[meet], b[meet]
+        i = j
 
 
 def _shape_flags(
@@ -435,59 +489,33 @@ def select_objects(
     """The object rules on per-component statistics (see kernels.select_objects: the same results)."""
     k = counts.shape[0]
     has_box = bbox.shape[0] == k and k > 0
+    lo, hi = lo[:k], hi[:k]
     flags = _shape_flags(lo, hi, max_extent, max_object_height, max_bottom)
     cand = np.flatnonzero((flags == 0) & (counts >= (min_fragment if merge else min_points)))
     n_cand = cand.size
-    root = list(range(n_cand))
-
-    def find(a: int) -> int:
-        while root[a] != a:
-            a = root[a]
-        return a
-
+    root = np.arange(n_cand)
     if merge and n_cand > 1:
-        ou = np.minimum.outer(hi[cand, 0], hi[cand, 0]) - np.maximum.outer(lo[cand, 0], lo[cand, 0])
-        ov = np.minimum.outer(hi[cand, 1], hi[cand, 1]) - np.maximum.outer(lo[cand, 1], lo[cand, 1])
-        for a, b in zip(*np.nonzero(np.triu((ou > 0) & (ov > 0), 1)), strict=True):
-            ra, rb = find(int(a)), find(int(b))
-            if ra < rb:
-                root[rb] = ra
-            elif rb < ra:
-                root[ra] = rb
-    group = np.empty(n_cand, dtype=np.int64)
-    n_groups = 0
-    for a in range(n_cand):  # roots come first: groups in order of their first component
-        r = find(a)
-        if r == a:
-            group[a] = n_groups
-            n_groups += 1
-        else:
-            group[a] = group[r]
-    g_first = np.full(n_groups, -1, dtype=np.int64)
-    g_counts = np.zeros(n_groups, dtype=np.int64)
+        for a, b in _overlapping(lo[cand], hi[cand]):
+            root = _union(root, a, b)
+    # Components of the overlap graph; each one's root is its first candidate (unions keep the smaller
+    # root, as in the numba kernel), and groups are numbered in the order of their roots.
+    is_root = root == np.arange(n_cand)
+    group = (np.cumsum(is_root) - 1)[root]
+    n_groups = int(np.count_nonzero(is_root))
+    g_first = cand[is_root]
+    g_counts = np.bincount(group, weights=counts[cand], minlength=n_groups).astype(np.int64)
     g_sums = np.zeros((n_groups, 3))
-    g_lo = np.empty((n_groups, 3))
-    g_hi = np.empty((n_groups, 3))
+    np.add.at(g_sums, group, sums[cand])  # in candidate order, as the numba kernel adds them
+    g_lo = np.full((n_groups, 3), np.inf)
+    g_hi = np.full((n_groups, 3), -np.inf)
+    np.minimum.at(g_lo, group, lo[cand])
+    np.maximum.at(g_hi, group, hi[cand])
     g_box = np.empty((n_groups, 4), dtype=np.int64)
-    for a in range(n_cand):
-        g, c = int(group[a]), int(cand[a])
-        if g_first[g] < 0:
-            g_first[g] = c
-            g_counts[g] = counts[c]
-            g_sums[g] = sums[c]
-            g_lo[g] = lo[c]
-            g_hi[g] = hi[c]
-            if has_box:
-                g_box[g] = bbox[c]
-        else:
-            g_counts[g] += counts[c]
-            for t in range(3):  # in order, one by one, as the numba kernel adds them
-                g_sums[g, t] += sums[c, t]
-            g_lo[g] = np.minimum(g_lo[g], lo[c])
-            g_hi[g] = np.maximum(g_hi[g], hi[c])
-            if has_box:
-                g_box[g, :2] = np.minimum(g_box[g, :2], bbox[c, :2])
-                g_box[g, 2:] = np.maximum(g_box[g, 2:], bbox[c, 2:])
+    if has_box:
+        g_box[:, :2] = np.iinfo(np.int64).max
+        g_box[:, 2:] = np.iinfo(np.int64).min
+        np.minimum.at(g_box[:, :2], group, bbox[cand, :2])
+        np.maximum.at(g_box[:, 2:], group, bbox[cand, 2:])
     n_small = int(np.count_nonzero(counts < min_points))
     big = g_counts >= min_points
     g_flags = _shape_flags(g_lo, g_hi, max_extent, max_object_height, max_bottom)
