@@ -86,7 +86,16 @@ def test_a_signal_inside_the_unraisable_hook_is_sent_again(running, monkeypatch)
     monkeypatch.setattr(cli_app, "_previous_unraisablehook", previous)
     cli_app._on_unraisable(SimpleNamespace(exc_value=ValueError("in a __del__")))  # did not raise
     _wait_for(running)
-    assert running == [signal.SIGTERM] and cli_app._state[1] is False
+    assert running == [signal.SIGTERM]
+
+
+def test_a_signal_at_the_hooks_first_bytecode_is_sent_again(running):
+    # The handler may run at the hook's first bytecode, before any statement of it ran: the frame
+    # (the hook's own, as there) still says where it is.
+    frame = SimpleNamespace(f_code=cli_app._on_unraisable.__code__, f_back=None)
+    cli_app._on_signal(signal.SIGTERM, frame)  # type: ignore[arg-type]  # did not raise
+    _wait_for(running)
+    assert running == [signal.SIGTERM]
 
 
 def test_main_puts_everything_back(monkeypatch):
@@ -95,7 +104,7 @@ def test_main_puts_everything_back(monkeypatch):
         cli_app.main(["--version"])
     assert done.value.code == 0
     after = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM), sys.unraisablehook)
-    assert after == before and cli_app._state == [False, False] and cli_app._resend == []
+    assert after == before and cli_app._state == [False] and cli_app._resend == []
 
 
 def test_main_in_a_worker_thread_leaves_the_command_alone(running):
@@ -115,6 +124,23 @@ def test_main_in_a_worker_thread_leaves_the_command_alone(running):
     worker.join(30)
     assert codes == [0]
     assert cli_app._state[0] is True and cli_app._received == [signal.SIGTERM]  # untouched
+
+
+def test_main_in_a_worker_thread_with_no_command_running():
+    import threading
+
+    codes: list[object] = []
+
+    def run() -> None:
+        try:
+            cli_app.main(["--version"])
+        except SystemExit as exit:  # not "signal only works in main thread"
+            codes.append(exit.code)
+
+    worker = threading.Thread(target=run)
+    worker.start()
+    worker.join(30)
+    assert codes == [0] and cli_app._state == [False]
 
 
 # Commands that a test registers, run through ``python -m`` as a user's ``python -m deixis`` would be.
@@ -192,6 +218,7 @@ def _stop_window() -> None:
     # A swallowed SIGTERM, sent again in 10 ms; then a Ctrl-C just as the command's end is handled.
     cli._received.append(signal.SIGTERM)
     cli._send_soon(signal.SIGTERM)
+    print("scheduled")
     stop = cli._stop_raising
 
     def stopping():
@@ -199,6 +226,24 @@ def _stop_window() -> None:
         stop()
 
     cli._stop_raising = stopping
+
+
+@cli.app.command("sleepy")
+def _sleepy() -> None:
+    os.kill(os.getpid(), signal.SIGTERM)
+    _busy(3)
+    print("finished")
+
+
+@cli.app.command("nested")
+def _nested() -> None:
+    # A main() inside a command (as a tool embedding deixis might run one) owns no signals.
+    try:
+        cli.main(["--version"])
+    except SystemExit:
+        pass
+    print("outer running", cli._state[0])
+    cli.main(["sleepy"])
 
 
 cli.main(sys.argv[1:])
@@ -245,4 +290,12 @@ def test_no_signal_arrives_after_the_end(tmp_path):
     """A Ctrl-C while the end is handled, with a SIGTERM on its way: exit 143, and no kill after."""
     done = _run_module(tmp_path, "stop-window")
     assert done.returncode == 143, (done.returncode, done.stderr[-2000:])
+    assert done.stdout.strip() == "scheduled"
     assert done.stderr.strip().splitlines() == ["deixis: terminated"]
+
+
+def test_a_main_inside_a_command_leaves_the_signals_to_the_outer_one(tmp_path):
+    done = _run_module(tmp_path, "nested")
+    assert done.returncode == 143, (done.returncode, done.stderr[-2000:])
+    assert "outer running True" in done.stdout and "finished" not in done.stdout
+    assert done.stderr.strip().splitlines() == ["deixis: terminated"]  # one line, not "interrupted" too

@@ -181,11 +181,13 @@ def test_the_kernels_agree_on_random_input() -> None:
     sums = rng.normal(size=(k, 3)) * counts[:, None]
     bbox = rng.integers(0, 600, size=(k, 4))
     args = (counts, sums, lo, hi, bbox, 200, 100, 0.5, 0.45, 0.3, 0.05)
+    padded = (counts, sums, np.vstack([lo, lo[:5]]), np.vstack([hi, hi[:5]]), *args[4:])  # rows past k
     for merge in (True, False):
         a = kernels.select_objects(*args, merge)
-        b = kernels_numpy.select_objects(*args, merge)
-        for x, y in zip(a, b, strict=True):
-            assert np.array_equal(np.asarray(x), np.asarray(y))
+        for given in (args, padded):
+            b = kernels_numpy.select_objects(*given, merge)
+            for x, y in zip(a, b, strict=True):
+                assert np.array_equal(np.asarray(x), np.asarray(y))
     for name in ("INVALID", "PLANE", "EXCLUDED", "TOO_LARGE", "TOO_TALL", "FLOATING"):
         assert getattr(kernels, name) == getattr(kernels_numpy, name)
 
@@ -306,3 +308,24 @@ def test_the_numpy_run_kernels_take_any_forest_and_offsets() -> None:
         out[name] = (k, comp[:n_runs].copy(), counts[:k].copy(), box[:k].copy(), index)
     for x, y in zip(out["numba"], out["numpy"], strict=True):
         assert np.array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_the_object_rules_take_flat_memory() -> None:
+    """6,000 candidate fragments: an all-pairs overlap matrix would take over a gigabyte, the sweep not."""
+    import tracemalloc
+
+    rng = np.random.default_rng(5)
+    k = 6000
+    lo = np.column_stack([rng.uniform(-3, 3, k), rng.uniform(-3, 3, k), np.zeros(k)])
+    hi = lo + [0.01, 0.01, 0.05]
+    counts = np.full(k, 50)
+    sums = lo * 50
+    tracemalloc.start()
+    try:
+        kernels_numpy.select_objects(
+            counts, sums, lo, hi, np.zeros((0, 4), np.int64), 20, 10, 0.5, 0.45, 0.3, 0.02, True
+        )
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 100e6, peak

@@ -179,12 +179,11 @@ _received: list[int] = []
 _resend_lock = threading.RLock()  # re-entrant: the handler may run while the main thread holds it
 _resend: list[threading.Timer] = []
 
-#: ``[running, in_hook]``. *running*: a command runs, and a signal raises; otherwise it is only recorded
-#: (the exit code will say it came), and none sent again may arrive (the default handlers are back by
-#: then, and SIGINT would kill). *in_hook*: the main thread is inside :func:`_on_unraisable`, where an
-#: exception would be lost too, so a signal is sent again instead. Plain stores into a list: a signal
-#: handler runs only between bytecodes that may call out, never inside ``_state[0] = False``.
-_state = [False, False]
+#: ``[running]``: a command runs, and a signal raises; otherwise it is only recorded (the exit code will
+#: say it came), and none sent again may arrive (the default handlers are back by then, and SIGINT would
+#: kill). A plain store into a list: a signal handler runs only between bytecodes that may call out,
+#: never inside ``_state[0] = False``.
+_state = [False]
 _SIGNAL_OF = {Interrupted: signal.SIGINT, Terminated: signal.SIGTERM}
 
 
@@ -211,25 +210,35 @@ def _send_soon(signum: int) -> None:
 
 
 def _on_unraisable(unraisable: Any) -> None:
-    _state[1] = True
-    try:
-        signum = _SIGNAL_OF.get(type(unraisable.exc_value))
-        if signum is not None and _state[0]:
-            _send_soon(signum)
-        else:
-            _previous_unraisablehook(unraisable)
-    finally:
-        _state[1] = False
+    signum = _SIGNAL_OF.get(type(unraisable.exc_value))
+    if signum is not None and _state[0]:
+        _send_soon(signum)
+    else:
+        _previous_unraisablehook(unraisable)
 
 
 _previous_unraisablehook = sys.unraisablehook
 
 
-def _on_signal(signum: int, _frame: FrameType | None) -> None:
+def _in_hook(frame: FrameType | None) -> bool:
+    """Whether ``frame`` runs inside :func:`_on_unraisable`, where an exception would be lost too.
+
+    Asked of the interrupted frame, not of a flag: a handler may run at the hook's very first bytecode,
+    and a flag would also be shared with hooks running in other threads.
+    """
+    hook = _on_unraisable.__code__
+    while frame is not None:
+        if frame.f_code is hook:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
     _received.append(signum)
     if not _state[0]:
         return
-    if _state[1]:
+    if _in_hook(frame):
         _send_soon(signum)
         return
     raise _signal_exception(signum)
@@ -318,7 +327,9 @@ def main(argv: list[str] | None = None) -> None:
             if owner:
                 _state[0] = False  # first: no handler raises once this runs
                 _stop_raising()
-    except (typer.Abort, KeyboardInterrupt, Terminated):
+    except (typer.Abort, KeyboardInterrupt, Terminated) as err:
+        if not owner and isinstance(err, (Interrupted, Terminated)):
+            raise  # the outer command's signal: its main() reports it
         if not received:  # a KeyboardInterrupt raised by code, or Typer's Abort (end of input)
             _fail("interrupted", EXIT_INTERRUPTED)
         _signal_exit(received)
