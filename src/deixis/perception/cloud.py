@@ -28,6 +28,7 @@ __all__ = [
     "MIN_DEPTH",
     "cloud_from_depth",
     "cloud_from_depth_numpy",
+    "pixel_points",
     "points_at_pixels",
     "read_color",
     "read_depth",
@@ -151,14 +152,30 @@ def points_at_pixels(
     order, then rounded to float32), as float64 ``(m, 3)``: RANSAC draws its sample from the depth image
     before the cloud exists. ``depth`` is a checked C-contiguous image, ``scale`` metres per unit.
     """
+    k = intrinsics
+    return pixel_points(depth, pixels, scale, k.fx, k.fy, k.cx, k.cy, min_depth, max_depth)
+
+
+def pixel_points(
+    depth: NDArray[np.generic],
+    pixels: NDArray[np.int64],
+    scale: float,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    min_depth: float,
+    max_depth: float,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`points_at_pixels` with the intrinsics as numbers (as the kernels take them)."""
     w = depth.shape[1]
     z = scale * depth.reshape(-1)[pixels].astype(np.float64)
     with np.errstate(invalid="ignore"):
         ok = (z >= min_depth) & (z <= max_depth)
     j = (pixels % w).astype(np.float64)
     i = (pixels // w).astype(np.float64)
-    x = (z * (j - intrinsics.cx)) * (1.0 / intrinsics.fx)
-    y = ((i - intrinsics.cy) * z) * (1.0 / intrinsics.fy)
+    x = (z * (j - cx)) * (1.0 / fx)
+    y = ((i - cy) * z) * (1.0 / fy)
     pts = np.stack([x, y, z], axis=1).astype(np.float32).astype(np.float64)
     return pts, ok
 

@@ -28,6 +28,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from deixis.perception.cloud import pixel_points
+
 __all__ = [
     "EXCLUDED",
     "FLOATING",
@@ -120,18 +122,11 @@ def sample_pixels(
     out: _Array,
 ) -> int:
     """The cloud's points at the valid ``pixels`` (flat indices, in order), until ``out`` ``(m, 3)`` fills."""
-    w = depth.shape[1]
-    p = np.asarray(pixels, dtype=np.int64)
-    z = scale * depth.reshape(-1)[p].astype(np.float64)
-    with np.errstate(invalid="ignore"):
-        ok = (z >= min_depth) & (z <= max_depth)
+    pts, ok = pixel_points(
+        depth, np.asarray(pixels, dtype=np.int64), scale, fx, fy, cx, cy, min_depth, max_depth
+    )
     keep = np.flatnonzero(ok)[: out.shape[0]]
-    p, z = p[keep], z[keep]
-    i = p // w
-    j = (p - i * w).astype(np.float64)
-    out[: keep.size, 0] = ((z * (j - cx)) * (1.0 / fx)).astype(np.float32)
-    out[: keep.size, 1] = (((i.astype(np.float64) - cy) * z) * (1.0 / fy)).astype(np.float32)
-    out[: keep.size, 2] = z.astype(np.float32)
+    out[: keep.size] = pts[keep]
     return int(keep.size)
 
 
