@@ -339,8 +339,7 @@ def main(argv: list[str] | None = None) -> None:
         _report(err)
         raise
     finally:
-        if owner:
-            _stop_raising()
+        if owner:  # the inner finally has stopped the raising and the timers
             _restore_signal_handlers(previous)
     if received:
         _signal_exit(received)
