@@ -144,8 +144,24 @@ class Scenario:
     duration: float = 60.0
 
 
+class _Latencies:
+    """The latency percentiles of a run's ``latencies_ms``."""
+
+    latencies_ms: list[float]
+
+    @property
+    def p50_ms(self) -> float:
+        """Median latency (ms), NaN without results."""
+        return float(np.median(self.latencies_ms)) if self.latencies_ms else float("nan")
+
+    @property
+    def p99_ms(self) -> float:
+        """99th percentile of the latency (ms, linear interpolation), NaN without results."""
+        return float(np.percentile(self.latencies_ms, 99)) if self.latencies_ms else float("nan")
+
+
 @dataclass
-class GraphRun:
+class GraphRun(_Latencies):
     """What :func:`run_graph` measured (the module docstring defines each number)."""
 
     scenario: Scenario
@@ -166,16 +182,6 @@ class GraphRun:
     bag_matches: bool = False
     exit_codes: dict[str, int | None] = field(default_factory=dict)
     wall_seconds: float = 0.0
-
-    @property
-    def p50_ms(self) -> float:
-        """Median latency (ms), NaN without results."""
-        return float(np.median(self.latencies_ms)) if self.latencies_ms else float("nan")
-
-    @property
-    def p99_ms(self) -> float:
-        """99th percentile of the latency (ms, linear interpolation), NaN without results."""
-        return float(np.percentile(self.latencies_ms, 99)) if self.latencies_ms else float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values (JSON-able), the percentiles included."""
@@ -544,7 +550,7 @@ def run_graph(
 
 
 @dataclass
-class CameraRun:
+class CameraRun(_Latencies):
     """What :func:`run_camera_graph` measured (the module docstring defines each number)."""
 
     frames: int = 0
@@ -568,16 +574,6 @@ class CameraRun:
     def dropped(self) -> int:
         """Frames the node dropped because its pipeline was busy."""
         return int(self.node_stats.get("stats", {}).get("camera_dropped", 0))
-
-    @property
-    def p50_ms(self) -> float:
-        """Median latency (ms), NaN without results."""
-        return float(np.median(self.latencies_ms)) if self.latencies_ms else float("nan")
-
-    @property
-    def p99_ms(self) -> float:
-        """99th percentile of the latency (ms, linear interpolation), NaN without results."""
-        return float(np.percentile(self.latencies_ms, 99)) if self.latencies_ms else float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values (JSON-able), the percentiles and the drops included."""
