@@ -41,6 +41,12 @@ def _scene(n_points: int, n_objects: int, seed: int) -> tuple[Any, Any, Any]:
     return AngularErrorModel.from_preset("NI-Elbow-Hand/T2"), pose, Candidates.from_objects(objects)
 
 
+def _new_frame(pose: Any) -> Any:
+    """``pose`` with no ray read yet, as a new frame's pose: a pose keeps the rays it has read."""
+    pose.__dict__["_rays"].clear()
+    return pose
+
+
 def _check(model: Any, pose: Any, cands: Any) -> dict[str, float | str]:
     """The resolver's object distances against the float64 reference, and the kernel's bound."""
     from deixis.model.kernel import angular_distances_numpy, distance_error_bound
@@ -70,8 +76,8 @@ def resolve_cloud_300k(ctx: BenchContext) -> BenchResult:
     pts = cands.points
     t = time_interleaved(
         {
-            "resolve": lambda: resolve(model, pose, cands, arm="right"),
-            "kernel": lambda: model.object_distances(pose, pts, cands.offsets, arm="right"),
+            "resolve": lambda: resolve(model, _new_frame(pose), cands, arm="right"),
+            "kernel": lambda: model.object_distances(_new_frame(pose), pts, cands.offsets, arm="right"),
             "memory": lambda: pts.sum(),
         },
         max(1, ctx.repeat // 5),
@@ -177,7 +183,9 @@ def resolve_points_27(ctx: BenchContext) -> BenchResult:
         -1, 3
     )
     cands = Candidates.from_points([f"T{i}" for i in range(27)], g)
-    t = time_interleaved({"resolve": lambda: resolve(model, pose, cands, arm="right")}, ctx.repeat * 2)
+    t = time_interleaved(
+        {"resolve": lambda: resolve(model, _new_frame(pose), cands, arm="right")}, ctx.repeat * 2
+    )
     r = t["resolve"]
     what = "resolve one gesture against 27 point targets"
     return BenchResult("resolve.points_27", what, r.median, seconds_range=(r.low, r.high))

@@ -6,6 +6,7 @@ Functions are batched: directions of shape ``(..., 3)`` give rotations of shape 
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -23,6 +24,10 @@ _VERTICAL = 1.0 - 1e-9
 
 
 def _gravity(direction: NDArray[np.float64], up: NDArray[np.float64]) -> NDArray[np.float64]:
+    if direction.ndim == 1:
+        one = _gravity_one(direction, up)
+        if one is not None:
+            return one
     z = direction
     x = np.cross(z, up)
     norm = np.linalg.norm(x, axis=-1, keepdims=True)
@@ -40,6 +45,19 @@ def _gravity(direction: NDArray[np.float64], up: NDArray[np.float64]) -> NDArray
         x = x / norm
     y = np.cross(z, x)
     return np.stack([x, y, z], axis=-1)
+
+
+def _gravity_one(direction: NDArray[np.float64], up: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """:func:`_gravity` of one unit direction, in Python floats (a gesture's frame); None near vertical."""
+    zx, zy, zz = direction.tolist()
+    ux, uy, uz = up.tolist()
+    xx, xy, xz = zy * uz - zz * uy, zz * ux - zx * uz, zx * uy - zy * ux
+    norm = math.sqrt(xx * xx + xy * xy + xz * xz)
+    if abs(zx * ux + zy * uy + zz * uz) > _VERTICAL or norm < 1e-12:
+        return None  # the fallback axis: the batched code
+    xx, xy, xz = xx / norm, xy / norm, xz / norm
+    yx, yy, yz = zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx
+    return np.array(((xx, yx, zx), (xy, yy, zy), (xz, yz, zz)))
 
 
 def _axis_angle(direction: NDArray[np.float64], sensor_z: NDArray[np.float64]) -> NDArray[np.float64]:

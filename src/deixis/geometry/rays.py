@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -46,6 +47,8 @@ def as_points(value: ArrayLike, name: str = "points") -> NDArray[np.float64]:
 
 def unit(vectors: ArrayLike, name: str = "vector") -> NDArray[np.float64]:
     """Normalise ``(..., 3)`` vectors; raise :class:`GeometryError` for zero-length or non-finite ones."""
+    if isinstance(vectors, np.ndarray) and vectors.shape == (3,) and vectors.dtype == np.float64:
+        return _unit3(vectors, name)  # one vector (a ray, an up direction): a few floats, not numpy
     arr = as_points(vectors, name)
     with np.errstate(over="ignore"):  # a norm beyond 1.8e308 becomes inf, refused below
         norm = np.linalg.norm(arr, axis=-1, keepdims=True)
@@ -55,6 +58,17 @@ def unit(vectors: ArrayLike, name: str = "vector") -> NDArray[np.float64]:
         raise GeometryError(f"{name} has zero length")
     out: NDArray[np.float64] = arr / norm
     return out
+
+
+def _unit3(vector: NDArray[np.float64], name: str) -> NDArray[np.float64]:
+    """:func:`unit` of one float64 vector ``(3,)``, in Python floats (numpy's call overhead is most of it)."""
+    x, y, z = vector.tolist()
+    norm = math.sqrt(x * x + y * y + z * z)  # inf beyond 1.3e154 per component, refused below as numpy's
+    if not math.isfinite(norm):
+        raise GeometryError(f"{name} has NaN or infinite components")
+    if norm < 1e-12:
+        raise GeometryError(f"{name} has zero length")
+    return np.array((x / norm, y / norm, z / norm))
 
 
 @dataclass(frozen=True)
@@ -105,7 +119,7 @@ class Ray:
 
     def __post_init__(self) -> None:
         origin = as_points(self.origin, "ray origin")
-        if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+        if origin.shape != (3,) or not all(map(math.isfinite, origin.tolist())):
             raise GeometryError(f"ray origin must be 3 finite numbers, got {origin}")
         direction = unit(self.direction, "ray direction")
         if direction.shape != (3,):
@@ -118,21 +132,26 @@ class Ray:
         """The ray from ``start`` through ``end``, with its origin at ``end`` (the hand)."""
         a = as_points(start, f"{name} start")
         b = as_points(end, f"{name} end")
-        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        if a.shape != (3,) or b.shape != (3,):
+            raise GeometryError(f"{name}: expected two positions of shape (3,), got {a.shape} and {b.shape}")
+        # Python floats: for one ray, numpy's per-call overhead would be most of the time.
+        coords = a.tolist() + b.tolist()
+        if not all(map(math.isfinite, coords)):
             raise GeometryError(f"{name}: a joint position is NaN or infinite")
-        largest = float(max(np.max(np.abs(a)), np.max(np.abs(b))))
+        largest = max(map(abs, coords))
         if largest > MAX_COORDINATE:
             raise GeometryError(
                 f"{name}: a joint coordinate of {largest:.6g} m is beyond the ±{MAX_COORDINATE:,.0f} m "
                 f"a position may have"
             )
-        length = float(np.linalg.norm(b - a))
+        dx, dy, dz = (q - p for p, q in zip(coords[:3], coords[3:], strict=True))
+        length = math.sqrt(dx * dx + dy * dy + dz * dz)
         if length < MIN_RAY_LENGTH:
             raise GeometryError(
                 f"{name} has zero length ({length * 1000:.2f} mm < {MIN_RAY_LENGTH * 1000:.0f} mm): "
                 f"the two joints coincide"
             )
-        return cls(b, (b - a) / length)
+        return cls(b, np.array((dx / length, dy / length, dz / length)))
 
     def point_at(self, t: float) -> NDArray[np.float64]:
         """The point ``origin + t * direction``."""

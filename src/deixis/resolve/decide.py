@@ -280,16 +280,19 @@ def resolve(
             f"points away from all of them"
         )
     decision, best, probs, p_none = decide(dist, config)
-    order = np.argsort(dist, kind="stable")
+    # Python lists once, not a numpy scalar per field per candidate.
+    d_list, p_list, at = dist.tolist(), probs.tolist(), where.tolist()
+    positions = candidates.points[np.maximum(where, 0)].tolist()
+    ids, labels = candidates.ids, candidates.labels
     scores = tuple(
         CandidateScore(
-            id=candidates.ids[i],
-            distance=float(dist[i]),
-            probability=float(probs[i]),
-            label=candidates.labels[i],
-            position=tuple(float(v) for v in candidates.points[where[i]]) if where[i] >= 0 else None,  # type: ignore[arg-type]
+            id=ids[i],
+            distance=d_list[i],
+            probability=p_list[i],
+            label=labels[i],
+            position=tuple(positions[i]) if at[i] >= 0 else None,
         )
-        for i in order
+        for i in np.argsort(dist, kind="stable").tolist()
     )
     ray = pose.ray(model.rays[0], arm)
     result = Resolution(

@@ -9,6 +9,7 @@ distance are told apart as left/right, else as nearer/farther. Three or more are
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -41,17 +42,16 @@ def describe_candidates(
         raise InputError(f"expected {n} labels, got {len(labels)}")
     up = pose.up
     eye = _viewpoint(pose, arm)
-    forward = pos.mean(axis=0) - eye
-    forward = forward - np.dot(forward, up) * up
-    if np.linalg.norm(forward) < 1e-9:
-        forward = np.cross(up, [1.0, 0.0, 0.0])
-        if np.linalg.norm(forward) < 1e-9:
-            forward = np.cross(up, [0.0, 1.0, 0.0])
-        forward = forward - np.dot(forward, up) * up
-    forward = forward / np.linalg.norm(forward)
-    right = np.cross(forward, up)
-    lateral = (pos - eye) @ right
-    depth = np.linalg.norm((pos - eye) - ((pos - eye) @ up)[:, None] * up, axis=1)
+    rel = pos - eye
+    forward = _horizontal(rel.sum(axis=0) / n, up)
+    if _norm(forward) < 1e-9:
+        forward = _horizontal(_cross(up, (1.0, 0.0, 0.0)), up)
+        if _norm(forward) < 1e-9:
+            forward = _horizontal(_cross(up, (0.0, 1.0, 0.0)), up)
+    f_norm = _norm(forward)
+    right = _cross(tuple(v / f_norm for v in forward), up)
+    lateral = rel @ np.array(right)
+    depth = np.linalg.norm(rel - (rel @ up)[:, None] * up, axis=1)
     nouns = [lab if lab else "one" for lab in labels]
     if n == 1:
         return [f"the {nouns[0]}"], [0]
@@ -74,6 +74,25 @@ def describe_candidates(
             where = f"{_ordinal(rank[i] + 1)} from the left"
         phrases.append(f"the {nouns[i]} {where}")
     return phrases, order
+
+
+def _cross(a: ArrayLike, b: ArrayLike) -> tuple[float, float, float]:
+    """``a x b`` of two 3-vectors, in Python floats (numpy's ``cross`` costs more than the arithmetic)."""
+    a0, a1, a2 = np.asarray(a, dtype=np.float64).tolist()
+    b0, b1, b2 = np.asarray(b, dtype=np.float64).tolist()
+    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+
+
+def _horizontal(v: ArrayLike, up: np.ndarray) -> tuple[float, float, float]:
+    """``v`` with its component along the unit ``up`` removed."""
+    v0, v1, v2 = np.asarray(v, dtype=np.float64).tolist()
+    u0, u1, u2 = up.tolist()
+    k = v0 * u0 + v1 * u1 + v2 * u2
+    return (v0 - k * u0, v1 - k * u1, v2 - k * u2)
+
+
+def _norm(v: tuple[float, float, float]) -> float:
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
 def _ordinal(k: int) -> str:

@@ -64,6 +64,9 @@ class Pose:
             raise InputError(f"expected up of shape (3,), got {up.shape}")
         object.__setattr__(self, "up", _frozen_copy(up))
         object.__setattr__(self, "sensor_z", _frozen_copy(unit(self.sensor_z, "sensor z axis")))
+        # Rays already read, by (spec, arm): a resolve reads one ray two or three times (the model's
+        # hand frame, the answer's ray, the question). The pose is frozen and its joints read-only.
+        object.__setattr__(self, "_rays", {})
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], up: ArrayLike | None = None, source: str = "joints") -> Pose:
@@ -106,9 +109,20 @@ class Pose:
         )
 
     def ray(self, spec: str | RaySpec, arm: str = "right") -> Ray:
-        """The pointing ray ``spec`` (``elbow-hand``, ``head-hand``, ``A-B``) of ``arm``."""
-        rs = RaySpec.parse(spec)
-        return Ray.from_points(self.joint(rs.from_joint, arm), self.joint(rs.to_joint, arm), name=f"{rs} ray")
+        """The pointing ray ``spec`` (``elbow-hand``, ``head-hand``, ``A-B``) of ``arm``.
+
+        Read once per pose, spec and arm; the ray returned is shared, its arrays read-only.
+        """
+        cache: dict[tuple[str | RaySpec, str], Ray] = self.__dict__["_rays"]
+        ray = cache.get((spec, arm))
+        if ray is None:
+            rs = RaySpec.parse(spec)
+            start, end = self.joint(rs.from_joint, arm), self.joint(rs.to_joint, arm)
+            ray = Ray.from_points(start, end, name=f"{rs} ray")
+            ray.origin.flags.writeable = False
+            ray.direction.flags.writeable = False
+            cache[(spec, arm)] = ray
+        return ray
 
     def pointing_arm(self) -> str:
         """The arm most likely pointing: the one raised furthest from hanging straight down.
