@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass
@@ -95,9 +96,13 @@ class RaySpec:
 
     @classmethod
     def parse(cls, text: str | RaySpec) -> RaySpec:
-        """Parse ``elbow-hand``, ``head-hand`` or ``A-B`` into a :class:`RaySpec`."""
+        """Parse ``elbow-hand``, ``head-hand`` or ``A-B`` into a :class:`RaySpec` (cached: it is frozen)."""
         if isinstance(text, RaySpec):
             return text
+        return _parse_spec(text)
+
+    @classmethod
+    def _parse(cls, text: str) -> RaySpec:
         key = text.strip().lower()
         if key in NAMED_RAYS:
             return cls(*NAMED_RAYS[key])
@@ -108,6 +113,11 @@ class RaySpec:
                 f"joint names (use '_' inside a joint name, e.g. 'shoulder-wrist')"
             )
         return cls(parts[0].replace(" ", "_"), parts[1].replace(" ", "_"))
+
+
+@functools.lru_cache(maxsize=256)
+def _parse_spec(text: str) -> RaySpec:
+    return RaySpec._parse(text)
 
 
 @dataclass(frozen=True)

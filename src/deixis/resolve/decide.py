@@ -177,8 +177,9 @@ def probabilities_batch(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Normalised likelihoods ``exp(-D^2/2)`` of the candidates ``(n, m)`` and of "none" ``(n,)``."""
     d = np.asarray(distances, dtype=np.float64)
-    finite = np.isfinite(d)
-    logl = np.where(finite, -0.5 * np.where(finite, d, 0.0) ** 2, -np.inf)
+    with np.errstate(over="ignore", invalid="ignore"):
+        logl = -0.5 * (d * d)  # D beyond 1e154 overflows to -inf, as unlikely as it is
+    logl[~np.isfinite(d)] = -np.inf  # NaN and inf: no likelihood
     log_none = -0.5 * none_distance**2
     top = np.maximum(np.max(logl, axis=1, initial=-np.inf), log_none)
     w = np.exp(logl - top[:, None])
@@ -202,12 +203,12 @@ def decide_batch(distances: NDArray[np.float64], config: ResolverConfig = Resolv
     if d.ndim != 2 or d.shape[1] == 0:
         raise InputError(f"expected distances of shape (n_trials, n_candidates), got {d.shape}")
     n, m = d.shape
-    finite = np.isfinite(d)
     probs, p_none = probabilities_batch(d, config.none_d)
     order = np.argsort(d, axis=1, kind="stable")
     rows = np.arange(n)
-    best = np.where(finite[rows, order[:, 0]], order[:, 0], -1).astype(np.int64)
-    d1 = d[rows, order[:, 0]]
+    first = order[:, 0]
+    d1 = d[rows, first]
+    best = np.where(np.isfinite(d1), first, -1).astype(np.int64, copy=False)
     d2 = d[rows, order[:, 1]] if m > 1 else np.full(n, np.inf)
     decision = np.zeros(n, dtype=np.int8)
     if config.rule == "probability":
@@ -217,7 +218,8 @@ def decide_batch(distances: NDArray[np.float64], config: ResolverConfig = Resolv
         decision[~is_none & (p_best < config.p_unique)] = 2
         amb = (probs >= config.p_min) & (decision == 2)[:, None]
     else:
-        count = np.sum(d <= config.d_thresh, axis=1)
+        inside = d <= config.d_thresh
+        count = inside.sum(axis=1)
         decision[count == 1] = 1
         several = count >= 2
         if config.rule == "threshold":
@@ -227,7 +229,7 @@ def decide_batch(distances: NDArray[np.float64], config: ResolverConfig = Resolv
                 ratio = np.where(d2 > 0, d1 / np.where(d2 > 0, d2, 1.0), 1.0)
             decision[several & (ratio > config.ratio)] = 2
             decision[several & (ratio <= config.ratio)] = 1
-        amb = (d <= config.d_thresh) & (decision == 2)[:, None]
+        amb = inside & (decision == 2)[:, None]
     return Decisions(decision, best, probs, p_none, amb)
 
 
@@ -294,20 +296,18 @@ def resolve(
         )
         for i in np.argsort(dist, kind="stable").tolist()
     )
-    ray = pose.ray(model.rays[0], arm)
     result = Resolution(
         decision=decision,
         target=candidates.ids[best] if decision == "unique" and best is not None else None,
         candidates=scores,
         probability_none=p_none,
-        ray=ray,
+        ray=pose.ray(model.rays[0], arm),
         arm=arm,
         config=config,
     )
     if ask and decision == "ambiguous":
-        idx = [candidates.ids.index(i) for i in result.ambiguous_ids]
-        question = clarification_question(
-            [candidates.labels[i] for i in idx], candidates.centroids[idx], pose, arm
-        )
-        result = Resolution(**{**result.__dict__, "question": question})
+        index = {c: i for i, c in enumerate(ids)}
+        idx = [index[c] for c in result.ambiguous_ids]
+        question = clarification_question([labels[i] for i in idx], candidates.centroids[idx], pose, arm)
+        result = replace(result, question=question)
     return result

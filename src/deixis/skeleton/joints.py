@@ -10,6 +10,7 @@ when the right arm is pointing.
 
 from __future__ import annotations
 
+import functools
 from enum import StrEnum
 
 from deixis.errors import InputError
@@ -89,10 +90,12 @@ def parse_joint(name: str) -> Joint:
         ) from None
 
 
+@functools.lru_cache(maxsize=1024)
 def arm_joint(name: str, arm: str) -> Joint:
     """Resolve a joint name for one arm: ``hand`` with ``arm='left'`` is ``left_hand``.
 
-    Sided names (``right_elbow``) and unsided body joints (``head``) are returned unchanged.
+    Sided names (``right_elbow``) and unsided body joints (``head``) are returned unchanged. Cached:
+    every ray of every frame asks for the same few names.
     """
     if arm not in ARMS:
         raise InputError(f"unknown arm {arm!r}; expected 'right' or 'left'")
