@@ -249,3 +249,64 @@ def test_pixel_samples_are_the_cloud_values(seed: int, dtype: type) -> None:
     got = kernels.sample_pixels(d, pixels, scale, K.fx, K.fy, K.cx, K.cy, 0.1, 10.0, out)
     assert got == min(50, int(ok.sum()))
     assert np.array_equal(out[:got], pts[ok][:got])
+
+
+@given(st.integers(0, 2**32 - 1), st.sampled_from([np.uint16, np.float32]))
+@settings(max_examples=25, deadline=None)
+def test_the_band_sweep_and_the_refit_over_its_blocks(seed: int, dtype: type) -> None:
+    from deixis.perception.planes import _BAND_OFFSET, _BAND_SLOPE, _reach
+
+    k = Intrinsics(120.0, 125.0, 70.2, 20.4, 150, 41)  # rows of 64 + 64 + 22 pixels
+    rng = np.random.default_rng(seed)
+    v, u = np.mgrid[0 : k.height, 0 : k.width]
+    floor = 1.2 / ((v - k.cy) / k.fy * 0.8 + 0.6)  # on the hypothesis below
+    on_floor = (v > rng.integers(0, k.height)) & (u < rng.integers(0, k.width))
+    d = np.round(np.where(on_floor, floor, rng.uniform(0.6, 0.9, floor.shape)) * 1000)  # and a box in front
+    d[rng.random(d.shape) < 0.1] = 0
+    d = d.astype(np.uint16)
+    scale = 0.001
+    if dtype is np.float32:
+        d, scale = (d / 1000).astype(np.float32), 1.0
+    p0 = np.array([0.0, -0.8, -0.6, 1.2])  # the hypothesis
+    ref = -p0[3] * p0[:3]
+    threshold = 0.02
+    band = np.array([threshold + _BAND_OFFSET, _BAND_SLOPE])
+    out, out2 = np.empty((d.size, 3), np.float32), np.empty((d.size, 3), np.float32)
+    m, m2 = np.zeros(11), np.zeros(11)
+    near = np.empty((k.height, 3), dtype=np.bool_)
+    args = (d, scale, k.fx, k.fy, k.cx, k.cy, 0.1, 10.0, p0, threshold, ref)
+    n = kernels.depth_to_cloud_moments_band(*args, out, m, band, near)
+    assert n == kernels.depth_to_cloud_moments(*args, out2, m2)
+    assert np.array_equal(out, out2, equal_nan=True) and np.array_equal(m, m2)  # the same sweep, bit for bit
+    z = d.astype(np.float64) * scale
+    with np.errstate(invalid="ignore"):
+        p = np.stack([z * (u - k.cx) / k.fx, z * (v - k.cy) / k.fy, z], axis=-1)
+        p[~((z >= 0.1) & (z <= 10.0))] = np.nan
+        dist = np.abs(p @ p0[:3] + p0[3])
+        close = dist <= band[0] + band[1] * z
+    margin = np.abs(dist - (band[0] + band[1] * z)) > 1e-9  # not on the band's edge, to rounding
+    want = [[close[i, a : a + 64].any() for a in (0, 64, 128)] for i in range(k.height)]
+    edge = [[not margin[i, a : a + 64].all() for a in (0, 64, 128)] for i in range(k.height)]
+    assert np.array_equal(near | np.array(edge), np.array(want) | np.array(edge))
+    # A refit plane that moved less than the band allows finds all its inliers in the marked blocks.
+    reach = _reach(k, d.shape)
+    turn = rng.normal(size=3)
+    turn *= 0.9 * _BAND_SLOPE / reach / np.linalg.norm(turn)
+    normal = (p0[:3] + turn) / np.linalg.norm(p0[:3] + turn)
+    p1 = np.array([*normal, p0[3] + rng.uniform(-0.9, 0.9) * _BAND_OFFSET])
+    if np.linalg.norm(p1[:3] - p0[:3]) * reach > 0.99 * _BAND_SLOPE:
+        return
+    r1 = -p1[3] * p1[:3]
+    full, part = np.zeros(11), m.copy()
+    n_full = kernels.plane_moments(out, p1, threshold, r1, full)
+    assert kernels.plane_moments_blocks(out, k.width, p1, threshold, r1, part, near) == n_full
+    np.testing.assert_allclose(part[:10], full[:10], rtol=1e-12, atol=1e-12)
+    assert part[10] == m[10]  # left as it was
+    # Only the marked blocks count.
+    keep = np.repeat(near, 64, axis=1)[:, : k.width].reshape(-1)
+    flat = out.astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        inl = keep & (np.abs(flat @ p0[:3] + p0[3]) <= 0.5)
+    wide = np.zeros(11)
+    assert kernels.plane_moments_blocks(out, k.width, p0, 0.5, ref, wide, near) == np.count_nonzero(inl)
+    np.testing.assert_allclose(wide[1:4], (flat[inl] - ref).sum(axis=0), rtol=1e-9, atol=1e-9)

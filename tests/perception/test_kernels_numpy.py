@@ -192,6 +192,30 @@ def test_the_kernels_agree_on_random_input() -> None:
         assert getattr(kernels, name) == getattr(kernels_numpy, name)
 
 
+def test_the_band_kernels_agree() -> None:
+    frame = render(tabletop_scene(), robot_camera(), noise=DepthNoise(), rng=np.random.default_rng(4))
+    k = frame.intrinsics
+    plane = np.array([0.0, -0.8, -0.6, 1.0])
+    ref = -plane[3] * plane[:3]
+    out = {}
+    for name, mod in (("numba", kernels), ("numpy", kernels_numpy)):
+        cloud, moments = np.empty((k.width * k.height, 3), np.float32), np.zeros(11)
+        near = np.empty((k.height, -(-k.width // mod.BLOCK)), dtype=np.bool_)
+        n = mod.depth_to_cloud_moments_band(
+            frame.depth, 0.001, k.fx, k.fy, k.cx, k.cy, 0.1, 10.0, plane, 0.02, ref, cloud, moments,
+            np.array([0.07, 0.04]), near,
+        )  # fmt: skip
+        part = moments.copy()
+        m = mod.plane_moments_blocks(cloud, k.width, plane, 0.3, ref, part, near)
+        out[name] = (cloud, moments, near, n, part, m)
+    a, b = out["numba"], out["numpy"]
+    assert np.array_equal(a[0], b[0], equal_nan=True) and a[3] == b[3] and a[5] == b[5]
+    assert np.array_equal(a[2], b[2]) and 0 < a[2].mean() < 1
+    np.testing.assert_allclose(a[1], b[1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(a[4], b[4], rtol=1e-12, atol=1e-12)
+    assert kernels.BLOCK == kernels_numpy.BLOCK
+
+
 @pytest.mark.shared
 def test_the_76_real_frames() -> None:
     if not (FRAMES / "depth").is_dir():

@@ -201,6 +201,134 @@ def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
     return int(acc[0])
 
 
+#: Pixels a block of :func:`depth_to_cloud_moments_band` and :func:`plane_moments_blocks`: a row is cut
+#: into blocks of this many pixels (the last one shorter).
+BLOCK = 64
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _band_row(xb, yb, zb, plane, offset, slope, near_row):  # type: ignore[no-untyped-def]
+    """``near_row[b]``: whether block ``b`` of the row has a point within ``offset + slope * z`` of ``plane``.
+
+    Branch-free counts per block (False for NaN points), so that the loop vectorizes.
+    """
+    n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
+    w = xb.shape[0]
+    for b in range(near_row.shape[0]):
+        c = 0
+        for j in range(b * BLOCK, min(w, (b + 1) * BLOCK)):
+            z = zb[j]
+            dist = ((z * n2 + d) + yb[j] * n1) + xb[j] * n0
+            c += 1 if abs(dist) <= offset + slope * z else 0
+        near_row[b] = c > 0
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
+def depth_to_cloud_moments_band(  # type: ignore[no-untyped-def]
+    depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments, band, near
+):
+    """:func:`depth_to_cloud_moments`, and which blocks of pixels hold a point near ``plane``.
+
+    ``near`` ``(h, ceil(w / BLOCK))`` bool gets, per block of :data:`BLOCK` pixels of a row, whether one
+    of its points (float64, before the rounding to float32) lies within ``band[0] + band[1] * z`` of
+    ``plane``. The fresh-plane path: a later refit's inliers lie in those blocks when its plane is close
+    enough to this one (:func:`plane_moments_blocks`). The cloud and the moments are those of
+    :func:`depth_to_cloud_moments`, bit for bit (the same row kernels; the band test is a loop of its own).
+    """
+    h, w = depth.shape
+    inv_fx = 1.0 / fx
+    inv_fy = 1.0 / fy
+    flat_depth = depth.reshape(-1)
+    flat_out = out.reshape(-1)
+    xb = np.empty(w)
+    yb = np.empty(w)
+    zb = np.empty(w)
+    soa = np.empty((3, w), dtype=np.float32)
+    acc = np.zeros(10)
+    n_valid = 0
+    for i in range(h):
+        drow = flat_depth[i * w : (i + 1) * w]
+        n_valid += _cloud_row(drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa)
+        _interleave_row(soa, flat_out[3 * i * w : 3 * (i + 1) * w])
+        _moments_row(xb, yb, zb, plane, threshold, ref, acc)
+        _band_row(xb, yb, zb, plane, band[0], band[1], near[i])
+    moments[:10] = acc
+    moments[10] = n_valid
+    return int(acc[0])
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def _moments_span(flat, k0, k1, plane, threshold, ref, acc):  # type: ignore[no-untyped-def]
+    """Add to ``acc`` the moments of the points ``k0..k1 - 1`` of ``flat`` within ``threshold`` of ``plane``.
+
+    ``flat`` is a cloud's ``(3 n,)`` view. The loop of :func:`plane_moments` (branch-free, reassociated)
+    over one span of points.
+    """
+    n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
+    r0, r1, r2 = ref[0], ref[1], ref[2]
+    c = sx = sy = sz = 0.0
+    sxx = sxy = sxz = syy = syz = szz = 0.0
+    for k in range(k0, k1):
+        u = np.uintp(3 * k)
+        x = np.float64(flat[u])
+        y = np.float64(flat[u + 1])
+        z = np.float64(flat[u + 2])
+        dist = n0 * x + n1 * y + n2 * z + d
+        inlier = abs(dist) <= threshold  # False for NaN
+        xr = x - r0 if inlier else 0.0
+        yr = y - r1 if inlier else 0.0
+        zr = z - r2 if inlier else 0.0
+        c += 1.0 if inlier else 0.0
+        sx += xr
+        sy += yr
+        sz += zr
+        sxx += xr * xr
+        sxy += xr * yr
+        sxz += xr * zr
+        syy += yr * yr
+        syz += yr * zr
+        szz += zr * zr
+    acc[0] += c
+    acc[1] += sx
+    acc[2] += sy
+    acc[3] += sz
+    acc[4] += sxx
+    acc[5] += sxy
+    acc[6] += sxz
+    acc[7] += syy
+    acc[8] += syz
+    acc[9] += szz
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
+def plane_moments_blocks(points, width, plane, threshold, ref, moments, near):  # type: ignore[no-untyped-def]
+    """:func:`plane_moments` of the points in the blocks marked in ``near`` only (the others count nothing).
+
+    ``points`` ``(h * width, 3)`` C-contiguous, an organized cloud; ``near`` ``(h, ceil(width / BLOCK))``
+    as :func:`depth_to_cloud_moments_band` writes it. Fills ``moments[:10]`` and leaves ``moments[10]``
+    (the valid count, which the blocks cannot tell) as it is; returns the inlier count. Consecutive marked
+    blocks are swept as one span; the sums' order is the vectorizer's within each span, so they can differ
+    from :func:`plane_moments`'s in the last bits.
+    """
+    h, nb = near.shape
+    flat = points.reshape(-1)
+    acc = np.zeros(10)
+    k0 = -1  # the open span's first point, -1 for none
+    for i in range(h):
+        row = i * width
+        for b in range(nb):
+            if near[i, b]:
+                if k0 < 0:
+                    k0 = row + b * BLOCK
+            elif k0 >= 0:
+                _moments_span(flat, k0, row + b * BLOCK, plane, threshold, ref, acc)
+                k0 = -1
+    if k0 >= 0:
+        _moments_span(flat, k0, h * width, plane, threshold, ref, acc)
+    moments[:10] = acc
+    return int(acc[0])
+
+
 @numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
 def plane_moments(points, plane, threshold, ref, moments):  # type: ignore[no-untyped-def]
     """Accumulate the count and moments about ``ref`` of the points within ``threshold`` of ``plane``.
@@ -361,11 +489,12 @@ def label_runs(  # type: ignore[no-untyped-def]
 
     Each row is done in steps: a branch-free (vectorized) loop computes every pixel's coordinates,
     height and label code into row buffers; rows without object pixels stop there; between the first
-    and the last object pixel, branch-free loops find the joins to the left and upper neighbours; a
-    scan cuts the row into runs and sums each run's pixels in order (computing the in-plane position
-    of those pixels only); and each run is joined to the runs above it that overlap it, one test per
-    overlapping pair of runs (the first joined pixel pair), not per pixel. Indices inside a row are
-    unsigned, so numba drops its negative-index wraparound from the inner loops.
+    and the last object pixel, a branch-free loop finds the joins to the left neighbour; a scan cuts
+    the row into runs and sums each run's pixels in order (computing the in-plane position of those
+    pixels only); and each run is joined to the runs above it that overlap it, testing the pixel pairs
+    of each overlap only until the first joined one (the vertical joins are not computed for the whole
+    row: a pair of runs needs one or two). Indices inside a row are unsigned, so numba drops its
+    negative-index wraparound from the inner loops.
     """
     n = points.shape[0]
     height = n // width
@@ -378,7 +507,6 @@ def label_runs(  # type: ignore[no-untyped-def]
     xyz = np.empty((2, 3, width))  # this row's and the previous row's coordinates, alternating
     hb = np.empty(width)  # heights
     left_all = np.zeros(width, dtype=np.bool_)  # joined to the left
-    above_all = np.zeros(width, dtype=np.bool_)  # joined to the pixel above
     n_runs = 0
     n_pix = 0
     prev_first = 0  # the first run of the row above
@@ -418,10 +546,10 @@ def label_runs(  # type: ignore[no-untyped-def]
         if end == 0:  # no object pixel in this row (most rows of a tabletop frame)
             prev_first = n_runs
             continue
-        # Joins over [start, end): ``left`` (object pixels j - 1 and j continue one run) and ``above``
-        # (pixel j and the one above are close; whether both are object pixels is up to the runs).
+        # Joins to the left over [start, end): object pixels j - 1 and j continue one run. (Joins to the
+        # pixel above are tested where the runs meet, below: a few pixels a pair of runs, not the row.)
         xs, ys, zs = xb[start:end], yb[start:end], zb[start:end]
-        left, above = left_all[start:end], above_all[start:end]
+        left = left_all[start:end]
         ls = lab[start:end]
         left[0] = False
         for j in range(1, end - start):
@@ -430,19 +558,11 @@ def label_runs(  # type: ignore[no-untyped-def]
             dx = xs[j] - xs[j - 1]
             dy = ys[j] - ys[j - 1]
             dz = z - zs[j - 1]
-            both = ls[j] >= 0 and ls[j - 1] >= 0
-            left[j] = both and (dy * dy + dx * dx) + dz * dz < tol * tol
-        if i > 0:
-            prev = xyz[(i + 1) & 1]
-            xp, yp, zp = prev[0][start:end], prev[1][start:end], prev[2][start:end]
-            for j in range(end - start):
-                z = zs[j]
-                tol = (z * z) * jump_quad + jump_abs
-                dx = xs[j] - xp[j]
-                dy = ys[j] - yp[j]
-                dz = z - zp[j]
-                above[j] = (dy * dy + dx * dx) + dz * dz < tol * tol
-        left, above = left_all, above_all
+            both = (ls[j] >= 0) & (ls[j - 1] >= 0)
+            left[j] = both & ((dy * dy + dx * dx) + dz * dz < tol * tol)
+        left = left_all
+        prev = xyz[(i + 1) & 1]
+        xp, yp, zp = prev[0], prev[1], prev[2]
         first = n_runs
         up = prev_first
         row_up = row - width
@@ -504,7 +624,13 @@ def label_runs(  # type: ignore[no-untyped-def]
                 if u0 >= j:
                     break
                 for t in range(max(u0, a), min(u0 + run_len[u], j)):
-                    if above[np.uintp(t)]:
+                    ut = np.uintp(t)
+                    z = zb[ut]
+                    tol = (z * z) * jump_quad + jump_abs
+                    dx = xb[ut] - xp[ut]
+                    dy = yb[ut] - yp[ut]
+                    dz = z - zp[ut]
+                    if (dy * dy + dx * dx) + dz * dz < tol * tol:
                         ra = _find(parent, u)
                         rb = _find(parent, r)
                         if ra < rb:

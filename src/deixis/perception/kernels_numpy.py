@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from deixis.perception.cloud import pixel_points
 
 __all__ = [
+    "BLOCK",
     "EXCLUDED",
     "FLOATING",
     "INVALID",
@@ -40,10 +41,12 @@ __all__ = [
     "count_inliers",
     "depth_to_cloud",
     "depth_to_cloud_moments",
+    "depth_to_cloud_moments_band",
     "gather_runs",
     "label_runs",
     "merge_runs",
     "plane_moments",
+    "plane_moments_blocks",
     "ransac_score",
     "sample_pixels",
     "select_objects",
@@ -164,6 +167,63 @@ def depth_to_cloud_moments(
         dist = ((z * plane[2] + plane[3]) + y * plane[1]) + x * plane[0]
         inlier = np.abs(dist) <= threshold
     return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(ok)))
+
+
+#: Pixels a block of :func:`depth_to_cloud_moments_band` and :func:`plane_moments_blocks` (as in kernels).
+BLOCK = 64
+
+
+def _blocks_any(mask: _Array, n_blocks: int) -> _Array:
+    """Per row of ``mask`` ``(h, w)``: whether each block of :data:`BLOCK` pixels has a True."""
+    h, w = mask.shape
+    padded = np.zeros((h, n_blocks * BLOCK), dtype=bool)
+    padded[:, :w] = mask
+    return np.asarray(padded.reshape(h, n_blocks, BLOCK).any(axis=2))
+
+
+def depth_to_cloud_moments_band(
+    depth: _Array,
+    scale: float,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    min_depth: float,
+    max_depth: float,
+    plane: _Array,
+    threshold: float,
+    ref: _Array,
+    out: _Array,
+    moments: _Array,
+    band: _Array,
+    near: _Array,
+) -> int:
+    """:func:`depth_to_cloud_moments`, and the blocks with a point within ``band[0] + band[1] * z``.
+
+    See :func:`deixis.perception.kernels.depth_to_cloud_moments_band`.
+    """
+    x, y, z, ok = _cloud64(depth, scale, fx, fy, cx, cy, min_depth, max_depth)
+    _store(out, x, y, z)
+    with np.errstate(invalid="ignore"):
+        dist = ((z * plane[2] + plane[3]) + y * plane[1]) + x * plane[0]
+        inlier = np.abs(dist) <= threshold
+        close = np.abs(dist) <= band[0] + band[1] * z
+    near[:] = _blocks_any(close.reshape(depth.shape), near.shape[1])
+    return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(ok)))
+
+
+def plane_moments_blocks(
+    points: _Array, width: int, plane: _Array, threshold: float, ref: _Array, moments: _Array, near: _Array
+) -> int:
+    """:func:`plane_moments` of the points in the blocks marked in ``near``; ``moments[10]`` stays."""
+    p = points.reshape(-1, 3)
+    h = p.shape[0] // width
+    x, y, z = (p[:, a].astype(np.float64) for a in range(3))
+    keep = np.repeat(near, BLOCK, axis=1)[:, :width].reshape(-1)
+    with np.errstate(invalid="ignore"):
+        dist = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
+        inlier = (np.abs(dist) <= threshold) & keep[: h * width]
+    return _moments(x, y, z, inlier, ref, moments, int(moments[10]))
 
 
 def plane_moments(points: _Array, plane: _Array, threshold: float, ref: _Array, moments: _Array) -> int:

@@ -379,10 +379,21 @@ def fit_plane_ransac_depth(
     The front end's fresh-plane path: the sample is drawn from the depth pixels (the same draws, and the
     same points, as :func:`fit_plane_ransac` would take from the finished cloud), so the hypotheses are
     scored before the cloud exists, and the first least-squares refit is accumulated by the sweep that
-    computes the cloud (:func:`deixis.perception.kernels.depth_to_cloud_moments`, float64 points);
-    further refits are sweeps over the cloud. ``depth`` is a checked C-contiguous image, ``scale``
-    metres per unit. Raises :class:`InputError` when no pixel has a valid reading, and
-    :class:`GeometryError` when no plane is found.
+    computes the cloud (:func:`deixis.perception.kernels.depth_to_cloud_moments_band`, float64 points).
+    ``depth`` is a checked C-contiguous image, ``scale`` metres per unit. Raises :class:`InputError` when
+    no pixel has a valid reading, and :class:`GeometryError` when no plane is found.
+
+    Further refits sweep only the blocks of pixels (64 of a row) that the first sweep found to hold a
+    point within the band ``threshold + _BAND_OFFSET + _BAND_SLOPE * z`` of the hypothesis ``P0``: on
+    the real frames about half of them. They find every inlier of the refitted plane ``P`` (decision:
+    exact, not a heuristic), whenever ``|d - d0| <= _BAND_OFFSET`` and ``reach * |n - n0| <=
+    _BAND_SLOPE`` (``reach`` the longest ray, :func:`_reach`; margins of 1e-9 m and 1e-7 cover the
+    float32 rounding of the points and the arithmetic's): a point ``p`` has ``|p| <= reach * z``, so
+    ``|P(p) - P0(p)| <= |n - n0| |p| + |d - d0| <= _BAND_OFFSET + _BAND_SLOPE * z``, and a point
+    outside the band is farther than ``threshold`` from ``P``. When the plane moved more than that, the
+    refit sweeps the whole cloud (:func:`deixis.perception.kernels.plane_moments`). The inliers are the
+    same either way; the sums are added block span by block span, so the plane can differ in its last
+    bits (about 1e-11 on the real frames) from a sweep over every pixel.
     """
     from deixis.perception.cloud import points_at_pixels
 
@@ -410,23 +421,54 @@ def fit_plane_ransac_depth(
                 f"the depth image has no valid depth readings (all zero, NaN or outside "
                 f"{min_depth}-{max_depth} m)"
             )
-    plane = _best_hypothesis(sample, config, rng, backend)
-    ref = -plane.offset * plane.normal
+    hypothesis = _best_hypothesis(sample, config, rng, backend)
+    ref = -hypothesis.offset * hypothesis.normal
     moments = np.zeros(11)
-    p4 = np.array([*plane.normal, plane.offset])
-    kernels.depth_to_cloud_moments(
-        depth, scale, k.fx, k.fy, k.cx, k.cy, min_depth, max_depth, p4, config.threshold, ref, out, moments
-    )
-    n_in = int(moments[0])
-    if n_in < 3:
-        raise GeometryError(f"only {n_in} points lie within {config.threshold * 1000:.0f} mm of the plane")
+    p4 = np.array([*hypothesis.normal, hypothesis.offset])
+    near = np.empty((depth.shape[0], -(-depth.shape[1] // kernels.BLOCK)), dtype=np.bool_)
+    band = np.array([config.threshold + _BAND_OFFSET, _BAND_SLOPE])
+    kernels.depth_to_cloud_moments_band(
+        depth, scale, k.fx, k.fy, k.cx, k.cy, min_depth, max_depth, p4, config.threshold, ref, out, moments,
+        band, near,
+    )  # fmt: skip
+    n_in = _enough(int(moments[0]), config.threshold)
     plane, rms = plane_from_moments(moments, ref)
     n_valid = int(moments[10])
-    if config.refits > 1:
-        plane, n_in, rms, n_valid = refit_plane(
-            out, plane, config.threshold, iterations=config.refits - 1, backend=backend
-        )
+    reach = _reach(intrinsics, depth.shape)
+    for _ in range(config.refits - 1):
+        ref = -plane.offset * plane.normal
+        p4 = np.array([*plane.normal, plane.offset])
+        shift = abs(plane.offset - hypothesis.offset) + 1e-9
+        turn = float(np.linalg.norm(plane.normal - hypothesis.normal)) + 1e-7
+        if shift <= _BAND_OFFSET and reach * turn <= _BAND_SLOPE:
+            n_in = kernels.plane_moments_blocks(out, depth.shape[1], p4, config.threshold, ref, moments, near)
+        else:
+            n_in = kernels.plane_moments(out, p4, config.threshold, ref, moments)
+        _enough(n_in, config.threshold)
+        plane, rms = plane_from_moments(moments, ref)
     return _checked(plane, n_in, rms, n_valid, config)
+
+
+def _enough(n_in: int, threshold: float) -> int:
+    """``n_in``, once it is enough to fit a plane (3)."""
+    if n_in < 3:
+        raise GeometryError(f"only {n_in} points lie within {threshold * 1000:.0f} mm of the plane")
+    return n_in
+
+
+#: The band of the fresh path's first sweep (:func:`fit_plane_ransac_depth`): ``threshold + _BAND_OFFSET +
+#: _BAND_SLOPE * z`` metres about the hypothesis. Wide enough for the refits of the 76 real frames (their
+#: planes move up to 5 cm and 1.7 degrees from the hypothesis), narrow enough to leave out half the pixels.
+_BAND_OFFSET = 0.05
+_BAND_SLOPE = 0.04
+
+
+def _reach(intrinsics: Intrinsics, shape: tuple[int, ...]) -> float:
+    """The largest ``|p| / z`` of a pixel's point: the length of the ray through the farthest image corner."""
+    k = intrinsics
+    u = max(abs(0 - k.cx), abs(shape[1] - 1 - k.cx)) / k.fx
+    v = max(abs(0 - k.cy), abs(shape[0] - 1 - k.cy)) / k.fy
+    return math.sqrt(1.0 + u * u + v * v) * (1.0 + 1e-9)
 
 
 class PlaneTracker:
