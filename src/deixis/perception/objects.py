@@ -53,8 +53,9 @@ def plane_frame(plane: Plane | None) -> tuple[NDArray[np.float64], NDArray[np.fl
     if np.linalg.norm(u) < 1e-6:  # the plane is perpendicular to the camera's x axis
         u = np.array([0.0, 0.0, 1.0]) - n[2] * n
     u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    return np.stack([u, v, n]), -plane.offset * n
+    (n0, n1, n2), (u0, u1, u2) = n.tolist(), u.tolist()
+    v = [n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0]  # n x u, as np.cross computes it
+    return np.array([u, v, n]), -plane.offset * n
 
 
 @dataclass(frozen=True)

@@ -306,7 +306,7 @@ def _best_hypothesis(
     if height is None:
         return plane
     h = sample @ plane.normal + plane.offset
-    above = np.ascontiguousarray(sample[h > _ABOVE * config.threshold])
+    above = np.compress(h > _ABOVE * config.threshold, sample, axis=0)  # faster than a boolean index
     if above.shape[0] < 3:
         return plane
     triples_above = _fixed_triples(config.n_hypotheses, above.shape[0])
