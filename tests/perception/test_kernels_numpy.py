@@ -192,6 +192,27 @@ def test_the_kernels_agree_on_random_input() -> None:
         assert getattr(kernels, name) == getattr(kernels_numpy, name)
 
 
+def test_the_plane_of_moments_is_the_same_in_both() -> None:
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        pts = rng.normal(size=(40, 3)) * rng.uniform(0.001, 2.0, size=3) + rng.normal(size=3)
+        ref = rng.normal(size=3)
+        q = pts - ref
+        pairs = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+        moments = np.array([40.0, *q.sum(axis=0), *(q[:, a] @ q[:, b] for a, b in pairs), 40.0])
+        a, b = np.zeros(5), np.zeros(5)
+        assert kernels.moments_plane(moments, ref, a) == kernels_numpy.moments_plane(moments, ref, b) == 0
+        assert np.array_equal(a, b)  # bit for bit
+        normal = np.linalg.svd(q - q.mean(axis=0))[2][-1]
+        assert abs(abs(a[:3] @ normal) - 1) < 1e-9
+    line = np.zeros(11)
+    line[[0, 4]] = 5.0, 10.0  # five points on the x axis
+    few = np.array([2.0, *np.zeros(10)])
+    for mod in (kernels, kernels_numpy):
+        assert mod.moments_plane(line, np.zeros(3), np.zeros(5)) == 2
+        assert mod.moments_plane(few, np.zeros(3), np.zeros(5)) == 1
+
+
 def test_the_band_kernels_agree() -> None:
     frame = render(tabletop_scene(), robot_camera(), noise=DepthNoise(), rng=np.random.default_rng(4))
     k = frame.intrinsics

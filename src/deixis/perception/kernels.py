@@ -380,6 +380,45 @@ def plane_moments(points, plane, threshold, ref, moments):  # type: ignore[no-un
     return int(c)
 
 
+@numba.njit(cache=True, nogil=True)
+def moments_plane(moments, ref, out):  # type: ignore[no-untyped-def]
+    """The least-squares plane of ``moments`` accumulated about ``ref`` (see :func:`plane_moments`).
+
+    ``out`` (5,) gets ``(nx, ny, nz, offset, rms)``: the smallest principal axis of the points' scatter,
+    the offset through their centroid (not yet oriented) and the rms distance. Returns 0, or 1 when fewer
+    than 3 points were summed and 2 when they are collinear or coincide (``out`` is then undefined).
+    Plain IEEE arithmetic (no fast-math), in the order of
+    :func:`deixis.perception.kernels_numpy.moments_plane`, and numba's ``eigh`` is LAPACK's ``dsyevd``
+    as numpy's is: the two give the same bits. One compiled call instead of a dozen numpy ones, which
+    cost some 0.1 ms right after a sweep has evicted the interpreter's caches.
+    """
+    n = moments[0]
+    if n < 3:
+        return 1
+    mx, my, mz = moments[1] / n, moments[2] / n, moments[3] / n
+    cov = np.empty((3, 3))
+    cov[0, 0] = moments[4] / n - mx * mx
+    cov[0, 1] = moments[5] / n - mx * my
+    cov[0, 2] = moments[6] / n - mx * mz
+    cov[1, 0] = moments[5] / n - my * mx
+    cov[1, 1] = moments[7] / n - my * my
+    cov[1, 2] = moments[8] / n - my * mz
+    cov[2, 0] = moments[6] / n - mz * mx
+    cov[2, 1] = moments[8] / n - mz * my
+    cov[2, 2] = moments[9] / n - mz * mz
+    evals, evecs = np.linalg.eigh(cov)
+    n0, n1, n2 = evecs[0, 0], evecs[1, 0], evecs[2, 0]
+    if not (np.isfinite(n0) and np.isfinite(n1) and np.isfinite(n2)) or evals[1] <= 1e-14:
+        return 2
+    c0, c1, c2 = ref[0] + mx, ref[1] + my, ref[2] + mz
+    out[0] = n0
+    out[1] = n1
+    out[2] = n2
+    out[3] = -((n0 * c0 + n1 * c1) + n2 * c2)
+    out[4] = math.sqrt(max(evals[0], 0.0))
+    return 0
+
+
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def count_inliers(points, plane, threshold):  # type: ignore[no-untyped-def]
     """Number of points within ``threshold`` of ``plane``."""

@@ -45,6 +45,7 @@ __all__ = [
     "gather_runs",
     "label_runs",
     "merge_runs",
+    "moments_plane",
     "plane_moments",
     "plane_moments_blocks",
     "ransac_score",
@@ -234,6 +235,32 @@ def plane_moments(points: _Array, plane: _Array, threshold: float, ref: _Array, 
         dist = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
         inlier = np.abs(dist) <= threshold
     return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(z == z)))
+
+
+def moments_plane(moments: _Array, ref: _Array, out: _Array) -> int:
+    """The least-squares plane ``(nx, ny, nz, offset, rms)`` of ``moments`` about ``ref``, into ``out``.
+
+    Returns 0, 1 (fewer than 3 points) or 2 (collinear); see kernels.moments_plane, which gives the same bits.
+    """
+    n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz = moments[:10].tolist()
+    if n < 3:
+        return 1
+    mx, my, mz = sx / n, sy / n, sz / n
+    cov = np.array(
+        [
+            [sxx / n - mx * mx, sxy / n - mx * my, sxz / n - mx * mz],
+            [sxy / n - my * mx, syy / n - my * my, syz / n - my * mz],
+            [sxz / n - mz * mx, syz / n - mz * my, szz / n - mz * mz],
+        ]
+    )
+    evals, evecs = np.linalg.eigh(cov)
+    n0, n1, n2 = evecs[:, 0].tolist()
+    if not all(np.isfinite((n0, n1, n2))) or evals[1] <= 1e-14:
+        return 2
+    r0, r1, r2 = ref.tolist()
+    c0, c1, c2 = r0 + mx, r1 + my, r2 + mz
+    out[:5] = n0, n1, n2, -((n0 * c0 + n1 * c1) + n2 * c2), np.sqrt(max(evals[0], 0.0))
+    return 0
 
 
 def count_inliers(points: _Array, plane: _Array, threshold: float) -> int:

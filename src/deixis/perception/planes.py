@@ -155,34 +155,23 @@ def _oriented(normal: NDArray[np.float64], offset: float) -> Plane:
     return Plane(normal, offset)
 
 
-def plane_from_moments(moments: NDArray[np.float64], ref: NDArray[np.float64]) -> tuple[Plane, float]:
+def plane_from_moments(
+    moments: NDArray[np.float64], ref: NDArray[np.float64], backend: Backend = "numba"
+) -> tuple[Plane, float]:
     """Least-squares plane (and rms distance) from moments accumulated about ``ref``.
 
-    The moments are ``[n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz]``.
-
-    Runs once per tracked frame, after the kernels have swept the caches: the covariance is built from
-    Python floats (the same IEEE operations as the array expression ``S / n - outer(mean, mean)``) so
-    that only the eigen-decomposition is a numpy call.
+    The moments are ``[n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz]``; the covariance is
+    ``S / n - outer(mean, mean)``, the normal its smallest principal axis, oriented towards the origin.
+    Runs once or twice a frame, right after the kernels have swept the caches, so the arithmetic is one
+    kernel call (:func:`deixis.perception.kernels.moments_plane`, the same bits in both backends).
     """
-    n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz = moments[:10].tolist()
-    if n < 3:
-        raise GeometryError(f"need at least 3 points to fit a plane, got {int(n)}")
-    mx, my, mz = sx / n, sy / n, sz / n
-    cov = np.array(
-        [
-            [sxx / n - mx * mx, sxy / n - mx * my, sxz / n - mx * mz],
-            [sxy / n - my * mx, syy / n - my * my, syz / n - my * mz],
-            [sxz / n - mz * mx, syz / n - mz * my, szz / n - mz * mz],
-        ]
-    )
-    evals, evecs = np.linalg.eigh(cov)
-    normal = evecs[:, 0]
-    if not np.all(np.isfinite(normal)) or evals[1] <= 1e-14:
+    out = np.empty(5)
+    status = kernels_for(backend).moments_plane(moments, ref, out)
+    if status == 1:
+        raise GeometryError(f"need at least 3 points to fit a plane, got {int(moments[0])}")
+    if status == 2:
         raise GeometryError("the points are collinear or coincide: no plane through them")
-    r0, r1, r2 = ref.tolist()
-    centroid = np.array([r0 + mx, r1 + my, r2 + mz])
-    plane = _oriented(normal, -float(normal @ centroid))
-    return plane, float(np.sqrt(max(evals[0], 0.0)))
+    return _oriented(out[:3], float(out[3])), float(out[4])
 
 
 def fit_plane_lstsq(points: ArrayLike) -> Plane:
@@ -219,7 +208,7 @@ def refit_plane(
         count = kernels.plane_moments(flat, p4, float(threshold), ref, moments)
         if count < 3:
             raise GeometryError(f"only {count} points lie within {threshold * 1000:.0f} mm of the plane")
-        current, rms = plane_from_moments(moments, ref)
+        current, rms = plane_from_moments(moments, ref, backend)
     return current, int(count), rms, int(moments[10])
 
 
@@ -432,7 +421,7 @@ def fit_plane_ransac_depth(
         band, near,
     )  # fmt: skip
     n_in = _enough(int(moments[0]), config.threshold)
-    plane, rms = plane_from_moments(moments, ref)
+    plane, rms = plane_from_moments(moments, ref, backend)
     n_valid = int(moments[10])
     reach = _reach(intrinsics, depth.shape)
     for _ in range(config.refits - 1):
@@ -445,7 +434,7 @@ def fit_plane_ransac_depth(
         else:
             n_in = kernels.plane_moments(out, p4, config.threshold, ref, moments)
         _enough(n_in, config.threshold)
-        plane, rms = plane_from_moments(moments, ref)
+        plane, rms = plane_from_moments(moments, ref, backend)
     return _checked(plane, n_in, rms, n_valid, config)
 
 
@@ -538,7 +527,7 @@ class PlaneTracker:
         """
         if self._last is not None and moments[0] >= 3:
             try:
-                plane, rms = plane_from_moments(moments, ref)
+                plane, rms = plane_from_moments(moments, ref, self.backend)
             except GeometryError:
                 pass
             else:
