@@ -333,7 +333,8 @@ def _rejected(
     """
 
     def finite(values: NDArray[np.float64]) -> tuple[float, float, float]:
-        return tuple(float(v) if np.isfinite(v) else float("nan") for v in values)  # type: ignore[return-value]
+        a, b, c = (v if math.isfinite(v) else math.nan for v in values.tolist())
+        return a, b, c
 
     return tuple(
         RejectedSegment(
