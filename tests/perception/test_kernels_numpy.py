@@ -192,6 +192,51 @@ def test_the_kernels_agree_on_random_input() -> None:
         assert getattr(kernels, name) == getattr(kernels_numpy, name)
 
 
+def test_the_plane_of_moments_is_the_same_in_both() -> None:
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        pts = rng.normal(size=(40, 3)) * rng.uniform(0.001, 2.0, size=3) + rng.normal(size=3)
+        ref = rng.normal(size=3)
+        q = pts - ref
+        pairs = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+        moments = np.array([40.0, *q.sum(axis=0), *(q[:, a] @ q[:, b] for a, b in pairs), 40.0])
+        a, b = np.zeros(5), np.zeros(5)
+        assert kernels.moments_plane(moments, ref, a) == kernels_numpy.moments_plane(moments, ref, b) == 0
+        assert np.array_equal(a, b)  # bit for bit
+        normal = np.linalg.svd(q - q.mean(axis=0))[2][-1]
+        assert abs(abs(a[:3] @ normal) - 1) < 1e-9
+    line = np.zeros(11)
+    line[[0, 4]] = 5.0, 10.0  # five points on the x axis
+    few = np.array([2.0, *np.zeros(10)])
+    for mod in (kernels, kernels_numpy):
+        assert mod.moments_plane(line, np.zeros(3), np.zeros(5)) == 2
+        assert mod.moments_plane(few, np.zeros(3), np.zeros(5)) == 1
+
+
+def test_the_band_kernels_agree() -> None:
+    frame = render(tabletop_scene(), robot_camera(), noise=DepthNoise(), rng=np.random.default_rng(4))
+    k = frame.intrinsics
+    plane = np.array([0.0, -0.8, -0.6, 1.0])
+    ref = -plane[3] * plane[:3]
+    out = {}
+    for name, mod in (("numba", kernels), ("numpy", kernels_numpy)):
+        cloud, moments = np.empty((k.width * k.height, 3), np.float32), np.zeros(11)
+        near = np.empty((k.height, -(-k.width // mod.BLOCK)), dtype=np.bool_)
+        n = mod.depth_to_cloud_moments_band(
+            frame.depth, 0.001, k.fx, k.fy, k.cx, k.cy, 0.1, 10.0, plane, 0.02, ref, cloud, moments,
+            np.array([0.07, 0.04]), near,
+        )  # fmt: skip
+        part = moments.copy()
+        m = mod.plane_moments_blocks(cloud, k.width, plane, 0.3, ref, part, near)
+        out[name] = (cloud, moments, near, n, part, m)
+    a, b = out["numba"], out["numpy"]
+    assert np.array_equal(a[0], b[0], equal_nan=True) and a[3] == b[3] and a[5] == b[5]
+    assert np.array_equal(a[2], b[2]) and 0 < a[2].mean() < 1
+    np.testing.assert_allclose(a[1], b[1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(a[4], b[4], rtol=1e-12, atol=1e-12)
+    assert kernels.BLOCK == kernels_numpy.BLOCK
+
+
 @pytest.mark.shared
 def test_the_76_real_frames() -> None:
     if not (FRAMES / "depth").is_dir():

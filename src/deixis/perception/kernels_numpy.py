@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from deixis.perception.cloud import pixel_points
 
 __all__ = [
+    "BLOCK",
     "EXCLUDED",
     "FLOATING",
     "INVALID",
@@ -40,10 +41,13 @@ __all__ = [
     "count_inliers",
     "depth_to_cloud",
     "depth_to_cloud_moments",
+    "depth_to_cloud_moments_band",
     "gather_runs",
     "label_runs",
     "merge_runs",
+    "moments_plane",
     "plane_moments",
+    "plane_moments_blocks",
     "ransac_score",
     "sample_pixels",
     "select_objects",
@@ -166,6 +170,63 @@ def depth_to_cloud_moments(
     return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(ok)))
 
 
+#: Pixels a block of :func:`depth_to_cloud_moments_band` and :func:`plane_moments_blocks` (as in kernels).
+BLOCK = 64
+
+
+def _blocks_any(mask: _Array, n_blocks: int) -> _Array:
+    """Per row of ``mask`` ``(h, w)``: whether each block of :data:`BLOCK` pixels has a True."""
+    h, w = mask.shape
+    padded = np.zeros((h, n_blocks * BLOCK), dtype=bool)
+    padded[:, :w] = mask
+    return np.asarray(padded.reshape(h, n_blocks, BLOCK).any(axis=2))
+
+
+def depth_to_cloud_moments_band(
+    depth: _Array,
+    scale: float,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    min_depth: float,
+    max_depth: float,
+    plane: _Array,
+    threshold: float,
+    ref: _Array,
+    out: _Array,
+    moments: _Array,
+    band: _Array,
+    near: _Array,
+) -> int:
+    """:func:`depth_to_cloud_moments`, and the blocks with a point within ``band[0] + band[1] * z``.
+
+    See :func:`deixis.perception.kernels.depth_to_cloud_moments_band`.
+    """
+    x, y, z, ok = _cloud64(depth, scale, fx, fy, cx, cy, min_depth, max_depth)
+    _store(out, x, y, z)
+    with np.errstate(invalid="ignore"):
+        dist = ((z * plane[2] + plane[3]) + y * plane[1]) + x * plane[0]
+        inlier = np.abs(dist) <= threshold
+        close = np.abs(dist) <= band[0] + band[1] * z
+    near[:] = _blocks_any(close.reshape(depth.shape), near.shape[1])
+    return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(ok)))
+
+
+def plane_moments_blocks(
+    points: _Array, width: int, plane: _Array, threshold: float, ref: _Array, moments: _Array, near: _Array
+) -> int:
+    """:func:`plane_moments` of the points in the blocks marked in ``near``; ``moments[10]`` stays."""
+    p = points.reshape(-1, 3)
+    h = p.shape[0] // width
+    x, y, z = (p[:, a].astype(np.float64) for a in range(3))
+    keep = np.repeat(near, BLOCK, axis=1)[:, :width].reshape(-1)
+    with np.errstate(invalid="ignore"):
+        dist = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
+        inlier = (np.abs(dist) <= threshold) & keep[: h * width]
+    return _moments(x, y, z, inlier, ref, moments, int(moments[10]))
+
+
 def plane_moments(points: _Array, plane: _Array, threshold: float, ref: _Array, moments: _Array) -> int:
     """The count and moments about ``ref`` of the points within ``threshold`` of ``plane`` (see kernels)."""
     p = points.reshape(-1, 3)
@@ -174,6 +235,32 @@ def plane_moments(points: _Array, plane: _Array, threshold: float, ref: _Array, 
         dist = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
         inlier = np.abs(dist) <= threshold
     return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(z == z)))
+
+
+def moments_plane(moments: _Array, ref: _Array, out: _Array) -> int:
+    """The least-squares plane ``(nx, ny, nz, offset, rms)`` of ``moments`` about ``ref``, into ``out``.
+
+    Returns 0, 1 (fewer than 3 points) or 2 (collinear); see kernels.moments_plane, which gives the same bits.
+    """
+    n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz = moments[:10].tolist()
+    if n < 3:
+        return 1
+    mx, my, mz = sx / n, sy / n, sz / n
+    cov = np.array(
+        [
+            [sxx / n - mx * mx, sxy / n - mx * my, sxz / n - mx * mz],
+            [sxy / n - my * mx, syy / n - my * my, syz / n - my * mz],
+            [sxz / n - mz * mx, syz / n - mz * my, szz / n - mz * mz],
+        ]
+    )
+    evals, evecs = np.linalg.eigh(cov)
+    n0, n1, n2 = evecs[:, 0].tolist()
+    if not all(np.isfinite((n0, n1, n2))) or evals[1] <= 1e-14:
+        return 2
+    r0, r1, r2 = ref.tolist()
+    c0, c1, c2 = r0 + mx, r1 + my, r2 + mz
+    out[:5] = n0, n1, n2, -((n0 * c0 + n1 * c1) + n2 * c2), np.sqrt(max(evals[0], 0.0))
+    return 0
 
 
 def count_inliers(points: _Array, plane: _Array, threshold: float) -> int:
