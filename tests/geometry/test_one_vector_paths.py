@@ -96,3 +96,17 @@ def test_a_missing_joint_is_refused_every_time_not_cached():
     for _ in range(2):
         with pytest.raises(InputError, match="right_elbow"):
             pose.ray("elbow-hand", "right")
+
+
+def test_a_joint_replaced_after_a_ray_was_read_gives_the_new_ray():
+    # The joint arrays are read-only, but the mapping is a dict: a caller may replace an entry. The
+    # cached ray must not outlive the joint it was read from.
+    pose = _pose()
+    before = pose.ray("elbow-hand", "right")
+    hand = next(j for j in pose.joints if j.value == "right_hand")
+    pose.joints[hand] = np.array([0.0, -0.2, 1.6])  # type: ignore[index]
+    after = pose.ray("elbow-hand", "right")
+    assert after is not before
+    expected = Ray.from_points(pose.joint("elbow", "right"), np.array([0.0, -0.2, 1.6]))
+    np.testing.assert_array_equal(after.direction, expected.direction)
+    assert pose.ray("elbow-hand", "right") is after

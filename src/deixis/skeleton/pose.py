@@ -111,17 +111,21 @@ class Pose:
     def ray(self, spec: str | RaySpec, arm: str = "right") -> Ray:
         """The pointing ray ``spec`` (``elbow-hand``, ``head-hand``, ``A-B``) of ``arm``.
 
-        Read once per pose, spec and arm; the ray returned is shared, its arrays read-only.
+        Read once per pose, spec and arm; the ray returned is shared, its arrays read-only. The cache
+        holds the two joint arrays it was read from, so a joint replaced in ``joints`` afterwards (the
+        arrays themselves are read-only) is read again, never answered from the old ray.
         """
-        cache: dict[tuple[str | RaySpec, str], Ray] = self.__dict__["_rays"]
-        ray = cache.get((spec, arm))
-        if ray is None:
-            rs = RaySpec.parse(spec)
-            start, end = self.joint(rs.from_joint, arm), self.joint(rs.to_joint, arm)
-            ray = Ray.from_points(start, end, name=f"{rs} ray")
-            ray.origin.flags.writeable = False
-            ray.direction.flags.writeable = False
-            cache[(spec, arm)] = ray
+        cache: dict[tuple[str | RaySpec, str], tuple[Ray, NDArray[np.float64], NDArray[np.float64]]]
+        cache = self.__dict__["_rays"]
+        rs = RaySpec.parse(spec)
+        start, end = self.joint(rs.from_joint, arm), self.joint(rs.to_joint, arm)
+        hit = cache.get((spec, arm))
+        if hit is not None and hit[1] is start and hit[2] is end:
+            return hit[0]
+        ray = Ray.from_points(start, end, name=f"{rs} ray")
+        ray.origin.flags.writeable = False
+        ray.direction.flags.writeable = False
+        cache[(spec, arm)] = (ray, start, end)
         return ray
 
     def pointing_arm(self) -> str:
