@@ -261,18 +261,20 @@ def depth_to_cloud_moments_band(  # type: ignore[no-untyped-def]
 def _moments_span(flat, k0, k1, plane, threshold, ref, acc):  # type: ignore[no-untyped-def]
     """Add to ``acc`` the moments of the points ``k0..k1 - 1`` of ``flat`` within ``threshold`` of ``plane``.
 
-    ``flat`` is a cloud's ``(3 n,)`` view. The loop of :func:`plane_moments` (branch-free, reassociated)
-    over one span of points.
+    ``flat`` is a cloud's ``(3 n,)`` view; returns how many of those points are valid (non-NaN). The loop
+    of :func:`plane_moments` and :func:`plane_moments_blocks`: branch-free (points outside the band add
+    zeros), so that it vectorizes, and reassociated (the sums' order is the vectorizer's).
     """
     n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
     r0, r1, r2 = ref[0], ref[1], ref[2]
-    c = sx = sy = sz = 0.0
+    c = n_valid = sx = sy = sz = 0.0
     sxx = sxy = sxz = syy = syz = szz = 0.0
     for k in range(k0, k1):
         u = np.uintp(3 * k)
         x = np.float64(flat[u])
         y = np.float64(flat[u + 1])
         z = np.float64(flat[u + 2])
+        n_valid += 1.0 if z == z else 0.0
         dist = n0 * x + n1 * y + n2 * z + d
         inlier = abs(dist) <= threshold  # False for NaN
         xr = x - r0 if inlier else 0.0
@@ -298,6 +300,7 @@ def _moments_span(flat, k0, k1, plane, threshold, ref, acc):  # type: ignore[no-
     acc[7] += syy
     acc[8] += syz
     acc[9] += szz
+    return n_valid
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
@@ -335,49 +338,13 @@ def plane_moments(points, plane, threshold, ref, moments):  # type: ignore[no-un
 
     ``moments = [n, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz, n_valid]`` (float64): the count, the first and
     second moments, and last the count of every valid (non-NaN) point. Returns the inlier count.
-    ``points`` ``(n, 3)`` C-contiguous float32 or float64. Branch-free (points outside the band add zeros),
-    so that the loop vectorizes: the sums are reassociated, i.e. their order is the vectorizer's.
+    ``points`` ``(n, 3)`` C-contiguous float32 or float64. One :func:`_moments_span` over every point.
     """
-    n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
-    r0, r1, r2 = ref[0], ref[1], ref[2]
-    flat = points.reshape(-1)
-    c = 0.0
-    n_valid = 0.0
-    sx = sy = sz = 0.0
-    sxx = sxy = sxz = syy = syz = szz = 0.0
-    for k in range(points.shape[0]):
-        u = np.uintp(3 * k)
-        x = np.float64(flat[u])
-        y = np.float64(flat[u + 1])
-        z = np.float64(flat[u + 2])
-        n_valid += 1.0 if z == z else 0.0
-        dist = n0 * x + n1 * y + n2 * z + d
-        inlier = abs(dist) <= threshold  # False for NaN
-        xr = x - r0 if inlier else 0.0
-        yr = y - r1 if inlier else 0.0
-        zr = z - r2 if inlier else 0.0
-        c += 1.0 if inlier else 0.0
-        sx += xr
-        sy += yr
-        sz += zr
-        sxx += xr * xr
-        sxy += xr * yr
-        sxz += xr * zr
-        syy += yr * yr
-        syz += yr * zr
-        szz += zr * zr
-    moments[0] = c
-    moments[1] = sx
-    moments[2] = sy
-    moments[3] = sz
-    moments[4] = sxx
-    moments[5] = sxy
-    moments[6] = sxz
-    moments[7] = syy
-    moments[8] = syz
-    moments[9] = szz
+    acc = np.zeros(10)
+    n_valid = _moments_span(points.reshape(-1), 0, points.shape[0], plane, threshold, ref, acc)
+    moments[:10] = acc
     moments[10] = n_valid
-    return int(c)
+    return int(acc[0])
 
 
 @numba.njit(cache=True, nogil=True)
