@@ -162,12 +162,32 @@ def depth_to_cloud_moments(
     moments: _Array,
 ) -> int:
     """:func:`depth_to_cloud` and the plane moments of :func:`plane_moments` (of the float64 points)."""
+    args = (depth, scale, fx, fy, cx, cy, min_depth, max_depth)
+    return _cloud_moments(*args, plane, threshold, ref, out, moments)[0]
+
+
+def _cloud_moments(
+    depth: _Array,
+    scale: float,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    min_depth: float,
+    max_depth: float,
+    plane: _Array,
+    threshold: float,
+    ref: _Array,
+    out: _Array,
+    moments: _Array,
+) -> tuple[int, _Array, _Array]:
+    """:func:`depth_to_cloud_moments`'s inlier count, and the float64 ``z`` and plane distances it used."""
     x, y, z, ok = _cloud64(depth, scale, fx, fy, cx, cy, min_depth, max_depth)
     _store(out, x, y, z)
     with np.errstate(invalid="ignore"):
         dist = ((z * plane[2] + plane[3]) + y * plane[1]) + x * plane[0]
         inlier = np.abs(dist) <= threshold
-    return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(ok)))
+    return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(ok))), z, dist
 
 
 #: Pixels a block of :func:`depth_to_cloud_moments_band` and :func:`plane_moments_blocks` (as in kernels).
@@ -203,38 +223,40 @@ def depth_to_cloud_moments_band(
 
     See :func:`deixis.perception.kernels.depth_to_cloud_moments_band`.
     """
-    x, y, z, ok = _cloud64(depth, scale, fx, fy, cx, cy, min_depth, max_depth)
-    _store(out, x, y, z)
+    args = (depth, scale, fx, fy, cx, cy, min_depth, max_depth)
+    n_in, z, dist = _cloud_moments(*args, plane, threshold, ref, out, moments)
     with np.errstate(invalid="ignore"):
-        dist = ((z * plane[2] + plane[3]) + y * plane[1]) + x * plane[0]
-        inlier = np.abs(dist) <= threshold
         close = np.abs(dist) <= band[0] + band[1] * z
     near[:] = _blocks_any(close.reshape(depth.shape), near.shape[1])
-    return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(ok)))
+    return n_in
 
 
 def plane_moments_blocks(
     points: _Array, width: int, plane: _Array, threshold: float, ref: _Array, moments: _Array, near: _Array
 ) -> int:
     """:func:`plane_moments` of the points in the blocks marked in ``near``; ``moments[10]`` stays."""
-    p = points.reshape(-1, 3)
-    h = p.shape[0] // width
-    x, y, z = (p[:, a].astype(np.float64) for a in range(3))
+    x, y, z, dist = _distances(points, plane)
     keep = np.repeat(near, BLOCK, axis=1)[:, :width].reshape(-1)
     with np.errstate(invalid="ignore"):
-        dist = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
-        inlier = (np.abs(dist) <= threshold) & keep[: h * width]
+        inlier = (np.abs(dist) <= threshold) & keep[: x.size]
     return _moments(x, y, z, inlier, ref, moments, int(moments[10]))
 
 
 def plane_moments(points: _Array, plane: _Array, threshold: float, ref: _Array, moments: _Array) -> int:
     """The count and moments about ``ref`` of the points within ``threshold`` of ``plane`` (see kernels)."""
+    x, y, z, dist = _distances(points, plane)
+    with np.errstate(invalid="ignore"):
+        inlier = np.abs(dist) <= threshold
+    return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(z == z)))
+
+
+def _distances(points: _Array, plane: _Array) -> tuple[_Array, _Array, _Array, _Array]:
+    """A cloud's float64 coordinates and their signed distances to ``plane``, in the kernels' order."""
     p = points.reshape(-1, 3)
     x, y, z = (p[:, a].astype(np.float64) for a in range(3))
     with np.errstate(invalid="ignore"):
         dist = plane[0] * x + plane[1] * y + plane[2] * z + plane[3]
-        inlier = np.abs(dist) <= threshold
-    return _moments(x, y, z, inlier, ref, moments, int(np.count_nonzero(z == z)))
+    return x, y, z, dist
 
 
 def moments_plane(moments: _Array, ref: _Array, out: _Array) -> int:
