@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import InputError
-from deixis.geometry.rays import unit
+from deixis.geometry.rays import cross3, unit
 
 __all__ = ["FRAMES", "Frame", "hand_frames", "rotation_to_hand_frame"]
 
@@ -49,15 +49,14 @@ def _gravity(direction: NDArray[np.float64], up: NDArray[np.float64]) -> NDArray
 
 def _gravity_one(direction: NDArray[np.float64], up: NDArray[np.float64]) -> NDArray[np.float64] | None:
     """:func:`_gravity` of one unit direction, in Python floats (a gesture's frame); None near vertical."""
-    zx, zy, zz = direction.tolist()
-    ux, uy, uz = up.tolist()
-    xx, xy, xz = zy * uz - zz * uy, zz * ux - zx * uz, zx * uy - zy * ux
+    z, u = direction.tolist(), up.tolist()
+    xx, xy, xz = cross3(z, u)
     norm = math.sqrt(xx * xx + xy * xy + xz * xz)
-    if abs(zx * ux + zy * uy + zz * uz) > _VERTICAL or norm < 1e-12:
+    if abs(z[0] * u[0] + z[1] * u[1] + z[2] * u[2]) > _VERTICAL or norm < 1e-12:
         return None  # the fallback axis: the batched code
-    xx, xy, xz = xx / norm, xy / norm, xz / norm
-    yx, yy, yz = zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx
-    return np.array(((xx, yx, zx), (xy, yy, zy), (xz, yz, zz)))
+    x = (xx / norm, xy / norm, xz / norm)
+    y = cross3(z, x)
+    return np.array(((x[0], y[0], z[0]), (x[1], y[1], z[1]), (x[2], y[2], z[2])))
 
 
 def _axis_angle(direction: NDArray[np.float64], sensor_z: NDArray[np.float64]) -> NDArray[np.float64]:

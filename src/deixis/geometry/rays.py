@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import GeometryError, InputError
 
-__all__ = ["MAX_COORDINATE", "MIN_RAY_LENGTH", "NAMED_RAYS", "Ray", "RaySpec", "as_points", "unit"]
+__all__ = ["MAX_COORDINATE", "MIN_RAY_LENGTH", "NAMED_RAYS", "Ray", "RaySpec", "as_points", "cross3", "unit"]
 
 #: Rays shorter than this (metres) are degenerate: the two joints coincide.
 MIN_RAY_LENGTH = 1e-3
@@ -59,6 +60,17 @@ def unit(vectors: ArrayLike, name: str = "vector") -> NDArray[np.float64]:
         raise GeometryError(f"{name} has zero length")
     out: NDArray[np.float64] = arr / norm
     return out
+
+
+def cross3(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
+    """``a x b`` of two 3-vectors in Python floats, in ``np.cross``'s order of operations (the same bits).
+
+    For one vector at a time (a gesture's frame, a plane's axes), where numpy's call costs more than the
+    arithmetic.
+    """
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
 
 
 def _unit3(vector: NDArray[np.float64], name: str) -> NDArray[np.float64]:

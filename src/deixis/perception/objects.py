@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from deixis.errors import DataFormatError, InputError
 from deixis.geometry.planes import Plane
+from deixis.geometry.rays import cross3
 from deixis.perception.intrinsics import Intrinsics
 
 __all__ = ["FORMAT", "RejectedSegment", "Scene", "SceneObject", "plane_frame"]
@@ -53,8 +54,7 @@ def plane_frame(plane: Plane | None) -> tuple[NDArray[np.float64], NDArray[np.fl
     if np.linalg.norm(u) < 1e-6:  # the plane is perpendicular to the camera's x axis
         u = np.array([0.0, 0.0, 1.0]) - n[2] * n
     u /= np.linalg.norm(u)
-    (n0, n1, n2), (u0, u1, u2) = n.tolist(), u.tolist()
-    v = [n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0]  # n x u, as np.cross computes it
+    v = cross3(n.tolist(), u.tolist())  # n x u, as np.cross computes it
     return np.array([u, v, n]), -plane.offset * n
 
 

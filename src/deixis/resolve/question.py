@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from deixis.errors import InputError
+from deixis.geometry.rays import cross3
 from deixis.skeleton.joints import Joint
 from deixis.skeleton.pose import Pose
 
@@ -43,13 +44,14 @@ def describe_candidates(
     up = pose.up
     eye = _viewpoint(pose, arm)
     rel = pos - eye
+    up_f = up.tolist()
     forward = _horizontal(rel.sum(axis=0) / n, up)
     if _norm(forward) < 1e-9:
-        forward = _horizontal(_cross(up, (1.0, 0.0, 0.0)), up)
+        forward = _horizontal(cross3(up_f, (1.0, 0.0, 0.0)), up)
         if _norm(forward) < 1e-9:
-            forward = _horizontal(_cross(up, (0.0, 1.0, 0.0)), up)
+            forward = _horizontal(cross3(up_f, (0.0, 1.0, 0.0)), up)
     f_norm = _norm(forward)
-    right = _cross(tuple(v / f_norm for v in forward), up)
+    right = cross3([v / f_norm for v in forward], up_f)
     lateral = rel @ np.array(right)
     depth = np.linalg.norm(rel - (rel @ up)[:, None] * up, axis=1)
     nouns = [lab if lab else "one" for lab in labels]
@@ -74,13 +76,6 @@ def describe_candidates(
             where = f"{_ordinal(rank[i] + 1)} from the left"
         phrases.append(f"the {nouns[i]} {where}")
     return phrases, order
-
-
-def _cross(a: ArrayLike, b: ArrayLike) -> tuple[float, float, float]:
-    """``a x b`` of two 3-vectors, in Python floats (numpy's ``cross`` costs more than the arithmetic)."""
-    a0, a1, a2 = np.asarray(a, dtype=np.float64).tolist()
-    b0, b1, b2 = np.asarray(b, dtype=np.float64).tolist()
-    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
 
 
 def _horizontal(v: ArrayLike, up: np.ndarray) -> tuple[float, float, float]:
