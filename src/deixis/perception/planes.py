@@ -205,9 +205,7 @@ def refit_plane(
     for _ in range(max(1, iterations)):
         ref = -current.offset * current.normal  # the plane's point nearest the origin
         p4 = np.concatenate([current.normal, [current.offset]])
-        count = kernels.plane_moments(flat, p4, float(threshold), ref, moments)
-        if count < 3:
-            raise GeometryError(f"only {count} points lie within {threshold * 1000:.0f} mm of the plane")
+        count = _enough(kernels.plane_moments(flat, p4, float(threshold), ref, moments), threshold)
         current, rms = plane_from_moments(moments, ref, backend)
     return current, int(count), rms, int(moments[10])
 
