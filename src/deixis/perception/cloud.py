@@ -26,6 +26,7 @@ from deixis.perception.intrinsics import Intrinsics
 __all__ = [
     "MAX_DEPTH",
     "MIN_DEPTH",
+    "camera_xy",
     "cloud_from_depth",
     "cloud_from_depth_numpy",
     "pixel_points",
@@ -172,12 +173,26 @@ def pixel_points(
     z = scale * depth.reshape(-1)[pixels].astype(np.float64)
     with np.errstate(invalid="ignore"):
         ok = (z >= min_depth) & (z <= max_depth)
-    j = (pixels % w).astype(np.float64)
-    i = (pixels // w).astype(np.float64)
-    x = (z * (j - cx)) * (1.0 / fx)
-    y = ((i - cy) * z) * (1.0 / fy)
+    x, y = camera_xy(z, (pixels // w).astype(np.float64), (pixels % w).astype(np.float64), fx, fy, cx, cy)
     pts = np.stack([x, y, z], axis=1).astype(np.float32).astype(np.float64)
     return pts, ok
+
+
+def camera_xy(
+    z: NDArray[np.float64],
+    i: NDArray[np.float64],
+    j: NDArray[np.float64],
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Camera ``x``, ``y`` (float64) of the pixels in row ``i``, column ``j`` at depth ``z``.
+
+    The numba kernels' operations in their order (:mod:`deixis.perception.kernels`), so that numpy's
+    clouds are theirs bit for bit.
+    """
+    return (z * (j - cx)) * (1.0 / fx), ((i - cy) * z) * (1.0 / fy)
 
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

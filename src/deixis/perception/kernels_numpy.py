@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from deixis.perception.cloud import pixel_points
+from deixis.perception.cloud import camera_xy, pixel_points
 
 __all__ = [
     "BLOCK",
@@ -81,10 +81,8 @@ def _cloud64(
     z = scale * depth.reshape(-1).astype(np.float64)
     with np.errstate(invalid="ignore"):
         ok = (z >= min_depth) & (z <= max_depth)
-    j = np.tile(np.arange(w, dtype=np.float64), h)
-    fi = np.repeat(np.arange(h, dtype=np.float64), w) - cy
-    x = (z * (j - cx)) * (1.0 / fx)
-    y = (fi * z) * (1.0 / fy)
+    i = np.repeat(np.arange(h, dtype=np.float64), w)
+    x, y = camera_xy(z, i, np.tile(np.arange(w, dtype=np.float64), h), fx, fy, cx, cy)
     nan = np.float64(np.nan)
     return np.where(ok, x, nan), np.where(ok, y, nan), np.where(ok, z, nan), ok
 
