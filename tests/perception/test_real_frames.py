@@ -72,3 +72,45 @@ def test_floor_and_four_objects_in_every_frame() -> None:
         assert any("too" in r.reason for r in scene.rejected), path.name
         exact += all(v == 1 for v in found.values()) and len(scene) <= 5
     assert exact >= 0.9 * len(frames)
+
+
+@pytest.mark.shared
+def test_the_block_refit_gives_the_full_sweeps_plane_and_objects(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every real frame's fresh plane: its second refit sweeps only the blocks near the hypothesis.
+
+    Against the same frames with that refit forced over the whole cloud: the same objects, point for
+    point, and planes within 1e-11 (the sums come in another order); and the blocks skipped are a real
+    share of each frame (docs/PERCEPTION.md, Plane search).
+    """
+    if not (DATA / "depth").is_dir():
+        pytest.skip(f"../shared/data/rgbd-pointing not found: {DATA}")
+    from deixis.perception import kernels, planes
+
+    intrinsics = load_intrinsics(DATA / "cam_params_realsense.json")
+    frames = sorted((DATA / "depth").glob("*.png"))
+    swept: list[float] = []
+    blocks_refit = kernels.plane_moments_blocks
+
+    def spy(*args: object) -> int:
+        swept.append(float(np.mean(args[-1])))  # the share of blocks marked near
+        return int(blocks_refit(*args))
+
+    def scenes() -> list:
+        return [
+            SceneSegmenter(intrinsics, preset("realsense"), track=False, rng=0).segment(read_depth(p))
+            for p in frames
+        ]
+
+    with monkeypatch.context() as m:
+        m.setattr(kernels, "plane_moments_blocks", spy)
+        by_blocks = scenes()
+    assert len(swept) == len(frames)  # every frame's refit stayed within the band
+    monkeypatch.setattr(planes, "_BAND_OFFSET", -1.0)  # no plane is within reach: the full sweep
+    for path, a, b in zip(frames, by_blocks, scenes(), strict=True):
+        assert a.plane is not None and b.plane is not None
+        assert abs(a.plane.offset - b.plane.offset) <= 1e-11, path.name
+        assert np.max(np.abs(a.plane.normal - b.plane.normal)) <= 1e-11, path.name
+        assert np.array_equal(a.points, b.points) and np.array_equal(a.offsets, b.offsets), path.name
+        assert np.array_equal(a.centroids, b.centroids), path.name
+    assert max(swept) < 0.75, max(swept)
+    print(f"blocks swept by the second refit: {min(swept):.0%}-{max(swept):.0%} of a frame")
