@@ -20,7 +20,7 @@ whitening ``U`` (``u00, u01, u11``) with ``D^2 = |U r|^2``. Points are processed
 :data:`BLOCK`: a loop that vectorizes turns a block into hand-frame coordinates (float64, then rounded
 to float32 structure-of-arrays), a second one into ``D^2`` (float32), and the per-object minimum reads
 that block with :data:`LANES` running minima (a minimum over one accumulator is a chain of dependent
-comparisons, 16 of them run side by side).
+comparisons; eight of them run side by side, in one vector register).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ _FAST = {"contract", "nsz"}
 
 #: Points per block, and running minima per object.
 BLOCK = 512
-LANES = 16
+LANES = 8
 
 # The odd minimax polynomial atan(t) ~ t * P(t^2) on [0, 1], degree 17, float32 coefficients (see
 # deixis.model.kernel for the fit and the bound). Module constants: numba freezes them into the code.
@@ -98,19 +98,28 @@ def atan2_f32_array(y, x, out):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy", inline="always")
-def _hand_block(flat, s, nb, c, xs, ys, zs):  # type: ignore[no-untyped-def]
+def _hand_block(flat, s, nb, c, cols, xs, ys, zs):  # type: ignore[no-untyped-def]
     """Hand-frame coordinates of points ``s .. s + nb`` (float64 arithmetic), rounded into ``xs, ys, zs``.
 
     ``zs`` is -1 for points not in front of the hand (``z <= 0`` in float64, as the reference decides).
+    Two loops: the first only copies the interleaved ``x, y, z`` into the columns of ``cols`` ``(3,
+    BLOCK)``, of the points' dtype (a stride-3 read), so that the second, the arithmetic, reads contiguous
+    columns and vectorizes without shuffles. One loop doing both took 0.46 ms for 300k points against
+    0.34 ms (``scripts/kernel_halves.py``), with the same bits.
     """
-    o0, o1, o2 = c[0], c[1], c[2]
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11]
     blk = flat[3 * s : 3 * (s + nb)]
+    px, py, pz = cols[0], cols[1], cols[2]
     for i in range(nb):
         u = np.uintp(3 * i)
-        dx = np.float64(blk[u]) - o0
-        dy = np.float64(blk[u + 1]) - o1
-        dz = np.float64(blk[u + 2]) - o2
+        px[i] = blk[u]
+        py[i] = blk[u + 1]
+        pz[i] = blk[u + 2]
+    o0, o1, o2 = c[0], c[1], c[2]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11]
+    for i in range(nb):
+        dx = np.float64(px[i]) - o0
+        dy = np.float64(py[i]) - o1
+        dz = np.float64(pz[i]) - o2
         x = (r00 * dx + r10 * dy) + r20 * dz
         y = (r01 * dx + r11 * dy) + r21 * dz
         z = (r02 * dx + r12 * dy) + r22 * dz
@@ -145,33 +154,53 @@ def point_distances(points, p0, p1, c, out):  # type: ignore[no-untyped-def]
     ys = np.empty(BLOCK, dtype=np.float32)
     zs = np.empty(BLOCK, dtype=np.float32)
     qb = np.empty(BLOCK, dtype=np.float32)
+    cols = np.empty((3, BLOCK), dtype=points.dtype)
     for s in range(p0, p1, BLOCK):
         nb = min(BLOCK, p1 - s)
-        _hand_block(flat, s, nb, c, xs, ys, zs)
+        _hand_block(flat, s, nb, c, cols, xs, ys, zs)
         _q_block(nb, c, xs, ys, zs, qb)
         dst = out[s - p0 : s - p0 + nb]
         for i in range(nb):
             dst[i] = math.sqrt(np.float64(qb[i]))
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy")
-def _segment_min(qb, a, e, acc):  # type: ignore[no-untyped-def]
-    """The smallest of ``qb[a:e]``: ``LANES`` running minima (independent chains, so they vectorize)."""
-    best = _INF32
-    seg = qb[a:e]
+@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model="numpy", inline="always")
+def _segment_min(qb, a, e):  # type: ignore[no-untyped-def]
+    """The smallest of ``qb[a:e]`` (NaN never wins): :data:`LANES` running minima in local variables.
+
+    A minimum over one accumulator is a chain of dependent comparisons; eight independent ones in
+    locals become one vector register (an accumulator array in memory, as before, took twice as long:
+    each step went through a store and a load).
+    """
+    m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = _INF32
     n = e - a
-    full = n - n % LANES
-    if full > 0:
-        for lane in range(LANES):
-            acc[lane] = _INF32
-        for j0 in range(0, full, LANES):
-            for lane in range(LANES):
-                v = seg[np.uintp(j0 + lane)]
-                acc[lane] = v if v < acc[lane] else acc[lane]
-        for lane in range(LANES):
-            best = acc[lane] if acc[lane] < best else best
-    for j in range(full, n):
-        v = seg[j]
+    full = a + (n - n % LANES)
+    for j in range(a, full, LANES):
+        v = qb[j]
+        m0 = v if v < m0 else m0
+        v = qb[j + 1]
+        m1 = v if v < m1 else m1
+        v = qb[j + 2]
+        m2 = v if v < m2 else m2
+        v = qb[j + 3]
+        m3 = v if v < m3 else m3
+        v = qb[j + 4]
+        m4 = v if v < m4 else m4
+        v = qb[j + 5]
+        m5 = v if v < m5 else m5
+        v = qb[j + 6]
+        m6 = v if v < m6 else m6
+        v = qb[j + 7]
+        m7 = v if v < m7 else m7
+    m0 = m1 if m1 < m0 else m0
+    m2 = m3 if m3 < m2 else m2
+    m4 = m5 if m5 < m4 else m4
+    m6 = m7 if m7 < m6 else m6
+    m0 = m2 if m2 < m0 else m0
+    m4 = m6 if m6 < m4 else m4
+    best = m4 if m4 < m0 else m0
+    for j in range(full, e):
+        v = qb[j]
         best = v if v < best else best
     return best
 
@@ -189,18 +218,18 @@ def nearest_points(points, offsets, k0, p0, p1, c, out_q, out_i):  # type: ignor
     ys = np.empty(BLOCK, dtype=np.float32)
     zs = np.empty(BLOCK, dtype=np.float32)
     qb = np.empty(BLOCK, dtype=np.float32)
-    acc = np.empty(LANES, dtype=np.float32)
+    cols = np.empty((3, BLOCK), dtype=points.dtype)
     k = k0
     for s in range(p0, p1, BLOCK):
         nb = min(BLOCK, p1 - s)
-        _hand_block(flat, s, nb, c, xs, ys, zs)
+        _hand_block(flat, s, nb, c, cols, xs, ys, zs)
         _q_block(nb, c, xs, ys, zs, qb)
         i = 0
         while i < nb:
             while offsets[k + 1] <= s + i:
                 k += 1
             e = min(nb, offsets[k + 1] - s)
-            best = _segment_min(qb, i, e, acc)
+            best = _segment_min(qb, i, e)
             if best < out_q[k]:  # rare once an object's first blocks are in: find where (the first)
                 j = i
                 while qb[j] != best:
