@@ -69,8 +69,8 @@ def test_label_runs_match_the_pixel_graph(seed: int, stats_height: float) -> Non
     starts, lens, low = (np.empty(n, np.int64) for _ in range(3))
     sums, lo, hi = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     n_runs, n_pix = kernels.label_runs(
-        np.ascontiguousarray(flat.T), w, PLANE, FRAME, 0.01, 0.02, 2.0, 0.01, 0.005, labels, parent, starts,
-        lens, low, sums, lo, hi, stats_height,
+        flat, w, PLANE, FRAME, 0.01, 0.02, 2.0, 0.01, 0.005, labels, parent, starts, lens, low, sums, lo, hi,
+        stats_height,
     )  # fmt: skip
     counts, counts_low = np.empty(n, np.int64), np.empty(n, np.int64)
     csum, clo, chi = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))

@@ -330,8 +330,8 @@ def test_the_numpy_run_kernels_take_any_forest_and_offsets() -> None:
         start, length, low = (np.zeros(n, dtype=np.int64) for _ in range(3))
         run_sum, run_lo, run_hi = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
         n_runs, _ = kernels.label_runs(
-            np.ascontiguousarray(pts.T), w, plane, frame, 0.01, 0.005, 1.0, 1.0, 0.0, labels, parent, start,
-            length, low, run_sum, run_lo, run_hi,
+            pts, w, plane, frame, 0.01, 0.005, 1.0, 1.0, 0.0, labels, parent, start, length, low,
+            run_sum, run_lo, run_hi,
         )  # fmt: skip
         if _depth(parent[:n_runs]) >= 3:
             break

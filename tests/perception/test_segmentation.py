@@ -205,9 +205,8 @@ def test_runs_without_cuts_match_scipy_label(seed: int, density: float) -> None:
     starts, lens = np.empty(n, np.int64), np.empty(n, np.int64)
     sums, lo, hi = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     low = np.empty(n, np.int64)
-    cols = np.ascontiguousarray(flat.T)
     n_runs, n_pix = kernels.label_runs(
-        cols, w, plane, frame, 0.01, 0.0, 3.0, 1e9, 0.0, labels, parent, starts, lens, low, sums, lo, hi
+        flat, w, plane, frame, 0.01, 0.0, 3.0, 1e9, 0.0, labels, parent, starts, lens, low, sums, lo, hi
     )
     assert n_pix == mask.sum()
     comp = np.empty(n, np.int32)

@@ -151,7 +151,6 @@ def _stages(segmenter: Any, depth: Any, repeat: int) -> dict[str, float | str]:
     k, cfg, b = segmenter.intrinsics, segmenter.config, segmenter._buffers
     plane = segmenter.tracker.plane
     flat = segmenter.cloud.reshape(-1, 3)
-    cols = segmenter._cols
     p4 = np.array([*plane.normal, plane.offset])
     ref = -plane.offset * plane.normal
     moments = np.zeros(11)
@@ -160,13 +159,12 @@ def _stages(segmenter: Any, depth: Any, repeat: int) -> dict[str, float | str]:
 
     def cloud() -> None:
         kernels.depth_to_cloud_moments(
-            depth, 0.001, k.fx, k.fy, k.cx, k.cy, cfg.min_depth, cfg.max_depth, p4, thr, ref, flat, moments,
-            cols,
-        )  # fmt: skip
+            depth, 0.001, k.fx, k.fy, k.cx, k.cy, cfg.min_depth, cfg.max_depth, p4, thr, ref, flat, moments
+        )
 
     def label() -> int:
         n_runs, n_pix = kernels.label_runs(
-            cols, k.width, p4, rows, thr, cfg.min_height, cfg.max_height, cfg.jump_abs, cfg.jump_quad,
+            flat, k.width, p4, rows, thr, cfg.min_height, cfg.max_height, cfg.jump_abs, cfg.jump_quad,
             b.labels, b.parent, b.run_start, b.run_len, b.run_low, b.run_sum, b.run_lo, b.run_hi,
             cfg.max_object_height,
         )  # fmt: skip

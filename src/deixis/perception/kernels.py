@@ -41,12 +41,10 @@ _ORDERED = {"contract", "nsz", "arcp"}
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
-def _cloud_row(  # type: ignore[no-untyped-def]
-    drow, fi, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, sx, sy, sz
-):
+def _cloud_row(drow, fi, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa):  # type: ignore[no-untyped-def]
     """One image row: float64 camera coordinates into ``xb``, ``yb``, ``zb`` (NaN where invalid).
 
-    Their float32 roundings go into ``sx``, ``sy``, ``sz``; ``fi = i - cy``. Returns the valid count.
+    Their float32 roundings go into the rows of ``soa`` (3, width); ``fi = i - cy``. Returns the valid count.
     Branch-free, so it vectorizes.
     """
     nan = np.nan
@@ -62,56 +60,28 @@ def _cloud_row(  # type: ignore[no-untyped-def]
         xb[j] = x
         yb[j] = y
         zb[j] = z
-        sx[j] = np.float32(x)
-        sy[j] = np.float32(y)
-        sz[j] = np.float32(z)
+        soa[0, j] = np.float32(x)
+        soa[1, j] = np.float32(y)
+        soa[2, j] = np.float32(z)
         n_valid += 1 if ok else 0
     return n_valid
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
-def _interleave_row(sx, sy, sz, orow):  # type: ignore[no-untyped-def]
-    """``orow`` (3 * width,) = ``sx``, ``sy``, ``sz`` interleaved.
+def _interleave_row(soa, orow):  # type: ignore[no-untyped-def]
+    """``orow`` (3 * width,) = the columns of ``soa`` (3, width) one after another.
 
     A plain loop: the vectorizer turns a strided store of computed values into slow scatters, not this copy.
     """
-    for j in range(sx.shape[0]):
-        orow[3 * j] = sx[j]
-        orow[3 * j + 1] = sy[j]
-        orow[3 * j + 2] = sz[j]
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _row_columns(cols, buf, a, w):  # type: ignore[no-untyped-def]
-    """Where a sweep puts the float32 columns of the row of pixels ``a .. a + w``.
-
-    In ``cols`` (3, n), or in the row buffer ``buf`` (3, w) when the caller wants no columns (``cols``
-    None: numba decides it at compile time).
-    """
-    if cols is None:
-        return buf[0], buf[1], buf[2]
-    return cols[0, a : a + w], cols[1, a : a + w], cols[2, a : a + w]
-
-
-@numba.njit(cache=True, nogil=True)
-def split_columns(points, cols):  # type: ignore[no-untyped-def]
-    """``cols`` (3, n) = the columns of ``points`` (n, 3): what :func:`label_runs` reads."""
-    flat = points.reshape(-1)
-    cx, cy, cz = cols[0], cols[1], cols[2]
-    for k in range(points.shape[0]):
-        u = np.uintp(3 * k)
-        cx[k] = flat[u]
-        cy[k] = flat[u + 1]
-        cz[k] = flat[u + 2]
+    for j in range(soa.shape[1]):
+        orow[3 * j] = soa[0, j]
+        orow[3 * j + 1] = soa[1, j]
+        orow[3 * j + 2] = soa[2, j]
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
-def depth_to_cloud(depth, scale, fx, fy, cx, cy, min_depth, max_depth, out, cols=None):  # type: ignore[no-untyped-def]
-    """Fill ``out`` (h*w, 3) float32 from ``depth`` (h, w) times ``scale``; returns the valid count.
-
-    ``cols`` (3, h*w) float32, when given, gets the same points as columns (:func:`label_runs` reads
-    those): the sweep makes them on its way to ``out`` at no extra cost.
-    """
+def depth_to_cloud(depth, scale, fx, fy, cx, cy, min_depth, max_depth, out):  # type: ignore[no-untyped-def]
+    """Fill ``out`` (h*w, 3) float32 from ``depth`` (h, w) times ``scale``; returns the valid count."""
     h, w = depth.shape
     inv_fx = 1.0 / fx
     inv_fy = 1.0 / fy
@@ -120,15 +90,12 @@ def depth_to_cloud(depth, scale, fx, fy, cx, cy, min_depth, max_depth, out, cols
     xb = np.empty(w)
     yb = np.empty(w)
     zb = np.empty(w)
-    buf = np.empty((3, w), dtype=np.float32)
+    soa = np.empty((3, w), dtype=np.float32)
     n_valid = 0
     for i in range(h):
         drow = flat_depth[i * w : (i + 1) * w]
-        sx, sy, sz = _row_columns(cols, buf, i * w, w)
-        n_valid += _cloud_row(
-            drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, sx, sy, sz
-        )
-        _interleave_row(sx, sy, sz, flat_out[3 * i * w : 3 * (i + 1) * w])
+        n_valid += _cloud_row(drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa)
+        _interleave_row(soa, flat_out[3 * i * w : 3 * (i + 1) * w])
     return n_valid
 
 
@@ -206,9 +173,9 @@ def _moments_row(xb, yb, zb, plane, threshold, ref, acc):  # type: ignore[no-unt
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
 def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
-    depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments, cols=None
+    depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments
 ):
-    """:func:`depth_to_cloud` (``cols`` too) and the plane moments of :func:`plane_moments` in one sweep.
+    """:func:`depth_to_cloud` and the plane moments of :func:`plane_moments` in one sweep.
 
     The tracked-plane fast path; the moments are those of the float64 points, before their rounding to
     float32.
@@ -221,16 +188,13 @@ def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
     xb = np.empty(w)
     yb = np.empty(w)
     zb = np.empty(w)
-    buf = np.empty((3, w), dtype=np.float32)
+    soa = np.empty((3, w), dtype=np.float32)
     acc = np.zeros(10)
     n_valid = 0
     for i in range(h):
         drow = flat_depth[i * w : (i + 1) * w]
-        sx, sy, sz = _row_columns(cols, buf, i * w, w)
-        n_valid += _cloud_row(
-            drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, sx, sy, sz
-        )
-        _interleave_row(sx, sy, sz, flat_out[3 * i * w : 3 * (i + 1) * w])
+        n_valid += _cloud_row(drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa)
+        _interleave_row(soa, flat_out[3 * i * w : 3 * (i + 1) * w])
         _moments_row(xb, yb, zb, plane, threshold, ref, acc)
     moments[:10] = acc
     moments[10] = n_valid
@@ -261,17 +225,15 @@ def _band_row(xb, yb, zb, plane, offset, slope, near_row):  # type: ignore[no-un
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
 def depth_to_cloud_moments_band(  # type: ignore[no-untyped-def]
-    depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments, band, near,
-    cols=None,
-):  # fmt: skip
+    depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments, band, near
+):
     """:func:`depth_to_cloud_moments`, and which blocks of pixels hold a point near ``plane``.
 
     ``near`` ``(h, ceil(w / BLOCK))`` bool gets, per block of :data:`BLOCK` pixels of a row, whether one
     of its points (float64, before the rounding to float32) lies within ``band[0] + band[1] * z`` of
     ``plane``. The fresh-plane path: a later refit's inliers lie in those blocks when its plane is close
     enough to this one (:func:`plane_moments_blocks`). The cloud and the moments are those of
-    :func:`depth_to_cloud_moments`, bit for bit (the same row kernels; the band test is a loop of its own),
-    and so are ``cols``.
+    :func:`depth_to_cloud_moments`, bit for bit (the same row kernels; the band test is a loop of its own).
     """
     h, w = depth.shape
     inv_fx = 1.0 / fx
@@ -281,16 +243,13 @@ def depth_to_cloud_moments_band(  # type: ignore[no-untyped-def]
     xb = np.empty(w)
     yb = np.empty(w)
     zb = np.empty(w)
-    buf = np.empty((3, w), dtype=np.float32)
+    soa = np.empty((3, w), dtype=np.float32)
     acc = np.zeros(10)
     n_valid = 0
     for i in range(h):
         drow = flat_depth[i * w : (i + 1) * w]
-        sx, sy, sz = _row_columns(cols, buf, i * w, w)
-        n_valid += _cloud_row(
-            drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, sx, sy, sz
-        )
-        _interleave_row(sx, sy, sz, flat_out[3 * i * w : 3 * (i + 1) * w])
+        n_valid += _cloud_row(drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa)
+        _interleave_row(soa, flat_out[3 * i * w : 3 * (i + 1) * w])
         _moments_row(xb, yb, zb, plane, threshold, ref, acc)
         _band_row(xb, yb, zb, plane, band[0], band[1], near[i])
     moments[:10] = acc
@@ -496,7 +455,7 @@ def _find(parent, x):  # type: ignore[no-untyped-def]
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def label_runs(  # type: ignore[no-untyped-def]
-    cols,
+    points,
     width,
     plane,
     frame,
@@ -516,10 +475,6 @@ def label_runs(  # type: ignore[no-untyped-def]
     stats_height=np.inf,
 ):
     """Connected components of the points standing on ``plane`` (the [29] approach), first pass.
-
-    The organized cloud comes as ``cols`` (3, h * width), its x, y and z columns (the depth sweeps write
-    them beside the interleaved cloud, :func:`split_columns` makes them from any cloud): reading
-    interleaved points cost this pass about 0.18 ms of its 1.5 on a real VGA frame.
 
     A pixel is an object pixel when its height ``h = n·p + d`` above the plane is in
     ``(max(inlier_threshold, min_height), max_height]``. Two 4-neighbouring object pixels are joined
@@ -547,8 +502,9 @@ def label_runs(  # type: ignore[no-untyped-def]
     row: a pair of runs needs one or two). Indices inside a row are unsigned, so numba drops its
     negative-index wraparound from the inner loops.
     """
-    n = cols.shape[1]
+    n = points.shape[0]
     height = n // width
+    flat = points.reshape(-1)
     n0, n1, n2, d = plane[0], plane[1], plane[2], plane[3]
     f00, f01, f02 = frame[0, 0], frame[0, 1], frame[0, 2]
     f10, f11, f12 = frame[1, 0], frame[1, 1], frame[1, 2]
@@ -562,14 +518,14 @@ def label_runs(  # type: ignore[no-untyped-def]
     prev_first = 0  # the first run of the row above
     for i in range(height):
         row = i * width
-        px, py, pz = cols[0, row : row + width], cols[1, row : row + width], cols[2, row : row + width]
+        p = flat[3 * row : 3 * (row + width)]
         lab = labels[row : row + width]
         cur = xyz[i & 1]
         xb, yb, zb = cur[0], cur[1], cur[2]
         for j in range(width):
-            x = np.float64(px[j])
-            y = np.float64(py[j])
-            z = np.float64(pz[j])
+            x = np.float64(p[3 * j])
+            y = np.float64(p[3 * j + 1])
+            z = np.float64(p[3 * j + 2])
             xb[j] = x
             yb[j] = y
             zb[j] = z

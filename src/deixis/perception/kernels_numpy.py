@@ -51,7 +51,6 @@ __all__ = [
     "ransac_score",
     "sample_pixels",
     "select_objects",
-    "split_columns",
 ]
 
 #: Label codes of :func:`label_runs` (module docstring of :mod:`deixis.perception.kernels`).
@@ -88,18 +87,11 @@ def _cloud64(
     return np.where(ok, x, nan), np.where(ok, y, nan), np.where(ok, z, nan), ok
 
 
-def _store(out: _Array, x: _Array, y: _Array, z: _Array, cols: _Array | None = None) -> None:
+def _store(out: _Array, x: _Array, y: _Array, z: _Array) -> None:
     flat = out.reshape(-1, 3)
     flat[:, 0] = x
     flat[:, 1] = y
     flat[:, 2] = z
-    if cols is not None:
-        cols[:] = flat.T
-
-
-def split_columns(points: _Array, cols: _Array) -> None:
-    """``cols`` (3, n) = the columns of ``points`` (n, 3)."""
-    cols[:] = points.reshape(-1, 3).T
 
 
 def depth_to_cloud(
@@ -112,11 +104,10 @@ def depth_to_cloud(
     min_depth: float,
     max_depth: float,
     out: _Array,
-    cols: _Array | None = None,
 ) -> int:
-    """Fill ``out`` (h*w, 3) float32 from ``depth`` (h, w) times ``scale``; ``cols`` (3, h*w) if given."""
+    """Fill ``out`` (h*w, 3) float32 from ``depth`` (h, w) times ``scale``; returns the valid count."""
     x, y, z, ok = _cloud64(depth, scale, fx, fy, cx, cy, min_depth, max_depth)
-    _store(out, x, y, z, cols)
+    _store(out, x, y, z)
     return int(np.count_nonzero(ok))
 
 
@@ -167,11 +158,10 @@ def depth_to_cloud_moments(
     ref: _Array,
     out: _Array,
     moments: _Array,
-    cols: _Array | None = None,
 ) -> int:
     """:func:`depth_to_cloud` and the plane moments of :func:`plane_moments` (of the float64 points)."""
     args = (depth, scale, fx, fy, cx, cy, min_depth, max_depth)
-    return _cloud_moments(*args, plane, threshold, ref, out, moments, cols)[0]
+    return _cloud_moments(*args, plane, threshold, ref, out, moments)[0]
 
 
 def _cloud_moments(
@@ -188,11 +178,10 @@ def _cloud_moments(
     ref: _Array,
     out: _Array,
     moments: _Array,
-    cols: _Array | None,
 ) -> tuple[int, _Array, _Array]:
     """:func:`depth_to_cloud_moments`'s inlier count, and the float64 ``z`` and plane distances it used."""
     x, y, z, ok = _cloud64(depth, scale, fx, fy, cx, cy, min_depth, max_depth)
-    _store(out, x, y, z, cols)
+    _store(out, x, y, z)
     with np.errstate(invalid="ignore"):
         dist = ((z * plane[2] + plane[3]) + y * plane[1]) + x * plane[0]
         inlier = np.abs(dist) <= threshold
@@ -227,14 +216,13 @@ def depth_to_cloud_moments_band(
     moments: _Array,
     band: _Array,
     near: _Array,
-    cols: _Array | None = None,
 ) -> int:
     """:func:`depth_to_cloud_moments`, and the blocks with a point within ``band[0] + band[1] * z``.
 
     See :func:`deixis.perception.kernels.depth_to_cloud_moments_band`.
     """
     args = (depth, scale, fx, fy, cx, cy, min_depth, max_depth)
-    n_in, z, dist = _cloud_moments(*args, plane, threshold, ref, out, moments, cols)
+    n_in, z, dist = _cloud_moments(*args, plane, threshold, ref, out, moments)
     with np.errstate(invalid="ignore"):
         close = np.abs(dist) <= band[0] + band[1] * z
     near[:] = _blocks_any(close.reshape(depth.shape), near.shape[1])
@@ -339,7 +327,7 @@ def ransac_score(
 
 
 def label_runs(
-    cols: _Array,
+    points: _Array,
     width: int,
     plane: _Array,
     frame: _Array,
@@ -360,13 +348,13 @@ def label_runs(
 ) -> tuple[int, int]:
     """The components of the points standing on ``plane``, as runs.
 
-    See :func:`deixis.perception.kernels.label_runs` for the rules, the input ``cols`` (3, n) and the
-    outputs. Here ``parent[r]``
+    See :func:`deixis.perception.kernels.label_runs` for the rules and the outputs. Here ``parent[r]``
     is the root run of run ``r`` directly (the first run of its component).
     """
-    n = cols.shape[1]
+    n = points.shape[0]
     height = n // width
-    x, y, z = (cols[a].astype(np.float64) for a in range(3))
+    p = points.reshape(n, 3)
+    x, y, z = (p[:, a].astype(np.float64) for a in range(3))
     n0, n1, n2, d = (float(v) for v in plane[:4])
     with np.errstate(invalid="ignore"):
         hgt = ((x * n0 + d) + y * n1) + z * n2

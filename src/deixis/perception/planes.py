@@ -360,11 +360,8 @@ def fit_plane_ransac_depth(
     max_depth: float,
     rng: np.random.Generator,
     backend: Backend = "numba",
-    cols: NDArray[np.float32] | None = None,
 ) -> PlaneFit:
     """:func:`fit_plane_ransac` of the cloud of ``depth``, written into ``out`` ``(h * w, 3)`` on the way.
-
-    ``cols`` ``(3, h * w)``, when given, gets the same points as columns (what the labelling reads).
 
     The front end's fresh-plane path: the sample is drawn from the depth pixels (the same draws, and the
     same points, as :func:`fit_plane_ransac` would take from the finished cloud), so the hypotheses are
@@ -405,9 +402,7 @@ def fit_plane_ransac_depth(
             sample = points_at_pixels(depth, pick, k, scale, min_depth, max_depth)[0]
     sample = np.ascontiguousarray(sample[:m])
     if sample.shape[0] < 3:
-        n_valid = kernels.depth_to_cloud(
-            depth, scale, k.fx, k.fy, k.cx, k.cy, min_depth, max_depth, out, cols
-        )
+        n_valid = kernels.depth_to_cloud(depth, scale, k.fx, k.fy, k.cx, k.cy, min_depth, max_depth, out)
         if n_valid == 0:
             raise InputError(
                 f"the depth image has no valid depth readings (all zero, NaN or outside "
@@ -421,7 +416,7 @@ def fit_plane_ransac_depth(
     band = np.array([config.threshold + _BAND_OFFSET, _BAND_SLOPE])
     kernels.depth_to_cloud_moments_band(
         depth, scale, k.fx, k.fy, k.cx, k.cy, min_depth, max_depth, p4, config.threshold, ref, out, moments,
-        band, near, cols,
+        band, near,
     )  # fmt: skip
     n_in = _enough(int(moments[0]), config.threshold)
     plane, rms = plane_from_moments(moments, ref, backend)

@@ -261,7 +261,6 @@ def _select(
 
 def _segment_flat(
     flat: NDArray[np.float32],
-    cols: NDArray[np.float32],
     shape: tuple[int, int],
     plane: Plane,
     config: SegmentConfig,
@@ -278,7 +277,7 @@ def _segment_flat(
     rows, origin = plane_frame(plane)
     b = buffers
     n_runs, _ = kernels.label_runs(
-        cols, width, p4, rows, thr, config.min_height, config.max_height, config.jump_abs, config.jump_quad,
+        flat, width, p4, rows, thr, config.min_height, config.max_height, config.jump_abs, config.jump_quad,
         b.labels, b.parent, b.run_start, b.run_len, b.run_low, b.run_sum, b.run_lo, b.run_hi,
         config.max_object_height,
     )  # fmt: skip
@@ -412,8 +411,6 @@ class SceneSegmenter:
         self.tracker = PlaneTracker(self.config.plane, rng=rng, backend=backend)
         self._buffers = _Buffers(intrinsics.width * intrinsics.height)
         self._cloud = np.empty((intrinsics.height, intrinsics.width, 3), dtype=np.float32)
-        # The same points as columns, written by the same sweep: what the labelling reads.
-        self._cols = np.empty((3, intrinsics.height * intrinsics.width), dtype=np.float32)
         self.last_fit: PlaneFit | None = None
 
     @property
@@ -454,14 +451,13 @@ class SceneSegmenter:
             kernels.depth_to_cloud_moments(
                 d, scale, k.fx, k.fy, k.cx, k.cy, cfg.min_depth, cfg.max_depth,
                 np.array([*tracked.normal, tracked.offset]), cfg.plane.threshold, ref, flat, moments,
-                self._cols,
             )  # fmt: skip
             if moments[10] == 0:
                 raise _no_valid("the depth image", cfg)
             fit = self.tracker.update_from_moments(flat, moments, ref)
         elif plane is not None:
             n_valid = kernels.depth_to_cloud(
-                d, scale, k.fx, k.fy, k.cx, k.cy, cfg.min_depth, cfg.max_depth, flat, self._cols
+                d, scale, k.fx, k.fy, k.cx, k.cy, cfg.min_depth, cfg.max_depth, flat
             )
             if n_valid == 0:
                 raise _no_valid("the depth image", cfg)
@@ -469,7 +465,7 @@ class SceneSegmenter:
         else:  # RANSAC, its first refit fused with the cloud sweep
             fit = fit_plane_ransac_depth(
                 d, k, scale, flat, cfg.plane, min_depth=cfg.min_depth, max_depth=cfg.max_depth,
-                rng=self.tracker.rng, backend=self.backend, cols=self._cols,
+                rng=self.tracker.rng, backend=self.backend,
             )  # fmt: skip
             if self.track:
                 self.tracker.adopt(fit)
@@ -481,9 +477,8 @@ class SceneSegmenter:
             "plane_tracked": int(fit.tracked),
         }
         return _segment_flat(
-            flat, self._cols, k.shape, fit.plane, cfg, self._buffers, color=col, intrinsics=k, meta=meta,
-            kernels=kernels,
-        )  # fmt: skip
+            flat, k.shape, fit.plane, cfg, self._buffers, color=col, intrinsics=k, meta=meta, kernels=kernels
+        )
 
 
 def segment_depth(
@@ -534,12 +529,9 @@ def segment_cloud(
     }
     buffers = _Buffers(flat.shape[0])
     kernels = kernels_for(backend)
-    cols = np.empty((3, flat.shape[0]), dtype=np.float32)
-    kernels.split_columns(flat, cols)
     return _segment_flat(
-        flat, cols, shape, fit.plane, config, buffers, color=col, intrinsics=intrinsics, meta=meta,
-        kernels=kernels,
-    )  # fmt: skip
+        flat, shape, fit.plane, config, buffers, color=col, intrinsics=intrinsics, meta=meta, kernels=kernels
+    )
 
 
 # -- unorganized clouds -------------------------------------------------------------------------------
