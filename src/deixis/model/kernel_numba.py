@@ -104,9 +104,8 @@ def _hand_block(flat, s, nb, c, cols, xs, ys, zs):  # type: ignore[no-untyped-de
     ``zs`` is -1 for points not in front of the hand (``z <= 0`` in float64, as the reference decides).
     Two loops: the first only copies the interleaved ``x, y, z`` into the columns of ``cols`` ``(3,
     BLOCK)``, of the points' dtype (a stride-3 read), so that the second, the arithmetic, reads contiguous
-    columns and vectorizes without shuffles. One loop doing both made the whole kernel take 1.05-1.09 ms
-    for 300k points against 0.92-0.97 ms (the bench scene of ``deixis bench resolve.cloud_300k``, A/B
-    in one process), with the same bits.
+    columns and vectorizes without shuffles: the same bits, and the kernel 5.9x a memory pass instead of
+    one loop's 6.5x (``deixis bench resolve.cloud_300k``, the two checkouts in turn, README).
     """
     blk = flat[3 * s : 3 * (s + nb)]
     px, py, pz = cols[0], cols[1], cols[2]
