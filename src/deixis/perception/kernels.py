@@ -171,36 +171,6 @@ def _moments_row(xb, yb, zb, plane, threshold, ref, acc):  # type: ignore[no-unt
     acc[9] += szz
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
-def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
-    depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments
-):
-    """:func:`depth_to_cloud` and the plane moments of :func:`plane_moments` in one sweep.
-
-    The tracked-plane fast path; the moments are those of the float64 points, before their rounding to
-    float32.
-    """
-    h, w = depth.shape
-    inv_fx = 1.0 / fx
-    inv_fy = 1.0 / fy
-    flat_depth = depth.reshape(-1)
-    flat_out = out.reshape(-1)
-    xb = np.empty(w)
-    yb = np.empty(w)
-    zb = np.empty(w)
-    soa = np.empty((3, w), dtype=np.float32)
-    acc = np.zeros(10)
-    n_valid = 0
-    for i in range(h):
-        drow = flat_depth[i * w : (i + 1) * w]
-        n_valid += _cloud_row(drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa)
-        _interleave_row(soa, flat_out[3 * i * w : 3 * (i + 1) * w])
-        _moments_row(xb, yb, zb, plane, threshold, ref, acc)
-    moments[:10] = acc
-    moments[10] = n_valid
-    return int(acc[0])
-
-
 #: Pixels a block of :func:`depth_to_cloud_moments_band` and :func:`plane_moments_blocks`: a row is cut
 #: into blocks of this many pixels (the last one shorter).
 BLOCK = 64
@@ -224,6 +194,20 @@ def _band_row(xb, yb, zb, plane, offset, slope, near_row):  # type: ignore[no-un
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
+def depth_to_cloud_moments(  # type: ignore[no-untyped-def]
+    depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments
+):
+    """:func:`depth_to_cloud` and the plane moments of :func:`plane_moments` in one sweep.
+
+    The tracked-plane fast path; the moments are those of the float64 points, before their rounding to
+    float32.
+    """
+    return _cloud_moments_sweep(
+        depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments, None, None
+    )
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_ORDERED)
 def depth_to_cloud_moments_band(  # type: ignore[no-untyped-def]
     depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments, band, near
 ):
@@ -233,8 +217,18 @@ def depth_to_cloud_moments_band(  # type: ignore[no-untyped-def]
     of its points (float64, before the rounding to float32) lies within ``band[0] + band[1] * z`` of
     ``plane``. The fresh-plane path: a later refit's inliers lie in those blocks when its plane is close
     enough to this one (:func:`plane_moments_blocks`). The cloud and the moments are those of
-    :func:`depth_to_cloud_moments`, bit for bit (the same row kernels; the band test is a loop of its own).
+    :func:`depth_to_cloud_moments`, bit for bit (the same sweep; the band test is a loop of its own).
     """
+    return _cloud_moments_sweep(
+        depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments, band, near
+    )
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_ORDERED, inline="always")
+def _cloud_moments_sweep(  # type: ignore[no-untyped-def]
+    depth, scale, fx, fy, cx, cy, min_depth, max_depth, plane, threshold, ref, out, moments, band, near
+):
+    """The sweep of both: the band test runs only when ``near`` is given (None: decided at compile time)."""
     h, w = depth.shape
     inv_fx = 1.0 / fx
     inv_fy = 1.0 / fy
@@ -251,7 +245,8 @@ def depth_to_cloud_moments_band(  # type: ignore[no-untyped-def]
         n_valid += _cloud_row(drow, i - cy, scale, inv_fx, inv_fy, cx, min_depth, max_depth, xb, yb, zb, soa)
         _interleave_row(soa, flat_out[3 * i * w : 3 * (i + 1) * w])
         _moments_row(xb, yb, zb, plane, threshold, ref, acc)
-        _band_row(xb, yb, zb, plane, band[0], band[1], near[i])
+        if near is not None:
+            _band_row(xb, yb, zb, plane, band[0], band[1], near[i])
     moments[:10] = acc
     moments[10] = n_valid
     return int(acc[0])
