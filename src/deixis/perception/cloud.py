@@ -29,6 +29,7 @@ __all__ = [
     "camera_xy",
     "cloud_from_depth",
     "cloud_from_depth_numpy",
+    "depth_z",
     "pixel_points",
     "points_at_pixels",
     "read_color",
@@ -170,12 +171,23 @@ def pixel_points(
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """:func:`points_at_pixels` with the intrinsics as numbers (as the kernels take them)."""
     w = depth.shape[1]
-    z = scale * depth.reshape(-1)[pixels].astype(np.float64)
-    with np.errstate(invalid="ignore"):
-        ok = (z >= min_depth) & (z <= max_depth)
+    z, ok = depth_z(depth.reshape(-1)[pixels], scale, min_depth, max_depth)
     x, y = camera_xy(z, (pixels // w).astype(np.float64), (pixels % w).astype(np.float64), fx, fy, cx, cy)
     pts = np.stack([x, y, z], axis=1).astype(np.float32).astype(np.float64)
     return pts, ok
+
+
+def depth_z(
+    values: NDArray[np.generic], scale: float, min_depth: float, max_depth: float
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Float64 depth ``z`` in metres of raw depth ``values`` (``scale`` metres a unit), and which are valid.
+
+    Valid: within ``[min_depth, max_depth]`` (so not NaN); the numba kernels' test, in their order.
+    """
+    z = scale * values.astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        ok = (z >= min_depth) & (z <= max_depth)
+    return z, ok
 
 
 def camera_xy(

@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from deixis.perception.cloud import camera_xy, pixel_points
+from deixis.perception.cloud import camera_xy, depth_z, pixel_points
 
 __all__ = [
     "BLOCK",
@@ -78,9 +78,7 @@ def _cloud64(
 ) -> tuple[_Array, _Array, _Array, _Array]:
     """Float64 camera coordinates ``(h*w,)`` of every pixel (NaN where invalid), and the valid mask."""
     h, w = depth.shape
-    z = scale * depth.reshape(-1).astype(np.float64)
-    with np.errstate(invalid="ignore"):
-        ok = (z >= min_depth) & (z <= max_depth)
+    z, ok = depth_z(depth.reshape(-1), scale, min_depth, max_depth)
     i = np.repeat(np.arange(h, dtype=np.float64), w)
     x, y = camera_xy(z, i, np.tile(np.arange(w, dtype=np.float64), h), fx, fy, cx, cy)
     nan = np.float64(np.nan)

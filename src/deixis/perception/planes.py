@@ -382,7 +382,7 @@ def fit_plane_ransac_depth(
     same either way; the sums are added block span by block span, so the plane can differ in its last
     bits (about 1e-11 on the real frames) from a sweep over every pixel.
     """
-    from deixis.perception.cloud import points_at_pixels
+    from deixis.perception.cloud import depth_z, points_at_pixels
 
     kernels = kernels_for(backend)
     k = intrinsics
@@ -393,9 +393,7 @@ def fit_plane_ransac_depth(
     got = kernels.sample_pixels(depth, idx, scale, k.fx, k.fy, k.cx, k.cy, min_depth, max_depth, sample)
     sample = sample[:got]
     if got < m:  # sparse depth: draw from the valid pixels directly
-        with np.errstate(invalid="ignore"):
-            z = scale * depth.reshape(-1).astype(np.float64)
-            valid = np.flatnonzero((z >= min_depth) & (z <= max_depth))
+        valid = np.flatnonzero(depth_z(depth.reshape(-1), scale, min_depth, max_depth)[1])
         sample = np.zeros((0, 3))
         if valid.size:
             pick = rng.choice(valid, size=min(m, valid.size), replace=False)
