@@ -10,6 +10,13 @@ import pytest
 import deixis
 
 
+def _python(script: str) -> subprocess.CompletedProcess[str]:
+    """Run ``script`` in a fresh interpreter (so that nothing is imported yet); it must succeed."""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done
+
+
 def test_import_deixis_loads_only_its_errors():
     script = (
         "import sys, deixis\n"
@@ -18,9 +25,7 @@ def test_import_deixis_loads_only_its_errors():
         "assert not heavy, heavy\n"
         "print(deixis.__version__)\n"
     )
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert done.stdout.strip() == deixis.__version__
+    assert _python(script).stdout.strip() == deixis.__version__
 
 
 @pytest.mark.parametrize("name", sorted(set(deixis.__all__) - {"__version__"}))
@@ -46,8 +51,7 @@ def test_resolve_is_the_function_after_its_subpackage_is_imported():
         "import deixis.resolve as r\n"
         "assert r is resolve, r\n"
     )
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0, done.stderr[-2000:]
+    _python(script)
 
 
 def test_an_unknown_name_is_an_attribute_error():
