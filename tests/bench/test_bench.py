@@ -1,5 +1,8 @@
 """``deixis bench``'s machinery: contexts, interleaved timing, anchors, skipping without the real frames."""
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -84,3 +87,14 @@ def test_cli_table_json_and_a_missing_anchor() -> None:
         assert missing.exit_code == 0
     bad = runner.invoke(app, ["bench", "resolve.points", "--anchor", "pcl"])
     assert bad.exit_code == 2
+
+
+def test_the_command_inputs_folder_is_removed_at_exit(tmp_path: Path) -> None:
+    script = "from deixis.bench.commands import _files\nprint(_files()['folder'])\n"
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    cmd = [sys.executable, "-c", script]
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    folder = Path(done.stdout.strip())
+    assert folder.parent == tmp_path and folder.name.startswith("deixis-bench-")
+    assert not folder.exists()

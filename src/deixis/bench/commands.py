@@ -12,8 +12,10 @@ with it set, every process compiles some 650 modules from source first (about 1.
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -32,7 +34,7 @@ _inputs: dict[str, Path] = {}
 
 
 def _files() -> dict[str, Path]:
-    """The commands' inputs, written once per process into a temporary folder."""
+    """The commands' inputs, written once per process into a temporary folder (removed at exit)."""
     if _inputs:
         return _inputs
     from deixis.perception.cloud import write_depth
@@ -41,6 +43,7 @@ def _files() -> dict[str, Path]:
     from deixis.sim.render import render, robot_camera, tabletop_scene
 
     folder = Path(tempfile.mkdtemp(prefix="deixis-bench-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
     frame = render(tabletop_scene(0.05), robot_camera(), supersample=1, rng=0)
     scene = segment_depth(frame.depth, frame.intrinsics, rng=0)
     scene.save(folder / "scene.npz")
